@@ -1,0 +1,54 @@
+/* Philox4x32-10 (Salmon et al., "Parallel random numbers: as easy as 1, 2, 3", SC'11): a
+ * counter-based generator. Keyed by the run's seed and counted by (item, iteration, block), so
+ * every candidate's random numbers depend only on where it sits in the run, never on thread
+ * scheduling: the GPU and the CPU emulation draw bit-identical streams. */
+#ifndef POLYRSA_PHILOX_H
+#define POLYRSA_PHILOX_H
+
+#include "rsa.h"
+
+typedef struct PhiloxBlock {
+    uint32_t v[4];
+} PhiloxBlock;
+
+#define RSA_PHILOX_M0 0xD2511F53u
+#define RSA_PHILOX_M1 0xCD9E8D57u
+#define RSA_PHILOX_W0 0x9E3779B9u
+#define RSA_PHILOX_W1 0xBB67AE85u
+
+RSA_HOSTDEVICE PhiloxBlock rsa_philox4x32_10(PhiloxBlock counter, uint32_t key0, uint32_t key1)
+{
+    for (int round = 0; round < 10; ++round) {
+        uint64_t p0 = (uint64_t)RSA_PHILOX_M0 * counter.v[0];
+        uint64_t p1 = (uint64_t)RSA_PHILOX_M1 * counter.v[2];
+        PhiloxBlock next;
+        next.v[0] = (uint32_t)(p1 >> 32) ^ counter.v[1] ^ key0;
+        next.v[1] = (uint32_t)p1;
+        next.v[2] = (uint32_t)(p0 >> 32) ^ counter.v[3] ^ key1;
+        next.v[3] = (uint32_t)p0;
+        counter = next;
+        key0 += RSA_PHILOX_W0;
+        key1 += RSA_PHILOX_W1;
+    }
+    return counter;
+}
+
+/* The `block`-th group of four 32-bit words for `item` of `iteration`. */
+RSA_HOSTDEVICE PhiloxBlock rsa_random_block(uint64_t seed, uint64_t iteration, uint32_t item,
+                                            uint32_t block)
+{
+    PhiloxBlock counter;
+    counter.v[0] = item;
+    counter.v[1] = (uint32_t)iteration;
+    counter.v[2] = (uint32_t)(iteration >> 32);
+    counter.v[3] = block;
+    return rsa_philox4x32_10(counter, (uint32_t)seed, (uint32_t)(seed >> 32));
+}
+
+/* A double uniform in [0, 1) from two words: 27 + 26 = 53 random bits, exact in binary. */
+RSA_HOSTDEVICE real rsa_uniform(uint32_t high, uint32_t low)
+{
+    return ((real)(high >> 5) * 67108864.0 + (real)(low >> 6)) * (1.0 / 9007199254740992.0);
+}
+
+#endif

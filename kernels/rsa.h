@@ -1,0 +1,75 @@
+/* Plain C data shared by the kernels (CUDA and host builds) and by Rust (bindgen mirror in
+ * src/backend/rsa_sys.rs). Keep it to fixed-size types: the same bytes cross the PCIe bus, the
+ * host FFI and the kernel parameter space. */
+#ifndef POLYRSA_RSA_H
+#define POLYRSA_RSA_H
+
+#ifdef __CUDACC_RTC__
+typedef unsigned int uint32_t;
+typedef unsigned long long uint64_t;
+typedef unsigned char uint8_t;
+#else
+#include <math.h>
+#include <stdint.h>
+#endif
+
+/* Coordinates are double: voxels shrink to ~1e-4 of a cell in worlds of 10^3 cells, which float
+ * cannot resolve. The typedef keeps a float build possible later. */
+typedef double real;
+
+/* Per-item stage functions compile for the GPU (NVRTC) and for the host (cpu.c, gcc) alike. */
+#if defined(__CUDACC__) || defined(__CUDACC_RTC__)
+#define RSA_HOSTDEVICE __host__ __device__ static inline
+#else
+#define RSA_HOSTDEVICE static inline
+#endif
+
+/* Every kernel launch uses blocks of this many threads (thesis 4.1.2). */
+#define RSA_BLOCK_SIZE 512
+/* Largest polydisk the kernels accept (Params carries the disks by value). */
+#define RSA_MAX_DISKS 64
+
+/* A placed or candidate shape ("figure" in the thesis code): centre and orientation.
+ * A candidate rejected in stage B is marked with x = y = angle = -1, as the thesis does. */
+typedef struct Figure {
+    real x;
+    real y;
+    real angle;
+} Figure;
+
+/* A voxel: the lower corner of a box in (x, y, angle). All voxels share one spatial side and one
+ * angular side, held in Params, so the box needs no size of its own. */
+typedef struct Voxel {
+    real x;
+    real y;
+    real angle;
+} Voxel;
+
+/* Everything a kernel needs besides the arrays. Passed by value to every launch. */
+typedef struct Params {
+    /* the polydisk, centred on its minimal enclosing circle */
+    uint32_t disk_count;
+    uint32_t cells_x;
+    uint32_t cells_y;
+    /* capacity of one neighbour-grid cell (shapes whose centre lies in it) */
+    uint32_t cell_capacity;
+    real disk_x[RSA_MAX_DISKS];
+    real disk_y[RSA_MAX_DISKS];
+    real disk_r[RSA_MAX_DISKS];
+    /* polar form of the disk centres (distance from the origin, direction), for the voxel test */
+    real disk_distance[RSA_MAX_DISKS];
+    real disk_direction[RSA_MAX_DISKS];
+    /* radius of the minimal enclosing circle */
+    real enclosing_radius;
+    real cell_size;
+    real world_x;
+    real world_y;
+    /* angles are drawn in [0, angle_range): 2 pi over the shape's rotational symmetry */
+    real angle_range;
+    /* current voxel size: spatial side and angular side */
+    real voxel_side;
+    real voxel_angle;
+    uint64_t seed;
+} Params;
+
+#endif

@@ -1,0 +1,129 @@
+//! Backends run the parallel stages of the thesis pipeline (A generate, B reject against
+//! existing, D split voxels, E reject voxels) over the packing state the engine owns. The CPU
+//! emulation works on the host arrays in place; the CUDA backend keeps device copies and moves
+//! only what the host stages (C, E-squash) need, as the thesis does.
+
+pub mod cpu;
+#[cfg(feature = "cuda")]
+pub mod cuda;
+#[allow(clippy::all)]
+mod rsa_sys;
+
+pub use rsa_sys::{Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_MAX_DISKS};
+
+#[cfg(not(feature = "cuda"))]
+use crate::error::Error;
+use crate::error::Result;
+use crate::grid::NeighbourGrid;
+
+const SOURCES: [(&str, &str); 5] = [
+    ("rsa.h", include_str!("../../kernels/rsa.h")),
+    ("philox.h", include_str!("../../kernels/philox.h")),
+    ("geometry.h", include_str!("../../kernels/geometry.h")),
+    ("stages.h", include_str!("../../kernels/stages.h")),
+    ("stages.cu", include_str!("../../kernels/stages.cu")),
+];
+
+/// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
+/// string; the include guards are kept, and each header goes in once).
+pub fn kernel_source() -> String {
+    fn splice(name: &str, out: &mut String, done: &mut Vec<String>) {
+        if done.iter().any(|d| d == name) {
+            return;
+        }
+        done.push(name.to_string());
+        let text = SOURCES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or("", |(_, t)| t);
+        for line in text.lines() {
+            let included = line
+                .trim()
+                .strip_prefix("#include \"")
+                .and_then(|rest| rest.strip_suffix('"'));
+            match included {
+                Some(header) if SOURCES.iter().any(|(n, _)| *n == header) => {
+                    splice(header, out, done)
+                }
+                _ => {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        }
+    }
+    let mut out = String::new();
+    splice("stages.cu", &mut out, &mut Vec::new());
+    out
+}
+
+/// Everything the stages read and write, held on the host.
+pub struct PackingState {
+    pub params: Params,
+    /// placed figures in placement order
+    pub figures: Vec<Figure>,
+    pub grid: NeighbourGrid,
+    /// live voxels (after the last squash, or after a split until E has run)
+    pub voxels: Vec<Voxel>,
+    /// this iteration's candidates; stage B marks rejected ones with x = y = angle = -1
+    pub candidates: Vec<Figure>,
+    /// stage E's marks, one per voxel
+    pub voxel_rejected: Vec<u8>,
+}
+
+pub trait Backend {
+    /// "cpu" or "cuda"
+    fn name(&self) -> &'static str;
+    /// what runs the kernels, for results.json
+    fn device(&self) -> String;
+    /// Stage A: `state.candidates` gets `count` new candidates for `iteration`.
+    fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()>;
+    /// Stage B: marks the candidates that overlap a placed figure; they are on the host after.
+    fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()>;
+    /// Host stage C appended `state.figures[first_new..]` and updated the grid.
+    fn figures_added(&mut self, state: &PackingState, first_new: usize) -> Result<()>;
+    /// Stage D: every voxel becomes eight; `state.params` still has the sizes before the split.
+    fn split_voxels(&mut self, state: &mut PackingState) -> Result<()>;
+    /// Stage E (mark): `state.voxels` and `state.voxel_rejected` hold the voxels and marks after.
+    fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()>;
+    /// Host E-squash removed the rejected voxels from `state.voxels`.
+    fn voxels_squashed(&mut self, state: &PackingState) -> Result<()>;
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    /// the GPU if one works, else the CPU emulation (with a warning)
+    Auto,
+    /// the CPU emulation (all cores, via rayon)
+    Cpu,
+    /// an NVIDIA GPU through cudarc and NVRTC
+    Cuda,
+}
+
+/// The backend for `kind`. `warn` receives the one-line notice when `auto` falls back.
+pub fn select(kind: BackendKind, warn: &mut dyn FnMut(&str)) -> Result<Box<dyn Backend>> {
+    match kind {
+        BackendKind::Cpu => Ok(Box::new(cpu::CpuBackend::new())),
+        BackendKind::Cuda => cuda_backend(),
+        BackendKind::Auto => match cuda_backend() {
+            Ok(backend) => Ok(backend),
+            Err(error) => {
+                warn(&format!("no usable GPU ({error}); using the CPU emulation"));
+                Ok(Box::new(cpu::CpuBackend::new()))
+            }
+        },
+    }
+}
+
+#[cfg(feature = "cuda")]
+fn cuda_backend() -> Result<Box<dyn Backend>> {
+    Ok(Box::new(cuda::CudaBackend::new()?))
+}
+
+#[cfg(not(feature = "cuda"))]
+fn cuda_backend() -> Result<Box<dyn Backend>> {
+    Err(Error::Runtime(
+        "this polyrsa was built without the `cuda` feature".to_string(),
+    ))
+}

@@ -1,0 +1,233 @@
+//! `polyrsa check`: verification of a written packing that shares no code with the engine (its
+//! own geometry with the standard library's sin/cos and its own bucket grid): every pair
+//! overlap-free under periodic boundaries, counts and density consistent with results.json, and
+//! a saturation probe of uniform random trial insertions.
+
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+
+use crate::backend::Figure;
+use crate::error::{Error, Result};
+use crate::results::{packing_path, read_packing, read_results};
+use crate::shape::{union_area, Disk};
+
+/// A periodic world holding placed polydisks, with a bucket grid for neighbour queries.
+pub struct Verifier {
+    disks: Vec<Disk>,
+    reach: f64,
+    world: [f64; 2],
+    buckets: [usize; 2],
+    bucket_of: Vec<Vec<usize>>,
+    /// absolute disk centres of each figure
+    placed: Vec<Vec<[f64; 2]>>,
+    centres: Vec<[f64; 2]>,
+}
+
+impl Verifier {
+    pub fn new(disks: &[Disk], world: [f64; 2], figures: &[Figure]) -> Verifier {
+        let radius = disks
+            .iter()
+            .map(|d| d.x.hypot(d.y) + d.r)
+            .fold(0.0, f64::max);
+        let reach = 2.0 * radius;
+        // buckets at least `reach` wide, and at least 3 per side so that the 3x3 scan is complete
+        let buckets = world.map(|w| ((w / reach).floor() as usize).max(1));
+        let mut verifier = Verifier {
+            disks: disks.to_vec(),
+            reach,
+            world,
+            buckets,
+            bucket_of: vec![Vec::new(); buckets[0] * buckets[1]],
+            placed: Vec::with_capacity(figures.len()),
+            centres: Vec::with_capacity(figures.len()),
+        };
+        for f in figures {
+            let index = verifier.placed.len();
+            verifier.placed.push(verifier.disk_centres(f));
+            verifier.centres.push([f.x, f.y]);
+            let b = verifier.bucket(f.x, f.y);
+            verifier.bucket_of[b].push(index);
+        }
+        verifier
+    }
+
+    fn disk_centres(&self, f: &Figure) -> Vec<[f64; 2]> {
+        let (s, c) = f.angle.sin_cos();
+        self.disks
+            .iter()
+            .map(|d| [f.x + d.x * c - d.y * s, f.y + d.x * s + d.y * c])
+            .collect()
+    }
+
+    fn bucket_coords(&self, x: f64, y: f64) -> [usize; 2] {
+        let b = |v: f64, w: f64, n: usize| ((v.rem_euclid(w) / w * n as f64) as usize).min(n - 1);
+        [
+            b(x, self.world[0], self.buckets[0]),
+            b(y, self.world[1], self.buckets[1]),
+        ]
+    }
+
+    fn bucket(&self, x: f64, y: f64) -> usize {
+        let [bx, by] = self.bucket_coords(x, y);
+        by * self.buckets[0] + bx
+    }
+
+    /// Indices of placed figures whose centre may lie within `reach` of (x, y).
+    fn near(&self, x: f64, y: f64) -> Vec<usize> {
+        let [bx, by] = self.bucket_coords(x, y);
+        let mut out = Vec::new();
+        let span = |n: usize| {
+            if n >= 3 {
+                vec![n - 1, 0, 1]
+            } else {
+                (0..n).collect()
+            }
+        };
+        for dy in span(self.buckets[1]) {
+            for dx in span(self.buckets[0]) {
+                let b =
+                    ((by + dy) % self.buckets[1]) * self.buckets[0] + (bx + dx) % self.buckets[0];
+                out.extend_from_slice(&self.bucket_of[b]);
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    fn periodic(&self, d: f64, axis: usize) -> f64 {
+        let w = self.world[axis];
+        d - w * (d / w).round()
+    }
+
+    /// The deepest relative overlap between the disk centres `a` and placed figure `j`:
+    /// max over disk pairs of 1 - distance / (r_i + r_k); <= 0 means no overlap.
+    fn overlap_depth(&self, a: &[[f64; 2]], centre: [f64; 2], j: usize) -> f64 {
+        let dx = self.periodic(self.centres[j][0] - centre[0], 0);
+        let dy = self.periodic(self.centres[j][1] - centre[1], 1);
+        if dx * dx + dy * dy >= self.reach * self.reach {
+            return f64::NEG_INFINITY;
+        }
+        // shift figure j's disks to the minimum image next to `centre`
+        let shift = [
+            centre[0] + dx - self.centres[j][0],
+            centre[1] + dy - self.centres[j][1],
+        ];
+        let mut depth = f64::NEG_INFINITY;
+        for (i, p) in a.iter().enumerate() {
+            for (k, q) in self.placed[j].iter().enumerate() {
+                let ex = q[0] + shift[0] - p[0];
+                let ey = q[1] + shift[1] - p[1];
+                let contact = self.disks[i].r + self.disks[k].r;
+                depth = depth.max(1.0 - (ex * ex + ey * ey).sqrt() / contact);
+            }
+        }
+        depth
+    }
+
+    /// Pairs of placed figures that overlap by more than `tolerance` (relative to the contact
+    /// distance; the check's own sin/cos differ from the kernels' in the last bits).
+    pub fn overlapping_pairs(&self, tolerance: f64) -> Vec<(usize, usize)> {
+        let mut pairs = Vec::new();
+        for i in 0..self.placed.len() {
+            let [x, y] = self.centres[i];
+            for j in self.near(x, y) {
+                if j > i && self.overlap_depth(&self.placed[i], self.centres[i], j) > tolerance {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        pairs
+    }
+
+    /// Would a figure at `trial` fit (overlap no placed figure)?
+    pub fn fits(&self, trial: &Figure) -> bool {
+        let disks = self.disk_centres(trial);
+        self.near(trial.x, trial.y)
+            .into_iter()
+            .all(|j| self.overlap_depth(&disks, [trial.x, trial.y], j) <= 0.0)
+    }
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RunCheck {
+    pub seed: Option<u64>,
+    pub figures: usize,
+    pub overlapping_pairs: usize,
+    pub first_overlaps: Vec<(usize, usize)>,
+    pub count_matches: bool,
+    pub density_matches: bool,
+    pub area_matches: bool,
+    pub claimed_saturated: bool,
+    pub probe_trials: u64,
+    pub probe_free: u64,
+}
+
+impl RunCheck {
+    pub fn passed(&self) -> bool {
+        self.overlapping_pairs == 0
+            && self.count_matches
+            && self.density_matches
+            && self.area_matches
+            && (!self.claimed_saturated || self.probe_free == 0)
+    }
+}
+
+/// Checks every run of the results.json in `dir` against its packing file.
+pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunCheck>> {
+    let results_path = dir.join("results.json");
+    let results = read_results(&results_path)?;
+    if results.runs.is_empty() {
+        return Err(Error::Input(format!(
+            "{}: holds no runs",
+            results_path.display()
+        )));
+    }
+    let mut checks = Vec::new();
+    for (index, run) in results.runs.iter().enumerate() {
+        let figures = read_packing(&packing_path(dir, &results.runs, index))?;
+        let c = &run.configuration;
+        let disks = c.disks();
+        if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {
+            return Err(Error::Input(format!(
+                "{}: run {index}: fig_radiuses must be positive",
+                results_path.display()
+            )));
+        }
+        let world = [
+            c.cell_num_world_size[0] as f64 * c.cell_size,
+            c.cell_num_world_size[1] as f64 * c.cell_size,
+        ];
+        let verifier = Verifier::new(&disks, world, &figures);
+        let overlaps = verifier.overlapping_pairs(1e-12);
+        let area = union_area(&disks);
+        let density = figures.len() as f64 * area / (world[0] * world[1]);
+        let angle_range = c.angle_range.unwrap_or(std::f64::consts::TAU);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed.wrapping_add(index as u64));
+        let mut free = 0;
+        for _ in 0..probe_trials {
+            let trial = Figure {
+                x: rng.random::<f64>() * world[0],
+                y: rng.random::<f64>() * world[1],
+                angle: rng.random::<f64>() * angle_range,
+            };
+            if verifier.fits(&trial) {
+                free += 1;
+            }
+        }
+        checks.push(RunCheck {
+            seed: c.seed,
+            figures: figures.len(),
+            overlapping_pairs: overlaps.len(),
+            first_overlaps: overlaps.into_iter().take(5).collect(),
+            count_matches: run.summary.fig_num == figures.len() as u64,
+            density_matches: (run.summary.density - density).abs() <= 1e-9 * density.max(1e-300),
+            area_matches: (c.fig_area - area).abs() <= 1e-9 * area,
+            claimed_saturated: run.summary.saturated.unwrap_or(false),
+            probe_trials,
+            probe_free: free,
+        });
+    }
+    Ok(checks)
+}

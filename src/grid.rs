@@ -1,0 +1,82 @@
+//! The neighbour grid (thesis 2.2.2, "adjacency matrix"): per cell, the indices of the placed
+//! figures whose centre lies in it. With a cell side of at least the enclosing diameter, two
+//! figures can only touch when their cells are the same or adjacent (periodically).
+
+use crate::backend::Params;
+use crate::error::{Error, Result};
+
+#[derive(Clone, Debug)]
+pub struct NeighbourGrid {
+    pub cells_x: u32,
+    pub cells_y: u32,
+    pub capacity: u32,
+    /// number of figures in each cell
+    pub counts: Vec<u32>,
+    /// `capacity` slots per cell, the first `counts[cell]` in use
+    pub entries: Vec<u32>,
+}
+
+impl NeighbourGrid {
+    /// The most figure centres one cell can hold: the figures are disjoint and lie within R of
+    /// their centre, so those centred in a cell of side c fit in a square of side c + 2R, and
+    /// their number is at most (c + 2R)^2 / area.
+    pub fn capacity_bound(cell_size: f64, enclosing_radius: f64, area: f64) -> u32 {
+        let side = cell_size + 2.0 * enclosing_radius;
+        ((side * side / area).floor() as u32).saturating_add(1)
+    }
+
+    pub fn new(cells_x: u32, cells_y: u32, capacity: u32) -> Self {
+        let cells = cells_x as usize * cells_y as usize;
+        NeighbourGrid {
+            cells_x,
+            cells_y,
+            capacity,
+            counts: vec![0; cells],
+            entries: vec![0; cells * capacity as usize],
+        }
+    }
+
+    /// Bytes the grid needs, for the memory estimate made before a run.
+    pub fn bytes(cells_x: u32, cells_y: u32, capacity: u32) -> u64 {
+        cells_x as u64 * cells_y as u64 * (capacity as u64 + 1) * 4
+    }
+
+    pub fn cell(&self, cell: u32) -> &[u32] {
+        let start = cell as usize * self.capacity as usize;
+        &self.entries[start..start + self.counts[cell as usize] as usize]
+    }
+
+    /// Adds figure `index` to `cell`. A full cell is an error, never a dropped figure: it means
+    /// the geometric bound is wrong, which would be a bug worth hearing about.
+    pub fn insert(&mut self, cell: u32, index: u32) -> Result<()> {
+        let count = &mut self.counts[cell as usize];
+        if *count >= self.capacity {
+            return Err(Error::Runtime(format!(
+                "neighbour-grid cell {cell} is full ({} figures): the capacity bound was exceeded; \
+                 this is a bug, please report it (a larger --cell-size avoids it)",
+                self.capacity
+            )));
+        }
+        self.entries[cell as usize * self.capacity as usize + *count as usize] = index;
+        *count += 1;
+        Ok(())
+    }
+
+    /// The cell holding point (x, y): the kernels' own rule.
+    pub fn cell_of(params: &Params, x: f64, y: f64) -> u32 {
+        let clamp = |v: f64, n: u32| ((v / params.cell_size).floor().max(0.0) as u32).min(n - 1);
+        clamp(y, params.cells_y) * params.cells_x + clamp(x, params.cells_x)
+    }
+
+    /// The nine cells of the periodic 3x3 neighbourhood of `cell`.
+    pub fn neighbourhood(&self, cell: u32) -> [u32; 9] {
+        let (cx, cy) = (cell % self.cells_x, cell / self.cells_x);
+        let mut out = [0; 9];
+        for (k, slot) in out.iter_mut().enumerate() {
+            let nx = (cx + self.cells_x + (k % 3) as u32 - 1) % self.cells_x;
+            let ny = (cy + self.cells_y + (k / 3) as u32 - 1) % self.cells_y;
+            *slot = ny * self.cells_x + nx;
+        }
+        out
+    }
+}

@@ -1,0 +1,203 @@
+//! results.json (the thesis code's schema plus polyrsa's extra keys, DESIGN.md "Contracts") and
+//! packing.csv. Files are written to a temporary name and renamed, so a crash never leaves a
+//! truncated file behind.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::Figure;
+use crate::engine::{Config, IterationRecord, Outcome, StopReason};
+use crate::error::{Error, Result};
+use crate::shape::Disk;
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ResultsFile {
+    pub runs: Vec<RunRecord>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub configuration: Configuration,
+    pub iterations: Vec<IterationRecord>,
+    pub summary: Summary,
+}
+
+/// The thesis keys first (spelling included), then polyrsa's, which the thesis's own files lack.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Configuration {
+    pub fig_radiuses: Vec<f64>,
+    pub fig_positions: Vec<[f64; 2]>,
+    pub cell_num_world_size: [u32; 2],
+    pub cell_size: f64,
+    pub added_fig_num: u32,
+    pub voxel_removal_treshold: f64,
+    pub voxel_num_treshold: f64,
+    pub fig_area: f64,
+    pub fig_radius: f64,
+    pub version: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub backend: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pipeline: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_range: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    pub voxel_fraction: f64,
+    pub fig_num: u64,
+    pub density: f64,
+    pub total_time: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saturated: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<u64>,
+    /// dimensionless time at the end
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<StopReason>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<bool>,
+    /// iterations whose split the voxel cap refused (the thesis silently warped these)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub splits_refused: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remaining_voxels: Option<u64>,
+}
+
+impl RunRecord {
+    pub fn new(config: &Config, outcome: &Outcome) -> RunRecord {
+        let disks = config.shape.disks();
+        let p = &outcome.params;
+        let density = outcome.figures.len() as f64 * config.shape.area() / config.world_area();
+        RunRecord {
+            configuration: Configuration {
+                fig_radiuses: disks.iter().map(|d| d.r).collect(),
+                fig_positions: disks.iter().map(|d| [d.x, d.y]).collect(),
+                cell_num_world_size: [config.cells_x, config.cells_y],
+                cell_size: p.cell_size,
+                added_fig_num: config.added,
+                voxel_removal_treshold: config.threshold,
+                voxel_num_treshold: config.voxel_cap as f64,
+                fig_area: config.shape.area(),
+                fig_radius: config.shape.enclosing_radius(),
+                version: format!("polyrsa {}", env!("CARGO_PKG_VERSION")),
+                seed: Some(config.seed),
+                backend: Some(outcome.backend.to_string()),
+                device: Some(outcome.device.clone()),
+                pipeline: Some("thesis".to_string()),
+                angle_range: Some(p.angle_range),
+            },
+            iterations: outcome.iterations.clone(),
+            summary: Summary {
+                voxel_fraction: p.voxel_side / p.cell_size,
+                fig_num: outcome.figures.len() as u64,
+                density,
+                total_time: outcome.total_seconds,
+                saturated: Some(outcome.saturated()),
+                iterations: Some(outcome.iterations.len() as u64),
+                time: Some(outcome.iterations.last().map_or(0.0, |r| r.data.time)),
+                stop: Some(outcome.stop),
+                interrupted: Some(outcome.stop == StopReason::Interrupted),
+                splits_refused: Some(outcome.splits_refused),
+                remaining_voxels: Some(outcome.remaining_voxels.len() as u64),
+            },
+        }
+    }
+}
+
+impl Configuration {
+    /// The disks of the (centred) shape this run used.
+    pub fn disks(&self) -> Vec<Disk> {
+        self.fig_radiuses
+            .iter()
+            .zip(&self.fig_positions)
+            .map(|(&r, &[x, y])| Disk { x, y, r })
+            .collect()
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut temporary = path.as_os_str().to_owned();
+    temporary.push(".tmp");
+    let temporary = PathBuf::from(temporary);
+    std::fs::write(&temporary, bytes)
+        .and_then(|()| std::fs::rename(&temporary, path))
+        .map_err(|e| Error::Runtime(format!("could not write {}: {e}", path.display())))
+}
+
+pub fn write_results(path: &Path, results: &ResultsFile) -> Result<()> {
+    let text = serde_json::to_string_pretty(results).map_err(|e| Error::Runtime(e.to_string()))?;
+    write_atomic(path, text.as_bytes())
+}
+
+pub fn read_results(path: &Path) -> Result<ResultsFile> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
+    serde_json::from_str(&text)
+        .map_err(|e| Error::Input(format!("{}: line {}: {e}", path.display(), e.line())))
+}
+
+/// packing.csv: `x,y,angle,time`, one placed figure per row in placement order, world
+/// coordinates, angle in radians, dimensionless time of placement. Numbers are written in the
+/// shortest form that reads back to the same bits.
+pub fn write_packing(path: &Path, figures: &[Figure], times: &[f64]) -> Result<()> {
+    let mut text = String::with_capacity(figures.len() * 72 + 20);
+    text.push_str("x,y,angle,time\n");
+    for (f, t) in figures.iter().zip(times) {
+        text.push_str(&format!("{},{},{},{}\n", f.x, f.y, f.angle, t));
+    }
+    write_atomic(path, text.as_bytes())
+}
+
+/// Reads the figures of a packing.csv (the time column is optional).
+pub fn read_packing(path: &Path) -> Result<Vec<Figure>> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
+    let mut figures = Vec::new();
+    for (number, line) in text.lines().enumerate().skip(1) {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').collect();
+        let value = |k: usize| -> Result<f64> {
+            fields
+                .get(k)
+                .and_then(|s| s.trim().parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    Error::Input(format!(
+                        "{}: line {}: expected x,y,angle numbers, found {line:?}",
+                        path.display(),
+                        number + 1
+                    ))
+                })
+        };
+        figures.push(Figure {
+            x: value(0)?,
+            y: value(1)?,
+            angle: value(2)?,
+        });
+    }
+    Ok(figures)
+}
+
+/// The packing file of run `index` in a folder: packing.csv for a single run, else packing_SEED.csv.
+pub fn packing_path(dir: &Path, runs: &[RunRecord], index: usize) -> PathBuf {
+    if runs.len() == 1 {
+        dir.join("packing.csv")
+    } else {
+        dir.join(format!(
+            "packing_{}.csv",
+            runs[index].configuration.seed.unwrap_or(index as u64)
+        ))
+    }
+}

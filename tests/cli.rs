@@ -1,0 +1,216 @@
+//! The command line end to end: files written, their schema, determinism, `check`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn polyrsa(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+        .args(args)
+        .output()
+        .expect("polyrsa runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("polyrsa-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn run_into(dir: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let output = polyrsa(&args);
+    assert!(
+        output.status.success(),
+        "polyrsa {args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+#[test]
+fn results_json_has_the_thesis_schema_with_the_right_types() {
+    let dir = scratch("schema");
+    run_into(&dir, &["--world", "12", "--added", "512"]);
+    let text = std::fs::read_to_string(dir.join("results.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let run = &json["runs"][0];
+    let c = &run["configuration"];
+    for key in ["fig_radiuses", "fig_positions", "cell_num_world_size"] {
+        assert!(c[key].is_array(), "configuration.{key}");
+    }
+    assert!(c["fig_positions"][0]
+        .as_array()
+        .is_some_and(|p| p.len() == 2 && p[0].is_f64()));
+    assert_eq!(c["cell_num_world_size"], serde_json::json!([12, 12]));
+    for key in [
+        "cell_size",
+        "voxel_removal_treshold",
+        "voxel_num_treshold",
+        "fig_area",
+        "fig_radius",
+        "angle_range",
+    ] {
+        assert!(c[key].is_number(), "configuration.{key}");
+    }
+    assert_eq!(c["added_fig_num"], 512);
+    for key in ["version", "backend", "device", "pipeline"] {
+        assert!(c[key].is_string(), "configuration.{key}");
+    }
+    assert_eq!(c["seed"], 0);
+    let iterations = run["iterations"].as_array().unwrap();
+    assert!(!iterations.is_empty());
+    for it in iterations {
+        for key in [
+            "generation",
+            "reject_vs_existing",
+            "reject_vs_new",
+            "split_voxels",
+            "reject_voxels",
+            "iteration",
+        ] {
+            assert!(
+                it["timers"][key].as_f64().is_some_and(|t| t >= 0.0),
+                "timers.{key}"
+            );
+        }
+        for key in ["voxel_num", "fig_num", "added"] {
+            assert!(it["data"][key].is_u64(), "data.{key}");
+        }
+        for key in ["voxel_fraction", "density", "time"] {
+            assert!(it["data"][key].is_number(), "data.{key}");
+        }
+    }
+    let s = &run["summary"];
+    for key in ["voxel_fraction", "density", "total_time", "time"] {
+        assert!(s[key].is_number(), "summary.{key}");
+    }
+    assert!(s["fig_num"].is_u64() && s["iterations"].is_u64());
+    assert_eq!(s["saturated"], true);
+    let rows = std::fs::read_to_string(dir.join("packing.csv")).unwrap();
+    assert!(rows.starts_with("x,y,angle,time\n"));
+    assert_eq!(
+        rows.lines().count() as u64 - 1,
+        s["fig_num"].as_u64().unwrap()
+    );
+}
+
+#[test]
+fn the_same_seed_writes_an_identical_packing_csv() {
+    let (a, b, c) = (scratch("seed-a"), scratch("seed-b"), scratch("seed-c"));
+    run_into(&a, &["--world", "15", "--seed", "5"]);
+    run_into(&b, &["--world", "15", "--seed", "5"]);
+    run_into(&c, &["--world", "15", "--seed", "6"]);
+    let read = |d: &Path| std::fs::read(d.join("packing.csv")).unwrap();
+    assert_eq!(read(&a), read(&b));
+    assert_ne!(read(&a), read(&c));
+}
+
+#[test]
+fn collectors_write_one_packing_per_seed_and_report_the_mean() {
+    let dir = scratch("collectors");
+    let output = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--shape",
+        "disk",
+        "--world",
+        "10",
+        "--collectors",
+        "3",
+        "--seed",
+        "7",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(output.status.success());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("+-") && stdout.contains("3 packings"),
+        "{stdout}"
+    );
+    for seed in 7..10 {
+        assert!(dir.join(format!("packing_{seed}.csv")).exists());
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let seeds: Vec<u64> = json["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["configuration"]["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds, vec![7, 8, 9]);
+    let check = polyrsa(&["check", dir.to_str().unwrap(), "--probes", "20000"]);
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
+}
+
+#[test]
+fn check_passes_a_real_packing_and_catches_a_planted_overlap() {
+    let dir = scratch("check");
+    run_into(&dir, &["--world", "15", "--shape", "dimer_x09"]);
+    let ok = polyrsa(&["check", dir.to_str().unwrap(), "--probes", "50000"]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stdout)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("0 overlapping pairs"));
+    // duplicate the first shape slightly displaced: an overlap, and a count that no longer matches
+    let path = dir.join("packing.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let first: Vec<f64> = text
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let planted = format!("{text}{},{},{},0\n", first[0] + 0.01, first[1], first[2]);
+    std::fs::write(&path, planted).unwrap();
+    let bad = polyrsa(&["check", dir.to_str().unwrap(), "--probes", "1000"]);
+    assert_eq!(bad.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&bad.stdout);
+    assert!(
+        !stdout.contains(" 0 overlapping pairs")
+            && stdout.contains("counts DIFFER")
+            && stdout.contains("FAILED"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn bad_input_exits_2_and_names_the_flag() {
+    let dir = scratch("bad");
+    let out = dir.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["run", "--world", "2", "--out", out], "--world"),
+        (vec!["run", "--world", "ten", "--out", out], "--world"),
+        (vec!["run", "--threshold", "2", "--out", out], "--threshold"),
+        (vec!["run", "--added", "0", "--out", out], "--added"),
+        (vec!["run", "--shape", "nonsense", "--out", out], "nonsense"),
+        (
+            vec!["run", "--collectors", "0", "--out", out],
+            "--collectors",
+        ),
+        (vec!["check", "/nonexistent/polyrsa"], "results.json"),
+    ] {
+        let output = polyrsa(&args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}

@@ -1,0 +1,68 @@
+//! Helpers shared by the integration tests: an independent brute-force geometry (the standard
+//! library's sin/cos, every pair, no grid) and a quick way to run a packing.
+#![allow(dead_code)]
+
+use polyrsa::backend::cpu::CpuBackend;
+use polyrsa::engine::{self, Config, Outcome};
+use polyrsa::{Figure, Shape};
+
+pub fn config(shape: &str, cells: u32, seed: u64) -> Config {
+    Config {
+        shape: Shape::builtin(shape).expect("builtin shape"),
+        cells_x: cells,
+        cells_y: cells,
+        seed,
+        ..Config::default()
+    }
+}
+
+pub fn pack(config: &Config) -> Outcome {
+    engine::run(config, &mut CpuBackend::new(), None, &mut |_| {}).expect("run")
+}
+
+/// Disk centres and radii of a figure, computed here and not by the kernels.
+pub fn disks_of(shape: &Shape, f: &Figure) -> Vec<(f64, f64, f64)> {
+    let (s, c) = f.angle.sin_cos();
+    shape
+        .disks()
+        .iter()
+        .map(|d| (f.x + d.x * c - d.y * s, f.y + d.x * s + d.y * c, d.r))
+        .collect()
+}
+
+fn minimum_image(d: f64, length: f64) -> f64 {
+    d - length * (d / length).round()
+}
+
+/// Largest relative overlap 1 - distance/(r1 + r2) over the disk pairs of two figures in a
+/// periodic world (every disk pair, every figure: no shortcut that could hide a bug).
+pub fn overlap_depth(shape: &Shape, world: (f64, f64), a: &Figure, b: &Figure) -> f64 {
+    let da = disks_of(shape, a);
+    let db = disks_of(shape, b);
+    let mut depth = f64::NEG_INFINITY;
+    for &(ax, ay, ar) in &da {
+        for &(bx, by, br) in &db {
+            let dx = minimum_image(bx - ax, world.0);
+            let dy = minimum_image(by - ay, world.1);
+            depth = depth.max(1.0 - (dx * dx + dy * dy).sqrt() / (ar + br));
+        }
+    }
+    depth
+}
+
+/// Every overlapping pair, by brute force over all pairs.
+pub fn brute_force_overlaps(
+    shape: &Shape,
+    world: (f64, f64),
+    figures: &[Figure],
+) -> Vec<(usize, usize)> {
+    let mut pairs = Vec::new();
+    for i in 0..figures.len() {
+        for j in i + 1..figures.len() {
+            if overlap_depth(shape, world, &figures[i], &figures[j]) > 1e-12 {
+                pairs.push((i, j));
+            }
+        }
+    }
+    pairs
+}

@@ -1,0 +1,349 @@
+//! The engine on the CPU emulation: overlap-free, saturated, deterministic, physically right.
+
+mod common;
+
+use common::{brute_force_overlaps, config, overlap_depth, pack};
+use polyrsa::backend::cpu::{self, CpuBackend};
+use polyrsa::check::Verifier;
+use polyrsa::engine::{self, Config, StopReason};
+use polyrsa::{Figure, Shape, Voxel};
+use rand::{Rng, SeedableRng};
+
+fn world(outcome: &polyrsa::Outcome) -> (f64, f64) {
+    (outcome.params.world_x, outcome.params.world_y)
+}
+
+#[test]
+fn packings_have_no_overlap_by_brute_force() {
+    let mut checked = 0;
+    for (shape, cells) in [
+        ("dimer_x05", 14),
+        ("dimer_x09", 14),
+        ("dimer_x01", 12),
+        ("disk", 16),
+        ("fibrinogen", 6),
+    ] {
+        for seed in [1, 2] {
+            let mut c = config(shape, cells, seed);
+            c.added = 512;
+            let outcome = pack(&c);
+            assert!(outcome.saturated(), "{shape} seed {seed} did not saturate");
+            assert!(
+                outcome.figures.len() > 20,
+                "{shape}: only {} figures",
+                outcome.figures.len()
+            );
+            let overlaps = brute_force_overlaps(&c.shape, world(&outcome), &outcome.figures);
+            assert!(
+                overlaps.is_empty(),
+                "{shape} seed {seed}: overlapping pairs {overlaps:?}"
+            );
+            checked += outcome.figures.len();
+        }
+    }
+    assert!(checked > 1000);
+}
+
+#[test]
+fn saturated_packings_pass_the_probe() {
+    for (shape, cells) in [
+        ("dimer_x05", 20),
+        ("disk", 20),
+        ("dimer_x09", 16),
+        ("config3", 10),
+    ] {
+        let c = config(shape, cells, 7);
+        let outcome = pack(&c);
+        assert_eq!(outcome.stop, StopReason::Saturated);
+        assert!(outcome.remaining_voxels.is_empty());
+        let verifier = Verifier::new(
+            c.shape.disks(),
+            [outcome.params.world_x, outcome.params.world_y],
+            &outcome.figures,
+        );
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let free = (0..200_000)
+            .filter(|_| {
+                verifier.fits(&Figure {
+                    x: rng.random::<f64>() * outcome.params.world_x,
+                    y: rng.random::<f64>() * outcome.params.world_y,
+                    angle: rng.random::<f64>() * std::f64::consts::TAU,
+                })
+            })
+            .count();
+        assert_eq!(
+            free, 0,
+            "{shape}: {free} probe insertions fit in a packing reported saturated"
+        );
+    }
+}
+
+#[test]
+fn the_probe_finds_space_in_an_unsaturated_packing() {
+    let mut c = config("dimer_x05", 20, 3);
+    c.max_iterations = Some(2);
+    let outcome = pack(&c);
+    assert_eq!(outcome.stop, StopReason::IterationLimit);
+    let verifier = Verifier::new(
+        c.shape.disks(),
+        [outcome.params.world_x, outcome.params.world_y],
+        &outcome.figures,
+    );
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let free = (0..20_000)
+        .filter(|_| {
+            verifier.fits(&Figure {
+                x: rng.random::<f64>() * outcome.params.world_x,
+                y: rng.random::<f64>() * outcome.params.world_y,
+                angle: rng.random::<f64>() * std::f64::consts::TAU,
+            })
+        })
+        .count();
+    assert!(free > 0, "a two-iteration packing must still have room");
+}
+
+/// Stage E's test is sound: whenever it declares a voxel blocked by a figure, every (x, y,
+/// angle) inside the voxel overlaps that figure.
+#[test]
+fn blocked_voxels_are_blocked_everywhere_inside() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2024);
+    let mut blocked_cases = 0;
+    let mut open_cases = 0;
+    for trial in 0..400 {
+        let shape = if trial % 4 == 0 {
+            Shape::builtin(["dimer_x05", "fibrinogen", "config5", "dimer_x09"][trial / 4 % 4])
+                .unwrap()
+        } else {
+            let n = rng.random_range(1..=5);
+            let disks = (0..n)
+                .map(|_| polyrsa::Disk {
+                    x: rng.random_range(-1.0..1.0),
+                    y: rng.random_range(-1.0..1.0),
+                    r: rng.random_range(0.2..1.0),
+                })
+                .collect();
+            Shape::new(disks).unwrap()
+        };
+        let mut c = Config {
+            shape: shape.clone(),
+            cells_x: 5,
+            cells_y: 5,
+            ..Config::default()
+        };
+        c.seed = trial as u64;
+        let mut p = c.params();
+        let cell = p.cell_size;
+        p.voxel_side = cell * rng.random_range(0.005..0.1);
+        p.voxel_angle = p.angle_range * rng.random_range(0.002..0.05);
+        let voxel = Voxel {
+            x: rng.random_range(0.0..p.world_x - p.voxel_side),
+            y: rng.random_range(0.0..p.world_y - p.voxel_side),
+            angle: rng.random_range(0.0..p.angle_range - p.voxel_angle),
+        };
+        let reach = p.enclosing_radius * 1.2;
+        let figure = Figure {
+            x: (voxel.x + rng.random_range(-reach..reach)).rem_euclid(p.world_x),
+            y: (voxel.y + rng.random_range(-reach..reach)).rem_euclid(p.world_y),
+            angle: rng.random_range(0.0..p.angle_range),
+        };
+        if !cpu::voxel_blocked_by(&p, &voxel, &figure) {
+            open_cases += 1;
+            continue;
+        }
+        blocked_cases += 1;
+        for _ in 0..2000 {
+            let inside = Figure {
+                x: voxel.x + rng.random::<f64>() * p.voxel_side,
+                y: voxel.y + rng.random::<f64>() * p.voxel_side,
+                angle: voxel.angle + rng.random::<f64>() * p.voxel_angle,
+            };
+            let depth = overlap_depth(&shape, (p.world_x, p.world_y), &inside, &figure);
+            assert!(depth > 0.0, "trial {trial}: {inside:?} in a voxel declared blocked by {figure:?} does not overlap it");
+        }
+    }
+    assert!(
+        blocked_cases > 50 && open_cases > 20,
+        "blocked {blocked_cases}, open {open_cases}: the test needs both"
+    );
+}
+
+/// Saturated RSA of disks: theta = 0.54707 (Zhang & Torquato 2013; Ciesla & Ziff 2018).
+#[test]
+fn disks_saturate_at_the_literature_density() {
+    let packings = 48;
+    let densities: Vec<f64> = (0..packings)
+        .map(|seed| {
+            let mut c = config("disk", 40, 1000 + seed);
+            c.added = 1024;
+            let outcome = pack(&c);
+            assert!(outcome.saturated());
+            assert!(
+                outcome.figures.len() >= 1000,
+                "{} disks",
+                outcome.figures.len()
+            );
+            outcome.iterations.last().unwrap().data.density
+        })
+        .collect();
+    let n = densities.len() as f64;
+    let mean = densities.iter().sum::<f64>() / n;
+    let se = (densities.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert!(
+        se <= 1e-3,
+        "standard error {se} too large for the test to mean anything"
+    );
+    assert!(
+        (mean - 0.54707).abs() <= 3.0 * se,
+        "theta = {mean} +- {se}, literature 0.54707"
+    );
+}
+
+#[test]
+fn the_same_seed_gives_the_same_packing_and_other_seeds_differ() {
+    let c = config("dimer_x05", 18, 42);
+    let a = pack(&c);
+    let b = pack(&c);
+    let bits = |o: &polyrsa::Outcome| {
+        o.figures
+            .iter()
+            .map(|f| [f.x.to_bits(), f.y.to_bits(), f.angle.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    let other = pack(&Config {
+        seed: 43,
+        ..c.clone()
+    });
+    assert_ne!(bits(&a), bits(&other));
+    // the CPU emulation's result does not depend on how many threads run it
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let one_thread = single.install(|| pack(&c));
+    assert_eq!(bits(&a), bits(&one_thread));
+}
+
+#[test]
+fn time_and_counts_are_consistent() {
+    let c = config("dimer_x09", 15, 9);
+    let outcome = pack(&c);
+    assert_eq!(outcome.times.len(), outcome.figures.len());
+    assert!(
+        outcome.times.windows(2).all(|w| w[0] < w[1]),
+        "placement times must increase"
+    );
+    let added: u64 = outcome.iterations.iter().map(|r| r.data.added).sum();
+    assert_eq!(added as usize, outcome.figures.len());
+    // in the first iteration the voxels cover the world, so time = attempts * area / world area
+    let first = &outcome.iterations[0].data;
+    let expected = c.added as f64 * c.shape.area() / c.world_area();
+    approx::assert_relative_eq!(first.time, expected, max_relative = 1e-12);
+}
+
+#[test]
+fn a_voxel_cap_refuses_splits_but_never_reports_a_false_saturation() {
+    let mut c = config("dimer_x05", 10, 4);
+    c.voxel_cap = 100 * 8;
+    c.max_iterations = Some(400);
+    let outcome = pack(&c);
+    assert!(outcome.splits_refused > 0);
+    if outcome.saturated() {
+        assert!(outcome.remaining_voxels.is_empty());
+        assert!(brute_force_overlaps(&c.shape, world(&outcome), &outcome.figures).is_empty());
+    } else {
+        assert_eq!(outcome.stop, StopReason::IterationLimit);
+    }
+}
+
+#[test]
+fn philox_matches_the_published_known_answers() {
+    // Random123 kat_vectors for philox4x32_10
+    assert_eq!(
+        cpu::philox([0; 4], [0; 2]),
+        [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
+    );
+    assert_eq!(
+        cpu::philox([u32::MAX; 4], [u32::MAX; 2]),
+        [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]
+    );
+    assert_eq!(
+        cpu::philox(
+            [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+            [0xa4093822, 0x299f31d0]
+        ),
+        [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
+    );
+}
+
+#[test]
+fn kernel_sine_and_cosine_are_accurate() {
+    let mut worst: f64 = 0.0;
+    for k in 0..200_000 {
+        let angle = -20.0 + 40.0 * k as f64 / 200_000.0;
+        let (s, c) = cpu::sincos(angle);
+        worst = worst
+            .max((s - angle.sin()).abs())
+            .max((c - angle.cos()).abs());
+    }
+    assert!(worst < 1e-15, "worst error {worst}");
+}
+
+#[test]
+fn bad_configurations_are_errors_not_panics() {
+    let base = config("dimer_x05", 10, 0);
+    let cases: Vec<(Config, &str)> = vec![
+        (
+            Config {
+                cells_x: 2,
+                ..base.clone()
+            },
+            "--world",
+        ),
+        (
+            Config {
+                cell_size: Some(0.5),
+                ..base.clone()
+            },
+            "--cell-size",
+        ),
+        (
+            Config {
+                added: 0,
+                ..base.clone()
+            },
+            "--added",
+        ),
+        (
+            Config {
+                threshold: 1.5,
+                ..base.clone()
+            },
+            "--threshold",
+        ),
+        (
+            Config {
+                threshold: f64::NAN,
+                ..base.clone()
+            },
+            "--threshold",
+        ),
+        (
+            Config {
+                voxel_cap: 10,
+                ..base.clone()
+            },
+            "--voxel-cap",
+        ),
+    ];
+    for (c, flag) in cases {
+        let error = engine::run(&c, &mut CpuBackend::new(), None, &mut |_| {})
+            .err()
+            .expect("must fail");
+        assert_eq!(error.exit_code(), 2);
+        assert!(
+            error.to_string().contains(flag),
+            "{error} should name {flag}"
+        );
+    }
+}
