@@ -178,9 +178,11 @@ pub struct IterationData {
     pub voxel_fraction: f64,
     pub fig_num: u64,
     pub density: f64,
-    /// figures placed in this iteration
+    /// figures placed in this iteration (absent from the thesis code's files)
+    #[serde(default)]
     pub added: u64,
-    /// dimensionless time at the end of the iteration
+    /// dimensionless time at the end of the iteration (absent from the thesis code's files)
+    #[serde(default)]
     pub time: f64,
 }
 

@@ -2,10 +2,12 @@
 //! design of J. Wida's thesis (docs/DESIGN.md). The CLI (src/main.rs) and the tests use this API.
 
 pub mod backend;
+pub mod bench;
 pub mod check;
 pub mod engine;
 pub mod error;
 pub mod grid;
+pub mod pictures;
 pub mod results;
 pub mod shape;
 

@@ -1,0 +1,888 @@
+//! `polyrsa draw`: a packing as the thesis drew it (figures 2.2, 3.2-3.7 and 4.6): placed
+//! figures with each disk drawn, their periodic images across the edges in a second colour, the
+//! neighbour-grid cells, the voxels as translucent squares (darker where several angle ranges
+//! share a position) and, for one iteration, its candidates and what rejected them.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::colour;
+use super::snapshot::{self, Fate, Snapshot};
+use super::{pixel_box, save_all, DrawResult, Format, Picture, Written};
+use crate::backend::{Figure, Voxel};
+use crate::error::{Error, Result};
+use crate::results::{self, ResultsFile};
+use crate::shape::Disk;
+
+#[derive(clap::Args, Clone, Debug)]
+pub struct DrawArgs {
+    /// Folder written by `polyrsa run` (results.json, packing.csv, and snapshots/ for --iteration)
+    pub dir: PathBuf,
+    /// Draw the six stages of this iteration (0-based) instead of the final packing: the
+    /// thesis's figures 3.2-3.7. Needs a run made with `--snapshots`
+    #[arg(long)]
+    pub iteration: Option<u64>,
+    /// Which packing of a `--collectors` run, by seed (default: the first)
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Draw the neighbour-grid cells
+    #[arg(long)]
+    pub cells: bool,
+    /// Draw each figure's bounding (enclosing) circle
+    #[arg(long)]
+    pub bounding_circles: bool,
+    /// Draw only this part of the world, X0,Y0,X1,Y1 in world length units (for large packings)
+    #[arg(long, value_parser = parse_window, allow_hyphen_values = true)]
+    pub window: Option<[f64; 4]>,
+    /// Width of each picture in pixels
+    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(200..=8000))]
+    pub width: u32,
+    /// Output folder (default: DIR/pictures)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// File formats to write
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Format::Png, Format::Svg])]
+    pub format: Vec<Format>,
+}
+
+fn parse_window(text: &str) -> std::result::Result<[f64; 4], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("{s:?} is not a number"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    match values[..] {
+        [x0, y0, x1, y1] if values.iter().all(|v| v.is_finite()) && x1 > x0 && y1 > y0 => {
+            Ok([x0, y0, x1, y1])
+        }
+        _ => Err(format!(
+            "{text:?}: expected X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0, e.g. 0,0,10,10"
+        )),
+    }
+}
+
+/// What one picture of a packing shows.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub title: String,
+    pub disks: Vec<Disk>,
+    pub enclosing_radius: f64,
+    pub world: [f64; 2],
+    pub cell_size: f64,
+    /// the part of the world drawn: x0, y0, x1, y1
+    pub window: [f64; 4],
+    pub show_cells: bool,
+    pub bounding_circles: bool,
+    /// figures placed before (red; their periodic images green)
+    pub placed: Vec<Figure>,
+    /// this iteration's new figures or candidates (blue, images too)
+    pub new: Vec<Figure>,
+    /// candidates rejected by stage B (grey outlines)
+    pub rejected_existing: Vec<Figure>,
+    /// candidates rejected by stage C (orange outlines)
+    pub rejected_new: Vec<Figure>,
+    pub voxels: Vec<Voxel>,
+    pub voxel_side: f64,
+    pub voxel_angle: f64,
+    pub angle_range: f64,
+    pub width: u32,
+}
+
+const LEGEND_WIDTH: u32 = 215;
+const X_LABEL_AREA: u32 = 42;
+const Y_LABEL_AREA: u32 = 52;
+const MARGIN: u32 = 8;
+/// room for the disks that spill over the plot's right edge, which is covered after drawing
+const RIGHT_MARGIN: u32 = 30;
+const TITLE_HEIGHT: u32 = 30;
+
+impl Scene {
+    fn aspect(&self) -> f64 {
+        let [x0, y0, x1, y1] = self.window;
+        (y1 - y0) / (x1 - x0)
+    }
+
+    fn height_for(&self, width: u32, legend: bool) -> u32 {
+        let chart_width = width.saturating_sub(if legend { LEGEND_WIDTH } else { 0 });
+        let plot_width = chart_width.saturating_sub(Y_LABEL_AREA + MARGIN + RIGHT_MARGIN) as f64;
+        let height =
+            TITLE_HEIGHT + X_LABEL_AREA + 2 * MARGIN + (plot_width * self.aspect()).round() as u32;
+        height.clamp(200, 8000)
+    }
+
+    /// The legend lines this scene needs; `detailed` adds the sizes (a montage's shared legend
+    /// has none).
+    fn legend(&self, detailed: bool) -> Vec<(LegendMark, String)> {
+        let mut lines = Vec::new();
+        if !self.placed.is_empty() {
+            lines.push((
+                LegendMark::Disk(colour::PLACED),
+                "placed figures".to_string(),
+            ));
+            lines.push((
+                LegendMark::Disk(colour::IMAGE),
+                "periodic images".to_string(),
+            ));
+        }
+        if !self.new.is_empty() {
+            lines.push((
+                LegendMark::Disk(colour::NEW),
+                "new figures (and images)".to_string(),
+            ));
+        }
+        if !self.rejected_existing.is_empty() {
+            lines.push((
+                LegendMark::Ring(colour::REJECTED_EXISTING),
+                "rejected vs existing (B)".to_string(),
+            ));
+        }
+        if !self.rejected_new.is_empty() {
+            lines.push((
+                LegendMark::Ring(colour::REJECTED_NEW),
+                "rejected vs new (C)".to_string(),
+            ));
+        }
+        if self.show_cells {
+            lines.push((
+                LegendMark::Square(colour::CELL, false),
+                format!("cells (side {})", short(self.cell_size)),
+            ));
+        }
+        if !self.voxels.is_empty() {
+            if detailed {
+                lines.push((
+                    LegendMark::Square(colour::VOXEL, true),
+                    format!(
+                        "{} voxels, side {}",
+                        self.voxels.len(),
+                        short(self.voxel_side)
+                    ),
+                ));
+                lines.push((
+                    LegendMark::None,
+                    format!(
+                        "  angle side {}",
+                        angle_text(self.voxel_angle, self.angle_range)
+                    ),
+                ));
+            } else {
+                lines.push((
+                    LegendMark::Square(colour::VOXEL, true),
+                    "voxels (translucent)".to_string(),
+                ));
+            }
+            lines.push((LegendMark::None, "  darker: several angles".to_string()));
+        }
+        lines
+    }
+}
+
+fn short(value: f64) -> String {
+    let text = format!("{value:.4}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// An angle as a fraction of the angle range, e.g. "2π/8".
+fn angle_text(angle: f64, range: f64) -> String {
+    let parts = (range / angle).round();
+    let turns = range / std::f64::consts::TAU;
+    let range_text = if (turns - 1.0).abs() < 1e-9 {
+        "2π".to_string()
+    } else if (turns - 0.5).abs() < 1e-9 {
+        "π".to_string()
+    } else {
+        short(range)
+    };
+    if parts <= 1.0 {
+        range_text
+    } else {
+        format!("{range_text}/{parts}")
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum LegendMark {
+    Disk(RGBColor),
+    Ring(RGBColor),
+    Square(RGBColor, bool),
+    None,
+}
+
+/// One scene alone, with its legend on the right.
+pub struct ScenePicture(pub Scene);
+
+impl Picture for ScenePicture {
+    fn size(&self) -> (u32, u32) {
+        (self.0.width, self.0.height_for(self.0.width, true))
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let legend = self.0.legend(true);
+        let (chart, side) =
+            root.split_horizontally(root.dim_in_pixel().0.saturating_sub(LEGEND_WIDTH));
+        let area = draw_scene(&self.0, &chart)?;
+        draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
+        Ok(Some(area))
+    }
+}
+
+/// Six scenes in a 3x2 grid sharing one legend: the stages of one iteration.
+pub struct Montage {
+    pub title: String,
+    pub scenes: Vec<Scene>,
+    pub width: u32,
+}
+
+impl Picture for Montage {
+    fn size(&self) -> (u32, u32) {
+        let panel_width = self.width.saturating_sub(LEGEND_WIDTH) / 3;
+        let panel_height = self
+            .scenes
+            .first()
+            .map_or(300, |s| s.height_for(panel_width, false));
+        (self.width, 40 + 2 * panel_height)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = root.titled(&self.title, ("sans-serif", 22).into_font())?;
+        let (grid, side) =
+            body.split_horizontally(body.dim_in_pixel().0.saturating_sub(LEGEND_WIDTH));
+        let mut first = None;
+        for (panel, scene) in grid.split_evenly((2, 3)).iter().zip(&self.scenes) {
+            let area = draw_scene(scene, panel)?;
+            first.get_or_insert(area);
+        }
+        let mut legend: Vec<(LegendMark, String)> = Vec::new();
+        for line in self.scenes.iter().flat_map(|s| s.legend(false)) {
+            if !legend.iter().any(|(_, text)| *text == line.1) {
+                legend.push(line);
+            }
+        }
+        // the note on dark voxels goes last
+        legend.sort_by_key(|(mark, _)| matches!(mark, LegendMark::None));
+        draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
+        Ok(first)
+    }
+}
+
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lines: &[(LegendMark, String)],
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let font = ("sans-serif", 14).into_font();
+    for (row, (mark, text)) in lines.iter().enumerate() {
+        let y = 10 + row as i32 * 22;
+        match *mark {
+            LegendMark::Disk(c) => area.draw(&Circle::new((12, y), 7, c.filled()))?,
+            LegendMark::Ring(c) => area.draw(&Circle::new((12, y), 7, c.stroke_width(2)))?,
+            LegendMark::Square(c, true) => area.draw(&Rectangle::new(
+                [(5, y - 7), (19, y + 7)],
+                c.mix(0.35).filled(),
+            ))?,
+            LegendMark::Square(c, false) => area.draw(&Rectangle::new(
+                [(5, y - 7), (19, y + 7)],
+                c.stroke_width(1),
+            ))?,
+            LegendMark::None => {}
+        }
+        area.draw(&Text::new(text.as_str(), (26, y - 8), font.clone()))?;
+    }
+    Ok(())
+}
+
+/// Draws one scene in `area` (title on top, axes in world length units, equal scales).
+/// Returns the data area in the root's pixels.
+fn draw_scene<DB: DrawingBackend>(
+    scene: &Scene,
+    area: &DrawingArea<DB, Shift>,
+) -> std::result::Result<super::PixelBox, DrawingAreaErrorKind<DB::ErrorType>> {
+    let (title_area, body) = area.split_vertically(TITLE_HEIGHT - 4);
+    let (width, height) = body.dim_in_pixel();
+    let plot_width = width
+        .saturating_sub(Y_LABEL_AREA + MARGIN + RIGHT_MARGIN)
+        .max(1) as f64;
+    let plot_height = height.saturating_sub(X_LABEL_AREA + 2 * MARGIN).max(1) as f64;
+    // equal scales on both axes: the data range follows the pixels the plot got
+    let [x0, y0, x1, _] = scene.window;
+    let scale = plot_width / (x1 - x0);
+    let y1 = y0 + plot_height / scale;
+    let mut chart = ChartBuilder::on(&body)
+        .margin(MARGIN)
+        .margin_right(RIGHT_MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    let plot = chart.plotting_area();
+    let [wx, wy] = scene.world;
+    let outside = RGBColor(235, 235, 235);
+    // the world's edge, where it ends inside the window
+    if x1 > wx {
+        plot.draw(&Rectangle::new([(wx, y0), (x1, y1)], outside.filled()))?;
+    }
+    if y1 > wy {
+        plot.draw(&Rectangle::new([(x0, wy), (x1, y1)], outside.filled()))?;
+    }
+
+    if !scene.voxels.is_empty() {
+        // voxels of different angle ranges at one position stack up: draw each position once,
+        // with the opacity of that many translucent layers
+        let side = scene.voxel_side;
+        let mut stacks: HashMap<(i64, i64), u32> = HashMap::new();
+        for v in &scene.voxels {
+            *stacks
+                .entry(((v.x / side).round() as i64, (v.y / side).round() as i64))
+                .or_default() += 1;
+        }
+        let mut stacks: Vec<_> = stacks.into_iter().collect();
+        stacks.sort_unstable();
+        for ((i, j), count) in stacks {
+            let (vx, vy) = (i as f64 * side, j as f64 * side);
+            if vx > x1 || vy > y1 || vx + side < x0 || vy + side < y0 {
+                continue;
+            }
+            let opacity = 1.0 - 0.78f64.powi(count as i32);
+            plot.draw(&Rectangle::new(
+                [(vx, vy), (vx + side, vy + side)],
+                colour::VOXEL.mix(opacity).filled(),
+            ))?;
+        }
+    }
+    if scene.show_cells {
+        let c = scene.cell_size;
+        let style = colour::CELL.stroke_width(1);
+        let first = (x0 / c).floor().max(0.0) as i64;
+        let last = (x1.min(wx) / c).ceil() as i64;
+        for k in first..=last {
+            let x = k as f64 * c;
+            plot.draw(&PathElement::new(
+                vec![(x, y0.max(0.0)), (x, y1.min(wy))],
+                style,
+            ))?;
+        }
+        let first = (y0 / c).floor().max(0.0) as i64;
+        let last = (y1.min(wy) / c).ceil() as i64;
+        for k in first..=last {
+            let y = k as f64 * c;
+            plot.draw(&PathElement::new(
+                vec![(x0.max(0.0), y), (x1.min(wx), y)],
+                style,
+            ))?;
+        }
+    }
+
+    let window = [x0, y0, x1, y1];
+    let draw_set = |figures: &[Figure],
+                    fill: Option<(RGBColor, RGBColor)>,
+                    edge: RGBColor,
+                    image: Option<(RGBColor, RGBColor)>| {
+        for f in figures {
+            for (sx, sy) in SHIFTS {
+                let (cx, cy) = (f.x + sx * wx, f.y + sy * wy);
+                let r = scene.enclosing_radius;
+                if cx + r < window[0]
+                    || cx - r > window[2]
+                    || cy + r < window[1]
+                    || cy - r > window[3]
+                {
+                    continue;
+                }
+                let is_image = sx != 0.0 || sy != 0.0;
+                let (body, rim) = match (fill, image, is_image) {
+                    (Some(_), Some(image), true) => (Some(image.0), image.1),
+                    (Some(own), _, _) => (Some(own.0), own.1),
+                    (None, _, _) => (None, edge),
+                };
+                let moved = Figure {
+                    x: cx,
+                    y: cy,
+                    angle: f.angle,
+                };
+                for (dx, dy, dr) in disk_positions(&scene.disks, &moved) {
+                    let radius = (dr * scale).round().max(1.0) as i32;
+                    match body {
+                        Some(body) => {
+                            plot.draw(&Circle::new((dx, dy), radius, body.filled()))?;
+                            if radius >= 5 {
+                                plot.draw(&Circle::new((dx, dy), radius, rim.stroke_width(1)))?;
+                            }
+                        }
+                        None => plot.draw(&Circle::new((dx, dy), radius, rim.stroke_width(1)))?,
+                    }
+                }
+                if scene.bounding_circles {
+                    let radius = (r * scale).round().max(1.0) as i32;
+                    plot.draw(&Circle::new(
+                        (cx, cy),
+                        radius,
+                        rim.mix(0.35).stroke_width(1),
+                    ))?;
+                }
+            }
+        }
+        Ok::<(), DrawingAreaErrorKind<DB::ErrorType>>(())
+    };
+    draw_set(
+        &scene.placed,
+        Some((colour::PLACED, colour::PLACED_EDGE)),
+        colour::PLACED_EDGE,
+        Some((colour::IMAGE, colour::IMAGE_EDGE)),
+    )?;
+    draw_set(
+        &scene.rejected_existing,
+        None,
+        colour::REJECTED_EXISTING,
+        None,
+    )?;
+    draw_set(&scene.rejected_new, None, colour::REJECTED_NEW, None)?;
+    draw_set(
+        &scene.new,
+        Some((colour::NEW, colour::NEW_EDGE)),
+        colour::NEW_EDGE,
+        None,
+    )?;
+    // plotters does not clip circles to the plot: cover what spilled over, then draw the axes
+    let inside = pixel_box(plot);
+    let (outer_x, outer_y) = body.get_pixel_range();
+    let (ox, oy) = (outer_x.start, outer_y.start);
+    let (w, h) = (outer_x.end - ox, outer_y.end - oy);
+    let (l, t, r, b) = (
+        inside.left - ox,
+        inside.top - oy,
+        inside.right - ox,
+        inside.bottom - oy,
+    );
+    for rect in [
+        [(0, 0), (w, t)],
+        [(0, b), (w, h)],
+        [(0, 0), (l, h)],
+        [(r, 0), (w, h)],
+    ] {
+        body.draw(&Rectangle::new(rect, WHITE.filled()))?;
+    }
+    title_area.fill(&WHITE)?;
+    let (title_width, _) = title_area.dim_in_pixel();
+    let title_style = ("sans-serif", 15)
+        .into_font()
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    title_area.draw(&Text::new(
+        scene.title.as_str(),
+        (title_width as i32 / 2, (TITLE_HEIGHT as i32 - 4) / 2),
+        title_style,
+    ))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x (length units)")
+        .y_desc("y (length units)")
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 13))
+        .x_labels(6)
+        .y_labels(6)
+        .draw()?;
+    Ok(inside)
+}
+
+const SHIFTS: [(f64, f64); 9] = [
+    (0.0, 0.0),
+    (-1.0, -1.0),
+    (-1.0, 0.0),
+    (-1.0, 1.0),
+    (0.0, -1.0),
+    (0.0, 1.0),
+    (1.0, -1.0),
+    (1.0, 0.0),
+    (1.0, 1.0),
+];
+
+/// World positions and radii of a figure's disks.
+pub fn disk_positions(disks: &[Disk], f: &Figure) -> Vec<(f64, f64, f64)> {
+    let (s, c) = f.angle.sin_cos();
+    disks
+        .iter()
+        .map(|d| (f.x + d.x * c - d.y * s, f.y + d.x * s + d.y * c, d.r))
+        .collect()
+}
+
+/// A packing folder's results, the chosen run's index and its configuration's geometry.
+struct Packing {
+    results: ResultsFile,
+    index: usize,
+    results_path: PathBuf,
+}
+
+impl Packing {
+    fn open(dir: &Path, seed: Option<u64>) -> Result<Packing> {
+        if !dir.is_dir() {
+            return Err(Error::Input(format!(
+                "{}: not a folder written by `polyrsa run`",
+                dir.display()
+            )));
+        }
+        let results_path = dir.join("results.json");
+        let results = results::read_results(&results_path)?;
+        if results.runs.is_empty() {
+            return Err(Error::Input(format!(
+                "{}: holds no runs",
+                results_path.display()
+            )));
+        }
+        let index = match seed {
+            None => 0,
+            Some(seed) => results
+                .runs
+                .iter()
+                .position(|r| r.configuration.seed == Some(seed))
+                .ok_or_else(|| {
+                    Error::Input(format!(
+                        "--seed {seed}: {} holds no run with that seed",
+                        results_path.display()
+                    ))
+                })?,
+        };
+        let run = &results.runs[index];
+        let c = &run.configuration;
+        if c.fig_radiuses.is_empty() || c.fig_radiuses.len() != c.fig_positions.len() {
+            return Err(Error::Input(format!(
+                "{}: the configuration's disks are malformed",
+                results_path.display()
+            )));
+        }
+        if c.cell_size.is_nan() || c.cell_size <= 0.0 || c.cell_num_world_size.contains(&0) {
+            return Err(Error::Input(format!(
+                "{}: the world size or cell size is not positive",
+                results_path.display()
+            )));
+        }
+        Ok(Packing {
+            results,
+            index,
+            results_path,
+        })
+    }
+
+    fn snapshot_dir(&self, dir: &Path) -> PathBuf {
+        let seed = self.results.runs[self.index].configuration.seed;
+        if self.results.runs.len() > 1 {
+            snapshot::snapshot_dir(dir, Some(seed.unwrap_or(self.index as u64)))
+        } else {
+            snapshot::snapshot_dir(dir, None)
+        }
+    }
+
+    fn base_scene(&self, args: &DrawArgs) -> Scene {
+        let c = &self.results.runs[self.index].configuration;
+        let world = [
+            c.cell_num_world_size[0] as f64 * c.cell_size,
+            c.cell_num_world_size[1] as f64 * c.cell_size,
+        ];
+        let disks = c.disks();
+        let enclosing_radius = disks
+            .iter()
+            .map(|d| d.x.hypot(d.y) + d.r)
+            .fold(0.0, f64::max);
+        Scene {
+            title: String::new(),
+            disks,
+            enclosing_radius,
+            world,
+            cell_size: c.cell_size,
+            window: args.window.unwrap_or([0.0, 0.0, world[0], world[1]]),
+            show_cells: args.cells,
+            bounding_circles: args.bounding_circles,
+            placed: Vec::new(),
+            new: Vec::new(),
+            rejected_existing: Vec::new(),
+            rejected_new: Vec::new(),
+            voxels: Vec::new(),
+            voxel_side: c.cell_size,
+            voxel_angle: c.angle_range.unwrap_or(std::f64::consts::TAU),
+            angle_range: c.angle_range.unwrap_or(std::f64::consts::TAU),
+            width: args.width,
+        }
+    }
+}
+
+/// `polyrsa draw`: writes the pictures and returns them.
+pub fn draw(args: &DrawArgs) -> Result<Vec<Written>> {
+    if args.format.is_empty() {
+        return Err(Error::Input(
+            "--format: name at least one of png, svg".into(),
+        ));
+    }
+    let packing = Packing::open(&args.dir, args.seed)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.dir.join("pictures"));
+    super::prepare_dir(&out)?;
+    match args.iteration {
+        None => draw_final(&packing, args, &out),
+        Some(iteration) => draw_iteration(&packing, args, &out, iteration),
+    }
+}
+
+fn draw_final(packing: &Packing, args: &DrawArgs, out: &Path) -> Result<Vec<Written>> {
+    let run = &packing.results.runs[packing.index];
+    let figures = results::read_packing(&results::packing_path(
+        &args.dir,
+        &packing.results.runs,
+        packing.index,
+    ))?;
+    let mut scene = packing.base_scene(args);
+    let [cx, cy] = run.configuration.cell_num_world_size;
+    let s = &run.summary;
+    let state = match s.saturated {
+        Some(true) => "saturated",
+        Some(false) => "not saturated",
+        None => "",
+    };
+    scene.title = format!(
+        "{cx}x{cy} cells: {} figures, density θ = {:.4}, {state}",
+        figures.len(),
+        s.density
+    );
+    // voxels left (a packing stopped before saturation): the last snapshot has them
+    let iterations = s.iterations.unwrap_or(run.iterations.len() as u64);
+    if iterations > 0 {
+        let last = snapshot::snapshot_path(&packing.snapshot_dir(&args.dir), iterations - 1);
+        if last.is_file() {
+            let snap = snapshot::read_snapshot(&last)?;
+            scene.voxels = snap.voxel_positions();
+            scene.voxel_side = snap.voxel_side;
+            scene.voxel_angle = snap.voxel_angle;
+        }
+    }
+    scene.placed = figures;
+    let stem = out.join(
+        match run
+            .configuration
+            .seed
+            .filter(|_| packing.results.runs.len() > 1)
+        {
+            Some(seed) => format!("packing_{seed}"),
+            None => "packing".to_string(),
+        },
+    );
+    save_all(&ScenePicture(scene), &stem, &args.format)
+}
+
+/// The snapshots 0..=iteration of a packing, read in order.
+fn read_snapshots(dir: &Path, iteration: u64, results_path: &Path) -> Result<Vec<Snapshot>> {
+    let mut snapshots = Vec::new();
+    for i in 0..=iteration {
+        let path = snapshot::snapshot_path(dir, i);
+        if !path.is_file() {
+            return Err(Error::Input(format!(
+                "--iteration {iteration}: {} is missing (the run of {} has {} snapshots; make them with `polyrsa run --snapshots`)",
+                path.display(),
+                results_path.display(),
+                i
+            )));
+        }
+        snapshots.push(snapshot::read_snapshot(&path)?);
+    }
+    Ok(snapshots)
+}
+
+/// Splits each voxel into eight (stage D): halved position and angle sides.
+fn split(voxels: &[Voxel], side: f64, angle: f64) -> Vec<Voxel> {
+    let (h, a) = (side / 2.0, angle / 2.0);
+    let mut out = Vec::with_capacity(voxels.len() * 8);
+    for v in voxels {
+        for k in 0..8 {
+            out.push(Voxel {
+                x: v.x + if k & 1 != 0 { h } else { 0.0 },
+                y: v.y + if k & 2 != 0 { h } else { 0.0 },
+                angle: v.angle + if k & 4 != 0 { a } else { 0.0 },
+            });
+        }
+    }
+    out
+}
+
+fn draw_iteration(
+    packing: &Packing,
+    args: &DrawArgs,
+    out: &Path,
+    iteration: u64,
+) -> Result<Vec<Written>> {
+    let snapshots = read_snapshots(
+        &packing.snapshot_dir(&args.dir),
+        iteration,
+        &packing.results_path,
+    )?;
+    let (now, before) = snapshots
+        .split_last()
+        .expect("at least one snapshot was read");
+    let base = packing.base_scene(args);
+    let placed: Vec<Figure> = before.iter().flat_map(|s| s.placed()).collect();
+    let (voxels_before, side_before, angle_before) = match before.last() {
+        Some(previous) => (
+            previous.voxel_positions(),
+            previous.voxel_side,
+            previous.voxel_angle,
+        ),
+        None => {
+            let [cx, cy] = now.cells;
+            let c = now.cell_size;
+            let voxels = (0..cy)
+                .flat_map(|y| {
+                    (0..cx).map(move |x| Voxel {
+                        x: x as f64 * c,
+                        y: y as f64 * c,
+                        angle: 0.0,
+                    })
+                })
+                .collect();
+            (voxels, c, now.angle_range)
+        }
+    };
+    let candidates: Vec<(Figure, Fate)> = now.candidate_figures().collect();
+    let of = |keep: &dyn Fn(Fate) -> bool| -> Vec<Figure> {
+        candidates
+            .iter()
+            .filter(|(f, fate)| keep(*fate) && f.x >= 0.0)
+            .map(|(f, _)| *f)
+            .collect()
+    };
+    let survivors = of(&|fate| fate != Fate::RejectedExisting);
+    let new = of(&|fate| fate == Fate::Placed);
+    let (after_split, side_split, angle_split) = if now.split {
+        (
+            split(&voxels_before, side_before, angle_before),
+            side_before / 2.0,
+            angle_before / 2.0,
+        )
+    } else {
+        (voxels_before.clone(), side_before, angle_before)
+    };
+    let with = |title: String, new: Vec<Figure>, voxels: Vec<Voxel>, side: f64, angle: f64| Scene {
+        title,
+        placed: placed.clone(),
+        new,
+        voxels,
+        voxel_side: side,
+        voxel_angle: angle,
+        angle_range: now.angle_range,
+        ..base.clone()
+    };
+    let k = now.added;
+    let generated_title = if now.generated_positions {
+        format!("A: {k} candidates generated")
+    } else {
+        format!("A: {k} generated (only B's survivors known)")
+    };
+    let scenes = vec![
+        with(
+            format!("before: {} figures", placed.len()),
+            Vec::new(),
+            voxels_before.clone(),
+            side_before,
+            angle_before,
+        ),
+        with(
+            generated_title,
+            of(&|_| true),
+            voxels_before.clone(),
+            side_before,
+            angle_before,
+        ),
+        with(
+            format!("B: {} survive the existing", survivors.len()),
+            survivors,
+            voxels_before.clone(),
+            side_before,
+            angle_before,
+        ),
+        with(
+            format!("C: {} placed", new.len()),
+            new.clone(),
+            voxels_before,
+            side_before,
+            angle_before,
+        ),
+        with(
+            if now.split {
+                format!("D: split into {} voxels", after_split.len())
+            } else {
+                "D: no split".to_string()
+            },
+            new.clone(),
+            after_split,
+            side_split,
+            angle_split,
+        ),
+        with(
+            format!("E: {} voxels left", now.voxels.len()),
+            new.clone(),
+            now.voxel_positions(),
+            now.voxel_side,
+            now.voxel_angle,
+        ),
+    ];
+    let mut fates = base.clone();
+    fates.title = format!("iteration {iteration}: what became of the {k} candidates");
+    fates.placed = placed.clone();
+    fates.new = new;
+    fates.rejected_existing = of(&|fate| fate == Fate::RejectedExisting);
+    fates.rejected_new = of(&|fate| fate == Fate::RejectedNew);
+
+    let prefix = out.join(format!("iteration_{iteration:05}"));
+    let mut written = Vec::new();
+    let names = [
+        "1_before",
+        "2_generated",
+        "3_rejected_existing",
+        "4_rejected_new",
+        "5_split",
+        "6_rejected_voxels",
+    ];
+    for (scene, name) in scenes.iter().zip(names) {
+        let mut scene = scene.clone();
+        scene.title = format!("iteration {iteration}, {}", scene.title);
+        written.extend(save_all(
+            &ScenePicture(scene),
+            &suffixed(&prefix, name),
+            &args.format,
+        )?);
+    }
+    written.extend(save_all(
+        &ScenePicture(fates),
+        &suffixed(&prefix, "candidates"),
+        &args.format,
+    )?);
+    let montage = Montage {
+        title: format!("Iteration {iteration}: stages A-E (thesis figures 3.2-3.7)"),
+        scenes,
+        width: (args.width * 2).max(1000),
+    };
+    written.extend(save_all(
+        &montage,
+        &suffixed(&prefix, "stages"),
+        &args.format,
+    )?);
+    Ok(written)
+}
+
+fn suffixed(prefix: &Path, name: &str) -> PathBuf {
+    let mut path = prefix.as_os_str().to_owned();
+    path.push("_");
+    path.push(name);
+    PathBuf::from(path)
+}
+
+/// The command line's `draw`: writes the pictures and names them.
+pub fn command(args: &DrawArgs) -> Result<()> {
+    for w in draw(args)? {
+        println!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
+    }
+    Ok(())
+}
