@@ -8,6 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use polyrsa::backend::{self, BackendKind};
 use polyrsa::engine::{self, Config};
+use polyrsa::pictures::{self, snapshot};
 use polyrsa::results::{self, ResultsFile, RunRecord};
 use polyrsa::{check, Error, Result, Shape};
 
@@ -24,6 +25,14 @@ enum Command {
     Run(RunArgs),
     /// Verify a written packing: no overlaps, counts and density consistent, saturation probe
     Check(CheckArgs),
+    /// Reproduce the thesis's timing experiments on the current backend
+    Bench(BenchArgs),
+    /// Draw a packing (PNG and SVG), or with --iteration the stages of one iteration
+    Draw(polyrsa::pictures::draw::DrawArgs),
+    /// Plot a results.json: time per stage, voxels and figures per iteration; density against time
+    Plot(polyrsa::pictures::plot::PlotArgs),
+    /// Compare results.json files side by side per configuration; --plot redraws thesis figures 4.7-4.9
+    Compare(polyrsa::pictures::compare::CompareArgs),
 }
 
 #[derive(Args)]
@@ -73,6 +82,9 @@ struct RunArgs {
     /// No progress line on stderr
     #[arg(long)]
     quiet: bool,
+    /// Write every iteration's state to OUT/snapshots/ (for `polyrsa draw --iteration N`; small worlds)
+    #[arg(long)]
+    snapshots: bool,
 }
 
 #[derive(Args)]
@@ -85,6 +97,104 @@ struct CheckArgs {
     /// Seed of the probe's random trials
     #[arg(long, default_value_t = 1)]
     seed: u64,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    #[command(subcommand)]
+    experiment: BenchExperiment,
+    /// Where the kernels run
+    #[arg(long, value_enum, default_value_t = BackendKind::Auto, global = true)]
+    backend: BackendKind,
+    /// Packings per configuration (seeds 0..trials-1)
+    #[arg(long, default_value_t = 5, global = true)]
+    trials: u32,
+    /// Saturation-probe trials per packing in the in-process check
+    #[arg(long, default_value_t = 20_000, global = true)]
+    probes: u64,
+    /// Output folder (results.json, runs.csv and the thesis's CSV forms)
+    #[arg(long, global = true)]
+    out: Option<PathBuf>,
+    /// Shape (builtin name); the thesis used dimer_x05
+    #[arg(long, default_value = "dimer_x05", global = true)]
+    shape: String,
+}
+
+#[derive(Subcommand)]
+enum BenchExperiment {
+    /// Thesis Fig 4.2: world 25/50/75/100 x K 512*{1,2,4,8,16} x T {0.1,0.3,0.5,0.7,0.9}
+    Sweep {
+        #[arg(long, value_delimiter = ',', default_value = "25,50,75,100")]
+        worlds: Vec<u32>,
+        #[arg(long, value_delimiter = ',', default_value = "512,1024,2048,4096,8192")]
+        added: Vec<u32>,
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.3,0.5,0.7,0.9")]
+        thresholds: Vec<f64>,
+    },
+    /// Thesis Fig 4.7: worlds 25..250 step 25 (--max-world for more), T 0.98, K 1024*s/25, cap 5e5
+    Sizes {
+        #[arg(long, default_value_t = 250)]
+        max_world: u32,
+        #[arg(long, default_value_t = 25)]
+        step: u32,
+    },
+}
+
+fn bench_command(args: &BenchArgs) -> Result<()> {
+    let base = Config {
+        shape: Shape::builtin(&args.shape)?,
+        ..Config::default()
+    };
+    let mut backend =
+        backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
+    eprintln!("bench on {} ({})", backend.name(), backend.device());
+    let (configs, name, writer): (Vec<Config>, &str, polyrsa::bench::CsvWriter) =
+        match &args.experiment {
+            BenchExperiment::Sweep {
+                worlds,
+                added,
+                thresholds,
+            } => (
+                polyrsa::bench::sweep_configs(&base, worlds, added, thresholds),
+                "sweep",
+                polyrsa::bench::write_sweep_csvs,
+            ),
+            BenchExperiment::Sizes { max_world, step } => {
+                if *step == 0 {
+                    return Err(Error::Input("--step: must be at least 1".into()));
+                }
+                let worlds: Vec<u32> = (1..)
+                    .map(|k| k * step)
+                    .take_while(|s| s <= max_world)
+                    .collect();
+                (
+                    polyrsa::bench::sizes_configs(&base, &worlds),
+                    "sizes",
+                    polyrsa::bench::write_sizes_csvs,
+                )
+            }
+        };
+    for config in &configs {
+        config.validate()?;
+    }
+    if args.trials == 0 {
+        return Err(Error::Input("--trials: must be at least 1".into()));
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("results/bench-{name}-{}", backend.name())));
+    prepare_out(&out)?;
+    let rows = polyrsa::bench::run_series(
+        &configs,
+        args.trials,
+        args.probes,
+        backend.as_mut(),
+        &out,
+        writer,
+    )?;
+    eprintln!("wrote {}", out.display());
+    polyrsa::bench::check_all_verified(&rows)
 }
 
 fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
@@ -169,7 +279,17 @@ fn run_command(args: &RunArgs) -> Result<()> {
         } else {
             String::new()
         };
+        let mut snapshots = match args.snapshots {
+            true => Some(snapshot::SnapshotWriter::create(&snapshot::snapshot_dir(
+                &args.out,
+                (args.collectors > 1).then_some(config.seed),
+            ))?),
+            false => None,
+        };
         let outcome = engine::run(&config, backend.as_mut(), None, &mut |view| {
+            if let Some(writer) = snapshots.as_mut() {
+                writer.observe(view);
+            }
             let d = &view.record.data;
             bar.set_message(format!(
                 "{label}shapes {} voxels {} density {:.5}",
@@ -177,6 +297,9 @@ fn run_command(args: &RunArgs) -> Result<()> {
             ));
             bar.tick();
         })?;
+        if let Some(writer) = snapshots {
+            writer.finish()?;
+        }
         let record = RunRecord::new(&config, &outcome);
         let packing = if args.collectors > 1 {
             args.out.join(format!("packing_{}.csv", config.seed))
@@ -248,6 +371,10 @@ fn main() -> ExitCode {
     let outcome = match &cli.command {
         Command::Run(args) => run_command(args).map(|()| true),
         Command::Check(args) => check_command(args),
+        Command::Bench(args) => bench_command(args).map(|()| true),
+        Command::Draw(args) => pictures::draw::command(args).map(|()| true),
+        Command::Plot(args) => pictures::plot::command(args).map(|()| true),
+        Command::Compare(args) => pictures::compare::command(args).map(|()| true),
     };
     match outcome {
         Ok(true) => ExitCode::SUCCESS,

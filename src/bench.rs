@@ -1,0 +1,247 @@
+//! `polyrsa bench`: the thesis's timing experiments (chapter 4) on the current backend. Every
+//! run is verified in-process (overlap check and saturation probe, the code of `polyrsa check`)
+//! and the files are written after each run, so an interrupted bench keeps what it measured.
+
+use std::path::Path;
+
+use crate::backend::Backend;
+use crate::check::Verifier;
+use crate::engine::{self, Config};
+use crate::error::{Error, Result};
+use crate::results::{write_atomic, write_results, ResultsFile, RunRecord};
+use rand::{Rng, SeedableRng};
+
+/// Writes a bench's CSV files from the rows so far.
+pub type CsvWriter = fn(&Path, &[BenchRow]) -> Result<()>;
+
+/// One measured packing of a bench.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchRow {
+    pub world: u32,
+    pub added: u32,
+    pub threshold: f64,
+    pub trial: u32,
+    pub seconds: f64,
+    pub figures: usize,
+    pub density: f64,
+    pub iterations: usize,
+    pub saturated: bool,
+    pub verified: bool,
+    /// seconds per stage, summed over the run
+    pub stage_seconds: [f64; 5],
+}
+
+/// Overlap check and a saturation probe of `probes` trials, as `polyrsa check` does.
+fn verify(config: &Config, outcome: &engine::Outcome, probes: u64) -> bool {
+    let p = &outcome.params;
+    let verifier = Verifier::new(
+        config.shape.disks(),
+        [p.world_x, p.world_y],
+        &outcome.figures,
+    );
+    if !verifier.overlapping_pairs(1e-12).is_empty() {
+        return false;
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed ^ 0x5eed);
+    (0..probes).all(|_| {
+        !verifier.fits(&crate::Figure {
+            x: rng.random::<f64>() * p.world_x,
+            y: rng.random::<f64>() * p.world_y,
+            angle: rng.random::<f64>() * p.angle_range,
+        })
+    })
+}
+
+/// Runs `configs` in order, `trials` each, printing a table line per run and rewriting
+/// `out/results.json` and `out/<csv_name>` after each.
+pub fn run_series(
+    configs: &[Config],
+    trials: u32,
+    probes: u64,
+    backend: &mut dyn Backend,
+    out: &Path,
+    write_csvs: CsvWriter,
+) -> Result<Vec<BenchRow>> {
+    let mut rows = Vec::new();
+    let mut results = ResultsFile { runs: Vec::new() };
+    println!(
+        "{:>6} {:>6} {:>5} {:>5} {:>10} {:>8} {:>9} {:>5} {:>9}",
+        "world", "K", "T", "trial", "seconds", "shapes", "density", "iter", "verified"
+    );
+    for config in configs {
+        for trial in 0..trials {
+            let config = Config {
+                seed: config.seed + trial as u64,
+                ..config.clone()
+            };
+            let outcome = engine::run(&config, backend, None, &mut |_| {})?;
+            let verified = outcome.saturated() && verify(&config, &outcome, probes);
+            let mut stage_seconds = [0.0; 5];
+            for it in &outcome.iterations {
+                let t = &it.timers;
+                for (sum, v) in stage_seconds.iter_mut().zip([
+                    t.generation,
+                    t.reject_vs_existing,
+                    t.reject_vs_new,
+                    t.split_voxels,
+                    t.reject_voxels,
+                ]) {
+                    *sum += v;
+                }
+            }
+            let record = RunRecord::new(&config, &outcome);
+            let row = BenchRow {
+                world: config.cells_x,
+                added: config.added,
+                threshold: config.threshold,
+                trial,
+                seconds: outcome.total_seconds,
+                figures: outcome.figures.len(),
+                density: record.summary.density,
+                iterations: outcome.iterations.len(),
+                saturated: outcome.saturated(),
+                verified,
+                stage_seconds,
+            };
+            println!(
+                "{:>6} {:>6} {:>5} {:>5} {:>10.4} {:>8} {:>9.6} {:>5} {:>9}",
+                row.world,
+                row.added,
+                row.threshold,
+                trial,
+                row.seconds,
+                row.figures,
+                row.density,
+                row.iterations,
+                if verified { "ok" } else { "FAILED" }
+            );
+            results.runs.push(record);
+            rows.push(row);
+            write_results(&out.join("results.json"), &results)?;
+            write_csvs(out, &rows)?;
+        }
+    }
+    Ok(rows)
+}
+
+fn csv(path: &Path, header: &str, lines: impl Iterator<Item = String>) -> Result<()> {
+    let mut text = format!("{header}\n");
+    for line in lines {
+        text.push_str(&line);
+        text.push('\n');
+    }
+    write_atomic(path, text.as_bytes())
+}
+
+/// Per-run rows with all columns (ours) plus the thesis's own forms.
+pub fn write_runs_csv(out: &Path, rows: &[BenchRow]) -> Result<()> {
+    csv(
+        &out.join("runs.csv"),
+        "world,added,threshold,trial,seconds,shapes,density,iterations,saturated,verified,generation,reject_vs_existing,reject_vs_new,split_voxels,reject_voxels",
+        rows.iter().map(|r| {
+            let s = r.stage_seconds;
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.world, r.added, r.threshold, r.trial, r.seconds, r.figures, r.density, r.iterations, r.saturated, r.verified, s[0], s[1], s[2], s[3], s[4]
+            )
+        }),
+    )
+}
+
+/// Thesis figure 4.2's files: results_WORLD.csv with rows threshold,K,world,seconds (no header,
+/// as the thesis's own).
+pub fn write_sweep_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
+    write_runs_csv(out, rows)?;
+    let mut worlds: Vec<u32> = rows.iter().map(|r| r.world).collect();
+    worlds.dedup();
+    for world in worlds {
+        let mut text = String::new();
+        for r in rows.iter().filter(|r| r.world == world) {
+            text.push_str(&format!(
+                "{},{},{},{}\n",
+                r.threshold, r.added, r.world, r.seconds
+            ));
+        }
+        write_atomic(&out.join(format!("results_{world}.csv")), text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Thesis figure 4.7's files: results_sizes.csv (threshold,K,size,seconds) and
+/// results_sizes_avg.csv (size,mean seconds), headerless like the thesis's.
+pub fn write_sizes_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
+    write_runs_csv(out, rows)?;
+    let mut text = String::new();
+    for r in rows {
+        text.push_str(&format!(
+            "{},{},{},{}\n",
+            r.threshold, r.added, r.world, r.seconds
+        ));
+    }
+    write_atomic(&out.join("results_sizes.csv"), text.as_bytes())?;
+    let mut average = String::new();
+    let mut worlds: Vec<u32> = rows.iter().map(|r| r.world).collect();
+    worlds.dedup();
+    for world in worlds {
+        let times: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.world == world)
+            .map(|r| r.seconds)
+            .collect();
+        average.push_str(&format!(
+            "{},{}\n",
+            world,
+            times.iter().sum::<f64>() / times.len() as f64
+        ));
+    }
+    write_atomic(&out.join("results_sizes_avg.csv"), average.as_bytes())
+}
+
+/// Thesis figure 4.2: worlds x K x T.
+pub fn sweep_configs(
+    base: &Config,
+    worlds: &[u32],
+    added: &[u32],
+    thresholds: &[f64],
+) -> Vec<Config> {
+    let mut configs = Vec::new();
+    for &world in worlds {
+        for &threshold in thresholds {
+            for &k in added {
+                configs.push(Config {
+                    cells_x: world,
+                    cells_y: world,
+                    added: k,
+                    threshold,
+                    ..base.clone()
+                });
+            }
+        }
+    }
+    configs
+}
+
+/// Thesis figure 4.7: T = 0.98, K = 1024 * s / 25, voxel cap 5e5.
+pub fn sizes_configs(base: &Config, worlds: &[u32]) -> Vec<Config> {
+    worlds
+        .iter()
+        .map(|&s| Config {
+            cells_x: s,
+            cells_y: s,
+            added: 1024 * s / 25,
+            threshold: 0.98,
+            voxel_cap: 500_000,
+            ..base.clone()
+        })
+        .collect()
+}
+
+pub fn check_all_verified(rows: &[BenchRow]) -> Result<()> {
+    let failed = rows.iter().filter(|r| !r.verified).count();
+    if failed > 0 {
+        return Err(Error::Runtime(format!(
+            "{failed} bench runs ended unsaturated or failed the check"
+        )));
+    }
+    Ok(())
+}

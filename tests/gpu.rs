@@ -1,0 +1,74 @@
+//! The GPU gives the same packings as the CPU emulation, row for row (bit for bit). Runs when a
+//! CUDA device is usable and says plainly that it was skipped when not; build it with the
+//! default features and run the test binary on a GPU machine.
+
+mod common;
+
+#[cfg(feature = "cuda")]
+#[test]
+fn gpu_packings_equal_cpu_packings_row_for_row() {
+    use common::{config, pack};
+    use polyrsa::backend::cuda::CudaBackend;
+    use polyrsa::engine;
+
+    let mut gpu = match CudaBackend::new() {
+        Ok(backend) => backend,
+        Err(reason) => {
+            eprintln!(
+                "SKIPPED gpu_packings_equal_cpu_packings_row_for_row: no usable GPU: {reason}"
+            );
+            return;
+        }
+    };
+    eprintln!("GPU: {}", polyrsa::Backend::device(&gpu));
+    let mut compared = 0;
+    for (shape, cells, added) in [
+        ("dimer_x05", 40, 2048),
+        ("dimer_x09", 40, 2048),
+        ("fibrinogen", 8, 512),
+        ("disk", 50, 1024),
+    ] {
+        for seed in [1u64, 2, 3] {
+            let mut c = config(shape, cells, seed);
+            c.added = added;
+            let cpu = pack(&c);
+            let on_gpu = engine::run(&c, &mut gpu, None, &mut |_| {}).expect("GPU run");
+            assert!(cpu.saturated() && on_gpu.saturated(), "{shape} seed {seed}");
+            assert_eq!(
+                cpu.figures.len(),
+                on_gpu.figures.len(),
+                "{shape} seed {seed}: figure counts differ"
+            );
+            for (row, (a, b)) in cpu.figures.iter().zip(&on_gpu.figures).enumerate() {
+                let same = a.x.to_bits() == b.x.to_bits()
+                    && a.y.to_bits() == b.y.to_bits()
+                    && a.angle.to_bits() == b.angle.to_bits();
+                assert!(
+                    same,
+                    "{shape} seed {seed}: row {row} differs: cpu {a:?} gpu {b:?}"
+                );
+            }
+            assert_eq!(cpu.iterations.len(), on_gpu.iterations.len());
+            for (a, b) in cpu.iterations.iter().zip(&on_gpu.iterations) {
+                assert_eq!(
+                    a.data.voxel_num, b.data.voxel_num,
+                    "{shape} seed {seed}: voxel counts differ"
+                );
+            }
+            compared += cpu.figures.len();
+            eprintln!(
+                "{shape} seed {seed}: {} figures identical",
+                cpu.figures.len()
+            );
+        }
+    }
+    assert!(compared > 10_000);
+}
+
+#[cfg(not(feature = "cuda"))]
+#[test]
+fn gpu_packings_equal_cpu_packings_row_for_row() {
+    eprintln!(
+        "SKIPPED gpu_packings_equal_cpu_packings_row_for_row: built without the `cuda` feature"
+    );
+}
