@@ -53,6 +53,10 @@ typedef struct Params {
     uint32_t cells_y;
     /* capacity of one neighbour-grid cell (shapes whose centre lies in it) */
     uint32_t cell_capacity;
+    /* stage E tests voxels only against figures from this index on: a voxel that was not split
+     * has already been tested against every older figure (cell lists are in index order) */
+    uint32_t first_figure;
+    uint32_t reserved;
     real disk_x[RSA_MAX_DISKS];
     real disk_y[RSA_MAX_DISKS];
     real disk_r[RSA_MAX_DISKS];

@@ -75,22 +75,29 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const Voxel *voxel,
                                           const Figure *figures, const uint32_t *cell_counts,
                                           const uint32_t *cell_entries)
 {
+    /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
     DiskRange ranges[RSA_MAX_DISKS];
     uint32_t usable[RSA_MAX_DISKS];
-    for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, voxel, i);
-    uint32_t usable_count = rsa_usable_disks(p, ranges, usable);
-    if (usable_count == 0) return 0;
+    uint32_t usable_count = 0;
+    int ranges_ready = 0;
     uint32_t home = rsa_cell_of(p, voxel->x + 0.5 * p->voxel_side, voxel->y + 0.5 * p->voxel_side);
     for (int k = 0; k < 9; ++k) {
         uint32_t cell = rsa_neighbour_cell(p, home, k);
         uint32_t count = cell_counts[cell];
         const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
-        for (uint32_t e = 0; e < count; ++e) {
+        /* newest first, down to the first figure not yet tested against this voxel */
+        for (uint32_t e = count; e-- > 0;) {
+            if (entries[e] < p->first_figure) break;
             const Figure *figure = &figures[entries[e]];
             real fx, fy;
-            if (rsa_figure_near_voxel(p, voxel, figure, &fx, &fy) &&
-                rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure->angle))
-                return 1;
+            if (!rsa_figure_near_voxel(p, voxel, figure, &fx, &fy)) continue;
+            if (!ranges_ready) {
+                for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, voxel, i);
+                usable_count = rsa_usable_disks(p, ranges, usable);
+                ranges_ready = 1;
+            }
+            if (usable_count == 0) return 0;
+            if (rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure->angle)) return 1;
         }
     }
     return 0;

@@ -197,7 +197,7 @@ pub fn write_sizes_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
     write_atomic(&out.join("results_sizes_avg.csv"), average.as_bytes())
 }
 
-/// Thesis figure 4.2: worlds x K x T.
+/// Thesis figure 4.2: worlds x K x T, voxel cap 1e6.
 pub fn sweep_configs(
     base: &Config,
     worlds: &[u32],
@@ -213,6 +213,8 @@ pub fn sweep_configs(
                     cells_y: world,
                     added: k,
                     threshold,
+                    // the thesis's cap for these runs (4.1.2: "more than 1 million")
+                    voxel_cap: 1_000_000,
                     ..base.clone()
                 });
             }

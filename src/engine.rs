@@ -24,7 +24,7 @@ pub struct Config {
     pub added: u32,
     /// T: split the voxels when the rejected fraction of an iteration exceeds this
     pub threshold: f64,
-    /// no split may make more voxels than this
+    /// voxels are split only while there are at most this many (at most 8x as many exist)
     pub voxel_cap: u64,
     pub seed: u64,
     pub max_iterations: Option<u64>,
@@ -40,7 +40,7 @@ impl Default for Config {
             cell_size: None,
             added: 4096,
             threshold: 0.9,
-            voxel_cap: 1 << 24,
+            voxel_cap: 1 << 22,
             seed: 0,
             max_iterations: None,
             max_seconds: None,
@@ -107,12 +107,12 @@ impl Config {
                 self.threshold
             ));
         }
-        if self.voxel_cap < cells || self.voxel_cap > u32::MAX as u64 {
+        if self.voxel_cap < cells || self.voxel_cap > u32::MAX as u64 / 8 {
             return bad(format!(
                 "--voxel-cap: {} must be at least the initial voxel count {cells} (one per cell) \
-                 and at most {}",
+                 and at most {} (8x the cap must fit 32-bit voxel indices)",
                 self.voxel_cap,
-                u32::MAX
+                u32::MAX / 8
             ));
         }
         if self.shape.disks().len() > RSA_MAX_DISKS as usize {
@@ -120,6 +120,15 @@ impl Config {
                 "shape: {} disks, the kernels take at most {RSA_MAX_DISKS}",
                 self.shape.disks().len()
             ));
+        }
+        if !self.world_area().is_finite() {
+            return bad(format!(
+                "--cell-size: {c:e} makes the world area overflow; use a cell size near the \
+                 shape's enclosing diameter {diameter}"
+            ));
+        }
+        if self.max_iterations == Some(0) {
+            return bad("--max-iterations: must be at least 1".to_string());
         }
         if let Some(seconds) = self.max_seconds {
             if !(seconds.is_finite() && seconds > 0.0) {
@@ -256,51 +265,223 @@ fn initial_voxels(p: &Params) -> Vec<Voxel> {
 }
 
 /// Runs one packing to saturation or to a limit. `observe` sees every iteration as it ends.
+/// `interrupt` is polled at the top of each iteration: once set, the run ends after the
+/// iteration in progress, as [`StopReason::Interrupted`], with everything needed to resume.
 pub fn run(
     config: &Config,
     backend: &mut dyn Backend,
     interrupt: Option<&Arc<AtomicBool>>,
     observe: &mut dyn FnMut(&IterationView),
 ) -> Result<Outcome> {
-    config.validate()?;
-    let params = config.params();
-    let area = config.shape.area();
-    let world_area = config.world_area();
-    let grid = NeighbourGrid::new(params.cells_x, params.cells_y, params.cell_capacity);
-    let mut state = PackingState {
-        params,
-        figures: Vec::new(),
-        grid,
-        voxels: initial_voxels(&params),
-        candidates: Vec::new(),
-        voxel_rejected: Vec::new(),
-    };
-    backend.voxels_squashed(&state)?;
-    let mut times = Vec::new();
-    let mut iterations = Vec::new();
-    let mut time = 0.0;
-    let mut splits_refused = 0;
-    let started = Instant::now();
-    let stop = loop {
-        if state.voxels.is_empty() {
-            break StopReason::Saturated;
+    Packing::new(config, backend)?.run(backend, interrupt, observe)
+}
+
+/// Continues a packing that ended unsaturated (interrupted or at a limit), as saved in
+/// `saved`: the result is the packing an uninterrupted run of `config` would have made, figure
+/// for figure and bit for bit. `config`'s limits (max_iterations, max_seconds) apply afresh;
+/// max_iterations counts every iteration of the packing, those before the resume included.
+pub fn resume(
+    config: &Config,
+    saved: Outcome,
+    backend: &mut dyn Backend,
+    interrupt: Option<&Arc<AtomicBool>>,
+    observe: &mut dyn FnMut(&IterationView),
+) -> Result<Outcome> {
+    Packing::from_outcome(config, saved, backend)?.run(backend, interrupt, observe)
+}
+
+/// One packing in progress: the state the stages work on plus the bookkeeping of the loop.
+/// [`run`] is `Packing::new` and [`Packing::run`]; a resumed run is `Packing::from_outcome`.
+pub struct Packing {
+    config: Config,
+    state: PackingState,
+    area: f64,
+    world_area: f64,
+    times: Vec<f64>,
+    iterations: Vec<IterationRecord>,
+    /// dimensionless time at the end of the last iteration
+    time: f64,
+    splits_refused: u64,
+    /// seconds spent before a resume
+    earlier_seconds: f64,
+    started: Instant,
+}
+
+impl Packing {
+    /// Validates `config`, checks that its memory needs fit, and sets up the initial state: no
+    /// figure, one voxel per cell.
+    pub fn new(config: &Config, backend: &mut dyn Backend) -> Result<Packing> {
+        config.validate()?;
+        crate::memory::check_host(config)?;
+        let params = config.params();
+        let state = PackingState {
+            params,
+            figures: Vec::new(),
+            grid: NeighbourGrid::new(params.cells_x, params.cells_y, params.cell_capacity),
+            voxels: initial_voxels(&params),
+            candidates: Vec::new(),
+            voxel_rejected: Vec::new(),
+        };
+        backend.voxels_squashed(&state)?;
+        Ok(Packing {
+            config: config.clone(),
+            area: config.shape.area(),
+            world_area: config.world_area(),
+            state,
+            times: Vec::new(),
+            iterations: Vec::new(),
+            time: 0.0,
+            splits_refused: 0,
+            earlier_seconds: 0.0,
+            started: Instant::now(),
+        })
+    }
+
+    /// The packing `saved` ended with, ready to go on. The neighbour grid is rebuilt by
+    /// inserting the figures in index order, which is how the run built it, so every cell list
+    /// is the one the uninterrupted run has. The backend is told of the figures and voxels.
+    pub fn from_outcome(
+        config: &Config,
+        saved: Outcome,
+        backend: &mut dyn Backend,
+    ) -> Result<Packing> {
+        config.validate()?;
+        crate::memory::check_host(config)?;
+        let bad = |message: String| Err(Error::Input(format!("resume: {message}")));
+        let mut params = config.params();
+        if saved.figures.len() != saved.times.len() {
+            return bad(format!(
+                "{} figures but {} placement times",
+                saved.figures.len(),
+                saved.times.len()
+            ));
+        }
+        // the sizes can only be the initial ones halved a whole number of times
+        let halvings = saved.iterations.len() as i32;
+        let sizes_match = (0..=halvings.min(1100)).any(|k| {
+            let factor = 0.5f64.powi(k);
+            saved.params.voxel_side == params.voxel_side * factor
+                && saved.params.voxel_angle == params.voxel_angle * factor
+        });
+        if !sizes_match {
+            return bad(format!(
+                "voxel sizes {} x {} are not the initial {} x {} halved a number of times",
+                saved.params.voxel_side,
+                saved.params.voxel_angle,
+                params.voxel_side,
+                params.voxel_angle
+            ));
+        }
+        if saved.remaining_voxels.len() as u64 > config.voxel_cap.saturating_mul(8) {
+            return bad(format!(
+                "{} voxels, more than 8 x the voxel cap {} can make",
+                saved.remaining_voxels.len(),
+                config.voxel_cap
+            ));
+        }
+        let finite = |v: f64| v.is_finite() && v >= 0.0;
+        let in_world =
+            |x: f64, y: f64| finite(x) && finite(y) && x <= params.world_x && y <= params.world_y;
+        if let Some(i) = saved
+            .figures
+            .iter()
+            .position(|f| !(in_world(f.x, f.y) && f.angle.is_finite()))
+        {
+            return bad(format!("figure {} lies outside the world", i + 1));
+        }
+        if let Some(i) = saved
+            .remaining_voxels
+            .iter()
+            .position(|v| !(in_world(v.x, v.y) && finite(v.angle)))
+        {
+            return bad(format!("voxel {} lies outside the world", i + 1));
+        }
+        params.voxel_side = saved.params.voxel_side;
+        params.voxel_angle = saved.params.voxel_angle;
+        let mut grid = NeighbourGrid::new(params.cells_x, params.cells_y, params.cell_capacity);
+        for (index, f) in saved.figures.iter().enumerate() {
+            grid.insert(NeighbourGrid::cell_of(&params, f.x, f.y), index as u32)?;
+        }
+        let state = PackingState {
+            params,
+            figures: saved.figures,
+            grid,
+            voxels: saved.remaining_voxels,
+            candidates: Vec::new(),
+            voxel_rejected: Vec::new(),
+        };
+        backend.figures_added(&state, 0)?;
+        backend.voxels_squashed(&state)?;
+        Ok(Packing {
+            config: config.clone(),
+            area: config.shape.area(),
+            world_area: config.world_area(),
+            state,
+            times: saved.times,
+            time: saved.iterations.last().map_or(0.0, |r| r.data.time),
+            iterations: saved.iterations,
+            splits_refused: saved.splits_refused,
+            earlier_seconds: saved.total_seconds,
+            started: Instant::now(),
+        })
+    }
+
+    /// Iterations done so far (those before a resume included): the next one's number.
+    pub fn iteration(&self) -> u64 {
+        self.iterations.len() as u64
+    }
+
+    /// Why the loop must stop before the next iteration, if it must.
+    pub fn stop_reason(&self, interrupt: Option<&Arc<AtomicBool>>) -> Option<StopReason> {
+        if self.state.voxels.is_empty() {
+            return Some(StopReason::Saturated);
         }
         if interrupt.is_some_and(|flag| flag.load(Ordering::SeqCst)) {
-            break StopReason::Interrupted;
+            return Some(StopReason::Interrupted);
         }
-        if config
+        if self
+            .config
             .max_iterations
-            .is_some_and(|limit| iterations.len() as u64 >= limit)
+            .is_some_and(|limit| self.iteration() >= limit)
         {
-            break StopReason::IterationLimit;
+            return Some(StopReason::IterationLimit);
         }
-        if config
+        if self
+            .config
             .max_seconds
-            .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit)
+            .is_some_and(|limit| self.started.elapsed().as_secs_f64() >= limit)
         {
-            break StopReason::TimeLimit;
+            return Some(StopReason::TimeLimit);
         }
-        let iteration = iterations.len() as u64;
+        None
+    }
+
+    /// Steps until a stop reason holds, then hands the result over.
+    pub fn run(
+        mut self,
+        backend: &mut dyn Backend,
+        interrupt: Option<&Arc<AtomicBool>>,
+        observe: &mut dyn FnMut(&IterationView),
+    ) -> Result<Outcome> {
+        let stop = loop {
+            if let Some(stop) = self.stop_reason(interrupt) {
+                break stop;
+            }
+            self.step(backend, observe)?;
+        };
+        Ok(self.outcome(stop, backend))
+    }
+
+    /// One iteration of the pipeline, A to E.
+    pub fn step(
+        &mut self,
+        backend: &mut dyn Backend,
+        observe: &mut dyn FnMut(&IterationView),
+    ) -> Result<()> {
+        let config = &self.config;
+        let state = &mut self.state;
+        let (area, world_area) = (self.area, self.world_area);
+        let iteration = self.iterations.len() as u64;
         let mut timers = StageTimes::default();
         let iteration_start = Instant::now();
 
@@ -313,38 +494,44 @@ pub fn run(
         let time_step = area / voxel_measure.min(world_area);
 
         let clock = Instant::now();
-        backend.generate(&mut state, iteration, config.added as usize)?;
+        backend.generate(state, iteration, config.added as usize)?;
         timers.generation = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
-        backend.reject_against_existing(&mut state)?;
+        backend.reject_against_existing(state)?;
         timers.reject_vs_existing = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
         let first_new = state.figures.len();
-        reject_against_new(&mut state, time, time_step, &mut times)?;
-        backend.figures_added(&state, first_new)?;
+        reject_against_new(state, self.time, time_step, &mut self.times)?;
+        backend.figures_added(state, first_new)?;
         let added = (state.figures.len() - first_new) as u64;
-        time += config.added as f64 * time_step;
+        self.time += config.added as f64 * time_step;
         timers.reject_vs_new = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
+        // unsplit voxels were tested against every older figure already: E needs only the new
+        state.params.first_figure = first_new as u32;
         let rejected_fraction = (config.added as u64 - added) as f64 / config.added as f64;
         if rejected_fraction > config.threshold {
-            if state.voxels.len() as u64 * 8 <= config.voxel_cap {
-                backend.split_voxels(&mut state)?;
+            // The thesis's rule: voxels are split while their number has not passed the cap
+            // (so at most 8x the cap exist). Refusing a split that merely would pass it leaves
+            // large worlds crawling at a coarse voxel size for ever.
+            if state.voxels.len() as u64 <= config.voxel_cap {
+                backend.split_voxels(state)?;
                 state.params.voxel_side *= 0.5;
                 state.params.voxel_angle *= 0.5;
+                state.params.first_figure = 0;
             } else {
-                splits_refused += 1;
+                self.splits_refused += 1;
             }
         }
         timers.split_voxels = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
-        backend.reject_voxels(&mut state)?;
-        squash_voxels(&mut state);
-        backend.voxels_squashed(&state)?;
+        backend.reject_voxels(state)?;
+        squash_voxels(state);
+        backend.voxels_squashed(state)?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         timers.iteration = iteration_start.elapsed().as_secs_f64();
 
@@ -356,7 +543,7 @@ pub fn run(
                 fig_num: state.figures.len() as u64,
                 density: state.figures.len() as f64 * area / world_area,
                 added,
-                time,
+                time: self.time,
             },
         };
         observe(&IterationView {
@@ -368,20 +555,42 @@ pub fn run(
             candidates: &state.candidates,
             voxels: &state.voxels,
         });
-        iterations.push(record);
-    };
-    Ok(Outcome {
-        params: state.params,
-        figures: state.figures,
-        times,
-        iterations,
-        stop,
-        total_seconds: started.elapsed().as_secs_f64(),
-        splits_refused,
-        remaining_voxels: state.voxels,
-        backend: backend.name(),
-        device: backend.device(),
-    })
+        self.iterations.push(record);
+        Ok(())
+    }
+
+    /// A copy of the result so far, as a run stopping now for `stop` would report it (for a
+    /// state file written while the packing goes on).
+    pub fn outcome_so_far(&self, stop: StopReason, backend: &dyn Backend) -> Outcome {
+        Outcome {
+            params: self.state.params,
+            figures: self.state.figures.clone(),
+            times: self.times.clone(),
+            iterations: self.iterations.clone(),
+            stop,
+            total_seconds: self.earlier_seconds + self.started.elapsed().as_secs_f64(),
+            splits_refused: self.splits_refused,
+            remaining_voxels: self.state.voxels.clone(),
+            backend: backend.name(),
+            device: backend.device(),
+        }
+    }
+
+    /// The result, as a run that stopped for `stop` reports it.
+    fn outcome(self, stop: StopReason, backend: &dyn Backend) -> Outcome {
+        Outcome {
+            params: self.state.params,
+            figures: self.state.figures,
+            times: self.times,
+            iterations: self.iterations,
+            stop,
+            total_seconds: self.earlier_seconds + self.started.elapsed().as_secs_f64(),
+            splits_refused: self.splits_refused,
+            remaining_voxels: self.state.voxels,
+            backend: backend.name(),
+            device: backend.device(),
+        }
+    }
 }
 
 /// Host stage C: the survivors of B, in index order, are accepted unless they overlap a figure

@@ -7,11 +7,13 @@ pub mod check;
 pub mod engine;
 pub mod error;
 pub mod grid;
+pub mod memory;
 pub mod pictures;
 pub mod results;
 pub mod shape;
+pub mod state;
 
 pub use backend::{Backend, BackendKind, Figure, Voxel};
-pub use engine::{run, Config, Outcome, StopReason};
+pub use engine::{resume, run, Config, Outcome, StopReason};
 pub use error::{Error, Result};
 pub use shape::{Disk, Shape};

@@ -1,16 +1,19 @@
 //! The polyrsa command line (clap). All the work is in the library.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use polyrsa::backend::{self, BackendKind};
-use polyrsa::engine::{self, Config};
+use polyrsa::engine::{self, Config, StopReason};
 use polyrsa::pictures::{self, snapshot};
 use polyrsa::results::{self, ResultsFile, RunRecord};
-use polyrsa::{check, Error, Result, Shape};
+use polyrsa::{check, memory, state, Error, Result, Shape};
 
 #[derive(Parser)]
 #[command(name = "polyrsa", version, about = "Saturated random sequential adsorption (RSA) packings of polydisks", long_about = None)]
@@ -47,34 +50,35 @@ struct RunArgs {
     #[arg(long, value_name = "ATTRIBUTES", allow_hyphen_values = true)]
     polydisk: Option<String>,
     /// World size in cells: CX or CXxCY (periodic boundaries)
-    #[arg(long, default_value = "75", value_parser = parse_world)]
+    #[arg(long, allow_negative_numbers = true, default_value = "75", value_parser = parse_world)]
     world: (u32, u32),
     /// Cell side (default: the shape's enclosing diameter 2R; must be at least that)
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     cell_size: Option<f64>,
     /// K: candidate shapes generated per iteration
-    #[arg(long, default_value_t = 4096)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4096)]
     added: u32,
     /// T: split the voxels when the rejected fraction of an iteration exceeds T (0..1)
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.9)]
     threshold: f64,
-    /// Most voxels a split may create; a split over the cap is refused (and counted), never warped
-    #[arg(long, default_value_t = 1 << 24)]
+    /// Voxel cap: voxels are split only while there are at most this many (so at most 8x as
+    /// many exist); a split refused by the cap is counted in results.json, never hidden
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1 << 22)]
     voxel_cap: u64,
     /// Seed of the counter-based random stream: the same seed gives the same packing
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     seed: u64,
     /// Where the kernels run
     #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
     backend: BackendKind,
     /// Independent packings with seeds seed..seed+N-1; prints theta mean +- standard error
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     collectors: u64,
-    /// Stop a packing (not saturated) after this many iterations
-    #[arg(long)]
+    /// Stop a packing (not saturated, state saved for --resume) once it has made this many iterations
+    #[arg(long, allow_negative_numbers = true)]
     max_iterations: Option<u64>,
-    /// Stop a packing (not saturated) after this many seconds
-    #[arg(long)]
+    /// Stop a packing (not saturated, state saved for --resume) after this many seconds of this invocation
+    #[arg(long, allow_negative_numbers = true)]
     max_seconds: Option<f64>,
     /// Output folder for results.json and packing.csv (packing_SEED.csv with --collectors)
     #[arg(long, default_value = "out")]
@@ -85,6 +89,21 @@ struct RunArgs {
     /// Write every iteration's state to OUT/snapshots/ (for `polyrsa draw --iteration N`; small worlds)
     #[arg(long)]
     snapshots: bool,
+    /// Continue the interrupted (or limit-stopped) run in OUTDIR from its state files; the result
+    /// is the packing an uninterrupted run would have made. Only --backend, --max-iterations,
+    /// --max-seconds, --quiet and --log-iterations may be given with it (limits apply afresh;
+    /// --max-iterations counts the iterations before the resume too)
+    #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
+        "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
+        "voxel_cap", "seed", "collectors", "out", "snapshots",
+    ])]
+    resume: Option<PathBuf>,
+    /// One line per finished iteration on stderr instead of the progress line (for logs)
+    #[arg(long)]
+    log_iterations: bool,
+    /// Testing: act as if interrupted once this many iterations have finished in this process
+    #[arg(long, hide = true)]
+    interrupt_after_iterations: Option<u64>,
 }
 
 #[derive(Args)]
@@ -245,7 +264,25 @@ fn progress_bar(quiet: bool) -> ProgressBar {
     bar
 }
 
-fn run_command(args: &RunArgs) -> Result<()> {
+/// How `run` ended: every packing done (saturated or at a limit), or interrupted (exit 130).
+enum RunEnd {
+    Done,
+    Interrupted,
+}
+
+/// What a `run` works through: the series of packings, where it writes, and what is already
+/// there from an earlier, interrupted invocation.
+struct RunPlan {
+    base: Config,
+    series: state::Series,
+    out: PathBuf,
+    /// results.json's runs by seed (from the interrupted run being resumed)
+    records: BTreeMap<u64, RunRecord>,
+    /// unfinished packings by seed
+    saved: BTreeMap<u64, state::SavedPacking>,
+}
+
+fn fresh_plan(args: &RunArgs) -> Result<RunPlan> {
     let (cells_x, cells_y) = args.world;
     let base = Config {
         shape: shape_of(args)?,
@@ -264,71 +301,316 @@ fn run_command(args: &RunArgs) -> Result<()> {
         return Err(Error::Input("--collectors: must be at least 1".into()));
     }
     prepare_out(&args.out)?;
+    // state files of an earlier run in this folder belong to the results this run replaces
+    for stale in state::state_files(&args.out)? {
+        std::fs::remove_file(&stale)
+            .map_err(|e| Error::Input(format!("--out: cannot remove {}: {e}", stale.display())))?;
+    }
+    Ok(RunPlan {
+        base,
+        series: state::Series {
+            first_seed: args.seed,
+            collectors: args.collectors,
+        },
+        out: args.out.clone(),
+        records: BTreeMap::new(),
+        saved: BTreeMap::new(),
+    })
+}
+
+fn resume_plan(args: &RunArgs, dir: &Path) -> Result<Option<RunPlan>> {
+    if !dir.is_dir() {
+        return Err(Error::Input(format!(
+            "--resume {}: not a folder written by `polyrsa run`",
+            dir.display()
+        )));
+    }
+    let results_path = dir.join("results.json");
+    let records: BTreeMap<u64, RunRecord> = if results_path.exists() {
+        results::read_results(&results_path)?
+            .runs
+            .into_iter()
+            .enumerate()
+            .map(|(i, run)| (run.configuration.seed.unwrap_or(i as u64), run))
+            .collect()
+    } else {
+        BTreeMap::new()
+    };
+    let files = state::state_files(dir)?;
+    if files.is_empty() {
+        if !records.is_empty() && records.values().all(|r| r.summary.saturated == Some(true)) {
+            eprintln!(
+                "--resume {}: every packing there is saturated; nothing to resume",
+                dir.display()
+            );
+            return Ok(None);
+        }
+        return Err(Error::Input(format!(
+            "--resume {}: no state file (state.bin or state_SEED.bin) to resume from",
+            dir.display()
+        )));
+    }
+    let mut saved = BTreeMap::new();
+    let mut first: Option<(PathBuf, Config, state::Series)> = None;
+    for file in files {
+        let packing = state::read_state(&file)?;
+        if let Some((first_file, config, series)) = &first {
+            let same = Config {
+                seed: config.seed,
+                ..packing.config.clone()
+            };
+            if packing.series != *series || !same_config(&same, config) {
+                return Err(Error::Input(format!(
+                    "--resume {}: {} and {} belong to different runs",
+                    dir.display(),
+                    first_file.display(),
+                    file.display()
+                )));
+            }
+        } else {
+            first = Some((file.clone(), packing.config.clone(), packing.series));
+        }
+        saved.insert(packing.config.seed, packing);
+    }
+    let (_, config, series) = first.expect("at least one state file");
+    for seed in series.seeds() {
+        let packing = match series.collectors {
+            1 => dir.join("packing.csv"),
+            _ => dir.join(format!("packing_{seed}.csv")),
+        };
+        if !saved.contains_key(&seed) && !records.contains_key(&seed) && packing.exists() {
+            // without its record there is no telling whether it is finished: never overwrite it
+            return Err(Error::Input(format!(
+                "--resume {}: {} has neither a state file nor a record in results.json; move it \
+                 away (or restore results.json) and resume again",
+                dir.display(),
+                packing.display()
+            )));
+        }
+    }
+    let base = Config {
+        seed: series.first_seed,
+        max_iterations: args.max_iterations,
+        max_seconds: args.max_seconds,
+        ..config
+    };
+    base.validate()?;
+    Ok(Some(RunPlan {
+        base,
+        series,
+        out: dir.to_path_buf(),
+        records,
+        saved,
+    }))
+}
+
+fn same_config(a: &Config, b: &Config) -> bool {
+    a.shape == b.shape
+        && (a.cells_x, a.cells_y, a.added, a.voxel_cap, a.seed)
+            == (b.cells_x, b.cells_y, b.added, b.voxel_cap, b.seed)
+        && a.cell_size.map(f64::to_bits) == b.cell_size.map(f64::to_bits)
+        && a.threshold.to_bits() == b.threshold.to_bits()
+}
+
+/// SIGINT and SIGTERM set the returned flag, which the engine polls between iterations; a
+/// second signal quits at once (files already written stay as they were: writes are atomic).
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let handler_flag = flag.clone();
+    let installed = ctrlc::set_handler(move || {
+        if handler_flag.swap(true, Ordering::SeqCst) {
+            eprintln!("\npolyrsa: interrupted again: quitting without saving the current packing");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\npolyrsa: interrupted: finishing the current iteration, then saving the state \
+             (interrupt again to quit at once without saving)"
+        );
+    });
+    if let Err(e) = installed {
+        eprintln!("warning: no handler for Ctrl-C ({e}); an interrupted run cannot be resumed");
+    }
+    flag
+}
+
+fn write_results_of(plan: &RunPlan) -> Result<()> {
+    let results = ResultsFile {
+        runs: plan
+            .series
+            .seeds()
+            .filter_map(|s| plan.records.get(&s).cloned())
+            .collect(),
+    };
+    results::write_results(&plan.out.join("results.json"), &results)
+}
+
+fn run_command(args: &RunArgs) -> Result<RunEnd> {
+    let mut plan = match &args.resume {
+        Some(dir) => match resume_plan(args, dir)? {
+            Some(plan) => plan,
+            None => return Ok(RunEnd::Done),
+        },
+        None => fresh_plan(args)?,
+    };
+    if let Some(limit) = args.max_iterations {
+        if plan
+            .saved
+            .values()
+            .any(|s| s.outcome.iterations.len() as u64 >= limit)
+        {
+            eprintln!(
+                "note: --max-iterations {limit} counts the iterations made before the resume too"
+            );
+        }
+    }
+    // before any work: a packing that cannot fit in memory says so now, not hours from now
+    memory::check_host(&plan.base)?;
     let mut backend =
         backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
-    let bar = progress_bar(args.quiet);
-    let mut results = ResultsFile { runs: Vec::new() };
-    let mut densities = Vec::new();
-    for collector in 0..args.collectors {
+    let interrupt = interrupt_flag();
+    if args.interrupt_after_iterations == Some(0) {
+        interrupt.store(true, Ordering::SeqCst);
+    }
+    let bar = progress_bar(args.quiet || args.log_iterations);
+    let collectors = plan.series.collectors;
+    let seeds: Vec<u64> = plan.series.seeds().collect();
+    let mut iterations_here = 0u64;
+    let mut interrupted = false;
+    for (collector, seed) in seeds.into_iter().enumerate() {
+        let state_path = state::state_path(&plan.out, &plan.series, seed);
+        if plan
+            .records
+            .get(&seed)
+            .is_some_and(|r| r.summary.saturated == Some(true))
+        {
+            // finished earlier: its packing file is never rewritten
+            if state_path.exists() {
+                let _ = std::fs::remove_file(&state_path);
+            }
+            continue;
+        }
         let config = Config {
-            seed: args.seed.wrapping_add(collector),
-            ..base.clone()
+            seed,
+            ..plan.base.clone()
         };
-        let label = if args.collectors > 1 {
-            format!("packing {}/{} ", collector + 1, args.collectors)
+        let label = if collectors > 1 {
+            format!("packing {}/{} ", collector + 1, collectors)
         } else {
             String::new()
         };
         let mut snapshots = match args.snapshots {
             true => Some(snapshot::SnapshotWriter::create(&snapshot::snapshot_dir(
-                &args.out,
-                (args.collectors > 1).then_some(config.seed),
+                &plan.out,
+                (collectors > 1).then_some(config.seed),
             ))?),
             false => None,
         };
-        let outcome = engine::run(&config, backend.as_mut(), None, &mut |view| {
+        let packing = match plan.saved.remove(&seed) {
+            Some(saved) => engine::Packing::from_outcome(&config, saved.outcome, backend.as_mut())?,
+            None => {
+                let packing = engine::Packing::new(&config, backend.as_mut())?;
+                // so that even a crash (no chance to save) leaves a state to start again from
+                state::write_state(
+                    &state_path,
+                    &config,
+                    &plan.series,
+                    &packing.outcome_so_far(StopReason::Interrupted, backend.as_ref()),
+                )?;
+                packing
+            }
+        };
+        let resumed_at = packing.iteration();
+        if resumed_at > 0 {
+            bar.suspend(|| eprintln!("{label}seed {seed}: resuming at iteration {resumed_at}"));
+        }
+        let outcome = packing.run(backend.as_mut(), Some(&interrupt), &mut |view| {
             if let Some(writer) = snapshots.as_mut() {
                 writer.observe(view);
             }
             let d = &view.record.data;
+            if args.log_iterations && !args.quiet {
+                eprintln!(
+                    "{label}seed {seed}: iteration {} done: shapes {} voxels {} density {:.5}",
+                    view.iteration, d.fig_num, d.voxel_num, d.density
+                );
+            }
             bar.set_message(format!(
                 "{label}shapes {} voxels {} density {:.5}",
                 d.fig_num, d.voxel_num, d.density
             ));
             bar.tick();
+            iterations_here += 1;
+            if args
+                .interrupt_after_iterations
+                .is_some_and(|n| iterations_here >= n)
+            {
+                interrupt.store(true, Ordering::SeqCst);
+            }
         })?;
         if let Some(writer) = snapshots {
             writer.finish()?;
         }
         let record = RunRecord::new(&config, &outcome);
-        let packing = if args.collectors > 1 {
-            args.out.join(format!("packing_{}.csv", config.seed))
+        let packing_path = if collectors > 1 {
+            plan.out.join(format!("packing_{seed}.csv"))
         } else {
-            args.out.join("packing.csv")
+            plan.out.join("packing.csv")
         };
-        results::write_packing(&packing, &outcome.figures, &outcome.times)?;
-        densities.push(record.summary.density);
+        results::write_packing(&packing_path, &outcome.figures, &outcome.times)?;
         let s = &record.summary;
+        let status = match outcome.stop {
+            StopReason::Saturated => "saturated".to_string(),
+            stop => format!(
+                "NOT saturated ({stop:?}); state saved in {}",
+                state_path.display()
+            ),
+        };
         bar.suspend(|| {
             eprintln!(
-                "{label}seed {}: {} shapes, density {:.6}, {} iterations, {:.3} s, {}",
-                config.seed,
+                "{label}seed {seed}: {} shapes, density {:.6}, {} iterations, {:.3} s, {status}",
                 s.fig_num,
                 s.density,
                 outcome.iterations.len(),
                 s.total_time,
-                if outcome.saturated() {
-                    "saturated".to_string()
-                } else {
-                    format!("NOT saturated ({:?})", outcome.stop)
-                }
             )
         });
-        results.runs.push(record);
-        // rewritten after every packing so that an interrupted series keeps what is finished
-        results::write_results(&args.out.join("results.json"), &results)?;
+        // order matters for a crash between two writes: the state before the results that
+        // point to it, the results before the state of a finished packing goes
+        if !outcome.saturated() {
+            state::write_state(&state_path, &config, &plan.series, &outcome)?;
+        }
+        plan.records.insert(seed, record);
+        write_results_of(&plan)?;
+        if outcome.saturated() {
+            std::fs::remove_file(&state_path).map_err(|e| {
+                Error::Runtime(format!("could not remove {}: {e}", state_path.display()))
+            })?;
+        }
+        if outcome.stop == StopReason::Interrupted {
+            interrupted = true;
+            break;
+        }
     }
     bar.finish_and_clear();
+    if interrupted {
+        eprintln!(
+            "interrupted: results so far in {}; continue with: polyrsa run --resume {}",
+            plan.out.display(),
+            plan.out.display()
+        );
+        return Ok(RunEnd::Interrupted);
+    }
+    if plan
+        .records
+        .values()
+        .any(|r| r.summary.saturated != Some(true))
+    {
+        eprintln!(
+            "not every packing is saturated; continue with: polyrsa run --resume {}",
+            plan.out.display()
+        );
+    }
+    let densities: Vec<f64> = plan.records.values().map(|r| r.summary.density).collect();
     if densities.len() > 1 {
         let n = densities.len() as f64;
         let mean = densities.iter().sum::<f64>() / n;
@@ -338,10 +620,10 @@ fn run_command(args: &RunArgs) -> Result<()> {
             (variance / n).sqrt(),
             densities.len()
         );
-    } else {
-        println!("theta = {:.6}", densities[0]);
+    } else if let Some(density) = densities.first() {
+        println!("theta = {density:.6}");
     }
-    Ok(())
+    Ok(RunEnd::Done)
 }
 
 fn check_command(args: &CheckArgs) -> Result<bool> {
@@ -369,7 +651,10 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match &cli.command {
-        Command::Run(args) => run_command(args).map(|()| true),
+        Command::Run(args) => match run_command(args) {
+            Ok(RunEnd::Interrupted) => return ExitCode::from(130),
+            other => other.map(|_| true),
+        },
         Command::Check(args) => check_command(args),
         Command::Bench(args) => bench_command(args).map(|()| true),
         Command::Draw(args) => pictures::draw::command(args).map(|()| true),

@@ -2,6 +2,7 @@
 //! packing.csv. Files are written to a temporary name and renamed, so a crash never leaves a
 //! truncated file behind.
 
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -126,12 +127,31 @@ impl Configuration {
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, &mut |out| out.write_all(bytes))
+}
+
+/// Writes what `fill` produces to `path` through a temporary file in the same folder, flushed
+/// to the disk, then renamed over `path`: a crash or a full disk at any moment leaves either
+/// the old file or the new one, never a truncated one. A failed write removes the temporary.
+pub fn write_atomic_with(
+    path: &Path,
+    fill: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
     let mut temporary = path.as_os_str().to_owned();
-    temporary.push(".tmp");
+    temporary.push(format!(".tmp{}", std::process::id()));
     let temporary = PathBuf::from(temporary);
-    std::fs::write(&temporary, bytes)
-        .and_then(|()| std::fs::rename(&temporary, path))
-        .map_err(|e| Error::Runtime(format!("could not write {}: {e}", path.display())))
+    let written = (|| {
+        let file = std::fs::File::create(&temporary)?;
+        let mut out = BufWriter::with_capacity(1 << 16, file);
+        fill(&mut out)?;
+        let file = out.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&temporary, path)
+    })();
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&temporary);
+        Error::Runtime(format!("could not write {}: {e}", path.display()))
+    })
 }
 
 pub fn write_results(path: &Path, results: &ResultsFile) -> Result<()> {
@@ -150,12 +170,13 @@ pub fn read_results(path: &Path) -> Result<ResultsFile> {
 /// coordinates, angle in radians, dimensionless time of placement. Numbers are written in the
 /// shortest form that reads back to the same bits.
 pub fn write_packing(path: &Path, figures: &[Figure], times: &[f64]) -> Result<()> {
-    let mut text = String::with_capacity(figures.len() * 72 + 20);
-    text.push_str("x,y,angle,time\n");
-    for (f, t) in figures.iter().zip(times) {
-        text.push_str(&format!("{},{},{},{}\n", f.x, f.y, f.angle, t));
-    }
-    write_atomic(path, text.as_bytes())
+    write_atomic_with(path, &mut |out| {
+        out.write_all(b"x,y,angle,time\n")?;
+        for (f, t) in figures.iter().zip(times) {
+            writeln!(out, "{},{},{},{}", f.x, f.y, f.angle, t)?;
+        }
+        Ok(())
+    })
 }
 
 /// Reads the figures of a packing.csv (the time column is optional).

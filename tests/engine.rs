@@ -244,7 +244,9 @@ fn time_and_counts_are_consistent() {
 #[test]
 fn a_voxel_cap_refuses_splits_but_never_reports_a_false_saturation() {
     let mut c = config("dimer_x05", 10, 4);
-    c.voxel_cap = 100 * 8;
+    // splits are allowed while there are at most `voxel_cap` voxels: the first (100 -> 800)
+    // passes, later ones find more than 100 and are refused
+    c.voxel_cap = 100;
     c.max_iterations = Some(400);
     let outcome = pack(&c);
     assert!(outcome.splits_refused > 0);

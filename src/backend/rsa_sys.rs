@@ -43,6 +43,8 @@ pub struct Params {
     pub cells_x: u32,
     pub cells_y: u32,
     pub cell_capacity: u32,
+    pub first_figure: u32,
+    pub reserved: u32,
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
@@ -59,31 +61,34 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 2640usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 2648usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
     ["Offset of field: Params::cells_y"][::std::mem::offset_of!(Params, cells_y) - 8usize];
     ["Offset of field: Params::cell_capacity"]
         [::std::mem::offset_of!(Params, cell_capacity) - 12usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 16usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 528usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1040usize];
+    ["Offset of field: Params::first_figure"]
+        [::std::mem::offset_of!(Params, first_figure) - 16usize];
+    ["Offset of field: Params::reserved"][::std::mem::offset_of!(Params, reserved) - 20usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 24usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 536usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1048usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1552usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1560usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 2064usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 2072usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 2576usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2584usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2592usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2600usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 2584usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2592usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2600usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2608usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 2608usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2616usize];
+        [::std::mem::offset_of!(Params, angle_range) - 2616usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2624usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 2624usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2632usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 2632usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2640usize];
 };
 impl Default for Params {
     fn default() -> Self {

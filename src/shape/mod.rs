@@ -78,6 +78,32 @@ impl Shape {
     /// order is kept. Duplicate disks and disks inside other disks are kept too (they do not
     /// change the union, the area or any overlap test).
     pub fn new(disks: Vec<Disk>) -> Result<Shape, ShapeError> {
+        Shape::check_disks(&disks)?;
+
+        let (cx, cy, _) = minimal_enclosing_circle(&disks);
+        let disks: Vec<Disk> = disks
+            .iter()
+            .map(|d| Disk {
+                x: d.x - cx,
+                y: d.y - cy,
+                r: d.r,
+            })
+            .collect();
+        Shape::finish(disks)
+    }
+
+    /// The shape whose disks are exactly `disks`, taken as already centred: validated like
+    /// [`Shape::new`] but not moved. Given the disks of a shape made by `Shape::new`, it gives
+    /// that shape back bit for bit (re-centring them would not: the enclosing circle of centred
+    /// disks is found at the origin only to rounding). For state files, which must resume the
+    /// very packing they saved. Disks that are not centred still give a valid shape, whose R
+    /// is then larger than the minimal one.
+    pub fn from_centred_disks(disks: Vec<Disk>) -> Result<Shape, ShapeError> {
+        Shape::check_disks(&disks)?;
+        Shape::finish(disks)
+    }
+
+    fn check_disks(disks: &[Disk]) -> Result<(), ShapeError> {
         if disks.is_empty() {
             return Err(ShapeError::NoDisks);
         }
@@ -110,16 +136,11 @@ impl Shape {
                 });
             }
         }
+        Ok(())
+    }
 
-        let (cx, cy, _) = minimal_enclosing_circle(&disks);
-        let disks: Vec<Disk> = disks
-            .iter()
-            .map(|d| Disk {
-                x: d.x - cx,
-                y: d.y - cy,
-                r: d.r,
-            })
-            .collect();
+    /// R, area and symmetry of disks in their final (centred) coordinates.
+    fn finish(disks: Vec<Disk>) -> Result<Shape, ShapeError> {
         // Recomputed in the stored coordinates, so that "every disk lies within R of the
         // origin" holds exactly as the engine will evaluate it (the cell side relies on it).
         let enclosing_radius = disks

@@ -1,0 +1,393 @@
+//! The state file of an unfinished packing (`state.bin`, `state_SEED.bin` with --collectors):
+//! everything `polyrsa run --resume` needs to go on as if it had never stopped.
+//!
+//! The packing is a function of (seed, iteration): the random stream is Philox keyed by the seed
+//! and counted by (iteration, item). So the state is the configuration, the figures with their
+//! placement times, the voxels, the voxel sizes, the iteration records (whose number is the
+//! iteration to come and whose last `time` is the dimensionless time), splits_refused and the
+//! seconds spent. The neighbour grid is not stored: inserting the figures in index order
+//! rebuilds it exactly.
+//!
+//! Layout, little-endian:
+//! ```text
+//! "polyrsa state v1\n"            17 bytes
+//! header length                   u64
+//! header                          JSON (serde_json with float_roundtrip: f64 read back exact)
+//! figures                         figure_count x (x, y, angle) f64
+//! placement times                 figure_count x f64
+//! voxels                          voxel_count x (x, y, angle) f64
+//! checksum                        u64, FNV-1a 64 of every byte before it
+//! ```
+//! The arrays are raw f64 bits (a packing's voxels reach 10^7 and more; text would triple them).
+
+use std::io::{BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{Figure, Params, Voxel};
+use crate::engine::{Config, IterationRecord, Outcome, StopReason};
+use crate::error::{Error, Result};
+use crate::shape::{Disk, Shape};
+
+const MAGIC: &[u8; 17] = b"polyrsa state v1\n";
+const FORMAT: u32 = 1;
+
+/// The run a packing belongs to: `polyrsa run --collectors N --seed S` makes seeds S..S+N-1.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Series {
+    pub first_seed: u64,
+    pub collectors: u64,
+}
+
+impl Series {
+    pub fn seeds(&self) -> impl Iterator<Item = u64> {
+        let first = self.first_seed;
+        (0..self.collectors).map(move |k| first.wrapping_add(k))
+    }
+}
+
+/// An unfinished packing as saved: its configuration, its series and how far it got.
+pub struct SavedPacking {
+    pub config: Config,
+    pub series: Series,
+    /// as the run returned it; `backend` reads "saved" (the resumed run reports its own)
+    pub outcome: Outcome,
+}
+
+#[derive(Serialize, Deserialize, PartialEq, Debug)]
+struct SavedConfig {
+    /// the centred disks (Shape::from_centred_disks gives the shape back bit for bit)
+    disks: Vec<Disk>,
+    cells_x: u32,
+    cells_y: u32,
+    cell_size: Option<f64>,
+    added: u32,
+    threshold: f64,
+    voxel_cap: u64,
+    seed: u64,
+    max_iterations: Option<u64>,
+    max_seconds: Option<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header {
+    format: u32,
+    version: String,
+    config: SavedConfig,
+    series: Series,
+    stop: StopReason,
+    total_seconds: f64,
+    splits_refused: u64,
+    voxel_side: f64,
+    voxel_angle: f64,
+    figure_count: u64,
+    voxel_count: u64,
+    backend: String,
+    device: String,
+    iterations: Vec<IterationRecord>,
+}
+
+/// The state file of the packing with `seed` in a folder (the packing.csv naming).
+pub fn state_path(dir: &Path, series: &Series, seed: u64) -> PathBuf {
+    if series.collectors > 1 {
+        dir.join(format!("state_{seed}.bin"))
+    } else {
+        dir.join("state.bin")
+    }
+}
+
+/// The state files in a folder (state.bin and state_SEED.bin), sorted by name.
+pub fn state_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| Error::Input(format!("--resume {}: {e}", dir.display())))?;
+    let mut files: Vec<PathBuf> = entries
+        .flatten()
+        .map(|entry| entry.path())
+        .filter(|path| {
+            path.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                n == "state.bin"
+                    || n.strip_prefix("state_")
+                        .and_then(|rest| rest.strip_suffix(".bin"))
+                        .is_some_and(|seed| seed.parse::<u64>().is_ok())
+            })
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// FNV-1a 64: enough to catch a damaged or hand-edited file (this is not security).
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+}
+
+struct HashingWriter<'a> {
+    inner: &'a mut dyn Write,
+    hash: Fnv,
+}
+
+impl Write for HashingWriter<'_> {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(bytes)?;
+        self.hash.update(&bytes[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+fn put_f64s(out: &mut impl Write, values: impl Iterator<Item = f64>) -> std::io::Result<()> {
+    let mut block = Vec::with_capacity(8 * 4096);
+    for v in values {
+        block.extend_from_slice(&v.to_le_bytes());
+        if block.len() == block.capacity() {
+            out.write_all(&block)?;
+            block.clear();
+        }
+    }
+    out.write_all(&block)
+}
+
+/// Writes the state file atomically (temporary file, then rename).
+pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outcome) -> Result<()> {
+    let header = Header {
+        format: FORMAT,
+        version: format!("polyrsa {}", env!("CARGO_PKG_VERSION")),
+        config: SavedConfig {
+            disks: config.shape.disks().to_vec(),
+            cells_x: config.cells_x,
+            cells_y: config.cells_y,
+            cell_size: config.cell_size,
+            added: config.added,
+            threshold: config.threshold,
+            voxel_cap: config.voxel_cap,
+            seed: config.seed,
+            max_iterations: config.max_iterations,
+            max_seconds: config.max_seconds,
+        },
+        series: *series,
+        stop: outcome.stop,
+        total_seconds: outcome.total_seconds,
+        splits_refused: outcome.splits_refused,
+        voxel_side: outcome.params.voxel_side,
+        voxel_angle: outcome.params.voxel_angle,
+        figure_count: outcome.figures.len() as u64,
+        voxel_count: outcome.remaining_voxels.len() as u64,
+        backend: outcome.backend.to_string(),
+        device: outcome.device.clone(),
+        iterations: outcome.iterations.clone(),
+    };
+    let header = serde_json::to_vec(&header).map_err(|e| Error::Runtime(e.to_string()))?;
+    crate::results::write_atomic_with(path, &mut |file| {
+        let mut out = HashingWriter {
+            inner: file,
+            hash: Fnv::new(),
+        };
+        out.write_all(MAGIC)?;
+        out.write_all(&(header.len() as u64).to_le_bytes())?;
+        out.write_all(&header)?;
+        put_f64s(
+            &mut out,
+            outcome.figures.iter().flat_map(|f| [f.x, f.y, f.angle]),
+        )?;
+        put_f64s(&mut out, outcome.times.iter().copied())?;
+        put_f64s(
+            &mut out,
+            outcome
+                .remaining_voxels
+                .iter()
+                .flat_map(|v| [v.x, v.y, v.angle]),
+        )?;
+        let checksum = out.hash.0;
+        out.inner.write_all(&checksum.to_le_bytes())
+    })
+}
+
+struct HashingReader<R> {
+    inner: R,
+    hash: Fnv,
+}
+
+impl<R: Read> HashingReader<R> {
+    fn exact(&mut self, buffer: &mut [u8]) -> std::io::Result<()> {
+        self.inner.read_exact(buffer)?;
+        self.hash.update(buffer);
+        Ok(())
+    }
+
+    fn u64(&mut self) -> std::io::Result<u64> {
+        let mut bytes = [0; 8];
+        self.exact(&mut bytes)?;
+        Ok(u64::from_le_bytes(bytes))
+    }
+
+    fn f64s(&mut self, count: usize) -> std::io::Result<Vec<f64>> {
+        let mut values = Vec::with_capacity(count);
+        let mut block = vec![0u8; 8 * 4096];
+        let mut left = count;
+        while left > 0 {
+            let n = left.min(4096);
+            self.exact(&mut block[..8 * n])?;
+            values.extend(
+                block[..8 * n]
+                    .chunks_exact(8)
+                    .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))),
+            );
+            left -= n;
+        }
+        Ok(values)
+    }
+}
+
+/// Reads a state file back; any damage is an input error that names the file.
+pub fn read_state(path: &Path) -> Result<SavedPacking> {
+    let bad = |message: String| Error::Input(format!("state file {}: {message}", path.display()));
+    let io = |e: std::io::Error| bad(e.to_string());
+    let file = std::fs::File::open(path).map_err(io)?;
+    let length = file.metadata().map_err(io)?.len();
+    let mut input = HashingReader {
+        inner: BufReader::with_capacity(1 << 16, file),
+        hash: Fnv::new(),
+    };
+    let truncated = |e: std::io::Error| match e.kind() {
+        std::io::ErrorKind::UnexpectedEof => bad("truncated".into()),
+        _ => io(e),
+    };
+    let mut magic = Vec::with_capacity(MAGIC.len());
+    (&mut input.inner)
+        .take(MAGIC.len() as u64)
+        .read_to_end(&mut magic)
+        .map_err(io)?;
+    input.hash.update(&magic);
+    if !MAGIC.starts_with(&magic) || magic.is_empty() {
+        return Err(bad("not a polyrsa state file (wrong first line)".into()));
+    }
+    if magic.len() < MAGIC.len() {
+        return Err(bad("truncated".into()));
+    }
+    let header_length = input.u64().map_err(truncated)?;
+    let fixed = MAGIC.len() as u64 + 8 + 8;
+    if header_length > length.saturating_sub(fixed) {
+        return Err(bad("truncated (header longer than the file)".into()));
+    }
+    let mut header = vec![0; header_length as usize];
+    input.exact(&mut header).map_err(truncated)?;
+    let header: Header = serde_json::from_slice(&header)
+        .map_err(|e| bad(format!("header: line {}: {e}", e.line())))?;
+    if header.format != FORMAT {
+        return Err(bad(format!(
+            "format {} (this polyrsa reads format {FORMAT})",
+            header.format
+        )));
+    }
+    let expected = header
+        .figure_count
+        .checked_mul(32)
+        .and_then(|f| header.voxel_count.checked_mul(24).map(|v| (f, v)))
+        .and_then(|(f, v)| f.checked_add(v))
+        .and_then(|arrays| arrays.checked_add(fixed + header_length));
+    if expected != Some(length) {
+        return Err(bad(format!(
+            "{length} bytes, but its header announces {} figures and {} voxels: the file is \
+             truncated or damaged",
+            header.figure_count, header.voxel_count
+        )));
+    }
+    let figure_values = input
+        .f64s(header.figure_count as usize * 3)
+        .map_err(truncated)?;
+    let times = input
+        .f64s(header.figure_count as usize)
+        .map_err(truncated)?;
+    let voxel_values = input
+        .f64s(header.voxel_count as usize * 3)
+        .map_err(truncated)?;
+    let computed = input.hash.0;
+    let mut stored = [0u8; 8];
+    input.inner.read_exact(&mut stored).map_err(truncated)?;
+    if u64::from_le_bytes(stored) != computed {
+        return Err(bad("checksum mismatch: the file is damaged".into()));
+    }
+
+    let c = &header.config;
+    let shape =
+        Shape::from_centred_disks(c.disks.clone()).map_err(|e| bad(format!("shape: {e}")))?;
+    let same_bits = shape.disks().len() == c.disks.len()
+        && shape.disks().iter().zip(&c.disks).all(|(a, b)| {
+            a.x.to_bits() == b.x.to_bits()
+                && a.y.to_bits() == b.y.to_bits()
+                && a.r.to_bits() == b.r.to_bits()
+        });
+    if !same_bits {
+        return Err(bad(
+            "shape: its disks do not rebuild to the same bits (not a file polyrsa wrote)".into(),
+        ));
+    }
+    let config = Config {
+        shape,
+        cells_x: c.cells_x,
+        cells_y: c.cells_y,
+        cell_size: c.cell_size,
+        added: c.added,
+        threshold: c.threshold,
+        voxel_cap: c.voxel_cap,
+        seed: c.seed,
+        max_iterations: c.max_iterations,
+        max_seconds: c.max_seconds,
+    };
+    config.validate().map_err(|e| bad(e.to_string()))?;
+    if header.series.collectors == 0 || !header.series.seeds().any(|seed| seed == config.seed) {
+        return Err(bad(format!(
+            "seed {} is not in its series (seeds from {}, {} packings)",
+            config.seed, header.series.first_seed, header.series.collectors
+        )));
+    }
+    if header.stop == StopReason::Saturated {
+        return Err(bad("the packing is saturated: nothing to resume".into()));
+    }
+    let mut params: Params = config.params();
+    params.voxel_side = header.voxel_side;
+    params.voxel_angle = header.voxel_angle;
+    let outcome = Outcome {
+        params,
+        figures: figure_values
+            .chunks_exact(3)
+            .map(|v| Figure {
+                x: v[0],
+                y: v[1],
+                angle: v[2],
+            })
+            .collect(),
+        times,
+        iterations: header.iterations,
+        stop: header.stop,
+        total_seconds: header.total_seconds,
+        splits_refused: header.splits_refused,
+        remaining_voxels: voxel_values
+            .chunks_exact(3)
+            .map(|v| Voxel {
+                x: v[0],
+                y: v[1],
+                angle: v[2],
+            })
+            .collect(),
+        backend: "saved",
+        device: header.device,
+    };
+    Ok(SavedPacking {
+        config,
+        series: header.series,
+        outcome,
+    })
+}

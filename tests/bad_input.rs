@@ -1,0 +1,308 @@
+//! The catalogue of bad inputs (issue 5): each exits 2 with a message that names the flag, file
+//! or line at fault and the reason, and none panics. Then property tests: no shape string and
+//! no shape JSON, however mangled, panics the parsers.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use polyrsa::{Config, Disk, Shape};
+use proptest::prelude::*;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("polyrsa-bad-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn file(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+#[test]
+fn every_bad_input_exits_2_naming_where_and_why_without_a_panic() {
+    let dir = scratch("catalogue");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    let empty = file(&dir, "empty.json", "[]");
+    let zero_radius = file(&dir, "zero.json", "[\n  {\"r\": 0, \"x\": 0, \"y\": 0}\n]");
+    let negative_radius = file(
+        &dir,
+        "negative.json",
+        "[\n  {\"r\": 1, \"x\": 0, \"y\": 0},\n  {\"r\": -2, \"x\": 1, \"y\": 0}\n]",
+    );
+    let infinite_radius = file(
+        &dir,
+        "infinite.json",
+        "[\n  {\"r\": 1, \"x\": 0, \"y\": 0},\n  {\"r\": 1e999, \"x\": 0, \"y\": 0}\n]",
+    );
+    let malformed = file(&dir, "malformed.json", "[\n  {\"r\": 1, \"x\": 0,\n");
+    let missing_key = file(&dir, "missing.json", "[\n  {\"r\": 1, \"x\": 0}\n]");
+    let wrong_type = file(
+        &dir,
+        "type.json",
+        "[\n  {\"r\": 1, \"x\": 0, \"y\": 0},\n  {\"r\": \"one\", \"x\": 0, \"y\": 0}\n]",
+    );
+    let not_a_list = file(&dir, "object.json", "{\"r\": 1, \"x\": 0, \"y\": 0}");
+    let unknown_key = file(
+        &dir,
+        "key.json",
+        "[{\"r\": 1, \"x\": 0, \"y\": 0, \"z\": 0}]",
+    );
+    let a_file = file(&dir, "a_file", "");
+    let a_file_below = format!("{a_file}/out");
+    let nowhere = dir.join("no_such.json");
+    let nowhere = nowhere.to_str().unwrap();
+    #[rustfmt::skip]
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        // shapes
+        (vec!["--shape-file", &empty], vec!["empty.json", "line 1", "at least one disk"]),
+        (vec!["--polydisk", "0 xy"], vec!["--polydisk", "at least 1"]),
+        (vec!["--shape-file", &zero_radius], vec!["zero.json", "line 2", "disk 1", "radius"]),
+        (vec!["--shape-file", &negative_radius], vec!["negative.json", "line 3", "disk 2", "radius", "-2"]),
+        (vec!["--shape-file", &infinite_radius], vec!["infinite.json", "line 3", "out of range"]),
+        (vec!["--polydisk", "1 xy 0 0 0"], vec!["--polydisk", "disk 1", "radius"]),
+        (vec!["--polydisk", "1 xy 0 0 -1"], vec!["--polydisk", "disk 1", "radius"]),
+        (vec!["--polydisk", "1 xy 0 0 NaN"], vec!["--polydisk", "token 5", "finite"]),
+        (vec!["--polydisk", "1 xy 0 0 inf"], vec!["--polydisk", "token 5", "finite"]),
+        (vec!["--polydisk", "1 xy NaN 0 1"], vec!["--polydisk", "token 3", "finite"]),
+        (vec!["--polydisk", "1 xy 0 nan 1"], vec!["--polydisk", "token 4", "finite"]),
+        (vec!["--polydisk", "1 xy 0 0 1e-300"], vec!["--polydisk", "out of the computable range"]),
+        (vec!["--shape-file", &malformed], vec!["malformed.json", "line 3", "EOF"]),
+        (vec!["--shape-file", &missing_key], vec!["missing.json", "line 2", "missing key \"y\""]),
+        (vec!["--shape-file", &wrong_type], vec!["type.json", "line 3", "invalid type"]),
+        (vec!["--shape-file", &not_a_list], vec!["object.json", "line 1", "list of disks"]),
+        (vec!["--shape-file", &unknown_key], vec!["key.json", "unknown key \"z\""]),
+        (vec!["--shape-file", nowhere], vec!["--shape-file", "no_such.json", "No such file"]),
+        (vec!["--polydisk", "2 xy 0 0 1"], vec!["--polydisk", "expected 6 numbers", "found 3"]),
+        (vec!["--polydisk", "1 xy 0 0 1 2 3"], vec!["--polydisk", "expected 3 numbers", "found 5"]),
+        (vec!["--polydisk", "1 ab 0 0 1"], vec!["--polydisk", "\"ab\"", "unknown coordinate format"]),
+        (vec!["--polydisk", "two xy 0 0 1"], vec!["--polydisk", "\"two\"", "number of disks"]),
+        (vec!["--polydisk", ""], vec!["--polydisk", "empty"]),
+        (vec!["--polydisk", "65 xy"], vec!["--polydisk", "at most 64"]),
+        (vec!["--shape", "nonsense"], vec!["unknown builtin", "\"nonsense\"", "dimer_x05"]),
+        // world, cells, batch, threshold, cap
+        (vec!["--world", "2"], vec!["--world", "2x2", "at least 3x3"]),
+        (vec!["--world", "10x2"], vec!["--world", "10x2", "at least 3x3"]),
+        (vec!["--world", "2x10"], vec!["--world", "2x10", "at least 3x3"]),
+        (vec!["--world", "ten"], vec!["--world", "\"ten\"", "whole number"]),
+        (vec!["--world", "-5"], vec!["--world"]),
+        (vec!["--world", "100000"], vec!["--world", "more than this build can index"]),
+        (vec!["--cell-size", "0.5"], vec!["--cell-size", "0.5", "enclosing diameter"]),
+        (vec!["--cell-size", "-1"], vec!["--cell-size", "-1", "enclosing diameter"]),
+        (vec!["--cell-size", "nan"], vec!["--cell-size", "NaN"]),
+        (vec!["--cell-size", "1e300"], vec!["--cell-size", "overflow"]),
+        (vec!["--cell-size", "1e6"], vec!["memory", "--cell-size"]),
+        (vec!["--added", "0"], vec!["--added", "between 1 and"]),
+        (vec!["--added", "4000000000"], vec!["--added", "between 1 and"]),
+        (vec!["--added", "-3"], vec!["--added", "-3"]),
+        (vec!["--added", "99999999999"], vec!["--added", "99999999999"]),
+        (vec!["--threshold", "1.5"], vec!["--threshold", "1.5", "[0, 1]"]),
+        (vec!["--threshold", "-0.1"], vec!["--threshold", "-0.1", "[0, 1]"]),
+        (vec!["--threshold", "nan"], vec!["--threshold", "NaN", "[0, 1]"]),
+        (vec!["--threshold", "high"], vec!["--threshold", "high"]),
+        (vec!["--world", "100", "--voxel-cap", "100"], vec!["--voxel-cap", "100", "initial voxel count 10000"]),
+        (vec!["--voxel-cap", "536870911", "--world", "23000"], vec!["--voxel-cap", "memory", "available"]),
+        // seed, limits, collectors
+        (vec!["--seed", "abc"], vec!["--seed", "abc", "invalid digit"]),
+        (vec!["--seed", "-1"], vec!["--seed", "-1"]),
+        (vec!["--seed", "1.5"], vec!["--seed", "1.5"]),
+        (vec!["--seed", "99999999999999999999999"], vec!["--seed", "too large"]),
+        (vec!["--max-seconds", "0"], vec!["--max-seconds", "positive"]),
+        (vec!["--max-seconds", "-5"], vec!["--max-seconds", "positive"]),
+        (vec!["--max-seconds", "inf"], vec!["--max-seconds", "positive"]),
+        (vec!["--max-iterations", "0"], vec!["--max-iterations", "at least 1"]),
+        (vec!["--collectors", "0"], vec!["--collectors", "at least 1"]),
+        // output folder
+        (vec!["--out", &a_file], vec!["--out", "a_file", "cannot write"]),
+        (vec!["--out", &a_file_below], vec!["--out", "a_file/out", "cannot write"]),
+        (vec!["--out", "/proc/polyrsa-cannot-be-made"], vec!["--out", "/proc/polyrsa-cannot-be-made"]),
+        (vec!["--out", "/proc/self"], vec!["--out", "/proc/self", "cannot write"]),
+    ];
+    for (extra, needles) in cases {
+        let mut args = vec!["run", "--backend", "cpu", "--quiet"];
+        // a small world and a scratch folder, unless the case gives its own
+        for (flag, value) in [("--world", "5"), ("--out", out)] {
+            if !extra.contains(&flag) {
+                args.extend([flag, value]);
+            }
+        }
+        let output = Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+            .args(&args)
+            .args(&extra)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra:?}: {stderr}");
+        for needle in needles {
+            assert!(
+                stderr.contains(needle),
+                "{extra:?}: {needle:?} not in {stderr}"
+            );
+        }
+        assert!(!stderr.contains("panicked"), "{extra:?}: {stderr}");
+        assert!(
+            !dir.join("out").join("results.json").exists(),
+            "{extra:?} wrote results"
+        );
+    }
+}
+
+/// Tokens an RSA3D attribute string may be built of, the troublesome ones included.
+fn token() -> impl Strategy<Value = String> {
+    prop_oneof![
+        Just("xy".to_string()),
+        Just("rt".to_string()),
+        Just("nan".to_string()),
+        Just("-inf".to_string()),
+        Just("1e308".to_string()),
+        Just("-1e308".to_string()),
+        Just("5e-324".to_string()),
+        Just("1e-200".to_string()),
+        Just("0".to_string()),
+        Just("-0".to_string()),
+        Just("65".to_string()),
+        Just("18446744073709551616".to_string()),
+        any::<f64>().prop_map(|v| v.to_string()),
+        (-3.0..3.0f64).prop_map(|v| v.to_string()),
+        (0.01..2.0f64).prop_map(|v| v.to_string()),
+        (0u32..5).prop_map(|v| v.to_string()),
+        "[a-z+-.]{1,4}",
+    ]
+}
+
+/// A JSON value for a disk key: numbers of every size, and every wrong type.
+fn json_value() -> impl Strategy<Value = String> {
+    prop_oneof![
+        any::<f64>()
+            .prop_filter("JSON has no NaN or infinity", |v| v.is_finite())
+            .prop_map(|v| format!("{v:e}")),
+        (-2.0..2.0f64).prop_map(|v| v.to_string()),
+        (0.001..1.0f64).prop_map(|v| v.to_string()),
+        Just("1e999".to_string()),
+        Just("-1e-999".to_string()),
+        Just("0".to_string()),
+        Just("null".to_string()),
+        Just("\"1\"".to_string()),
+        Just("[1]".to_string()),
+        Just("{}".to_string()),
+        Just("true".to_string()),
+    ]
+}
+
+fn json_disk() -> impl Strategy<Value = String> {
+    let key = prop_oneof![
+        4 => Just("r"), 4 => Just("x"), 4 => Just("y"), 1 => Just("z"), 1 => Just("")
+    ];
+    proptest::collection::vec((key, json_value()), 0..5).prop_map(|pairs| {
+        let body: Vec<String> = pairs.iter().map(|(k, v)| format!("\"{k}\": {v}")).collect();
+        format!("{{{}}}", body.join(", "))
+    })
+}
+
+/// What every accepted shape must satisfy, and that a state file rebuilds it exactly.
+fn assert_sound(shape: &Shape) {
+    assert!(!shape.disks().is_empty());
+    let r = shape.enclosing_radius();
+    assert!(r.is_finite() && r > 0.0);
+    assert!(shape.area().is_finite() && shape.area() > 0.0);
+    for d in shape.disks() {
+        assert!(d.x.hypot(d.y) + d.r <= r * (1.0 + 1e-12));
+    }
+    let again = Shape::from_centred_disks(shape.disks().to_vec()).unwrap();
+    assert_eq!(&again, shape);
+    // a configuration of it validates or refuses, never panics, and so does its estimate
+    let config = Config {
+        shape: shape.clone(),
+        cells_x: 4,
+        cells_y: 4,
+        ..Config::default()
+    };
+    if config.validate().is_ok() {
+        let _ = polyrsa::memory::MemoryNeeds::of(&config).host();
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn no_text_panics_the_rsa3d_parser(text in any::<String>()) {
+        if let Ok(shape) = Shape::from_rsa3d(&text) {
+            assert_sound(&shape);
+        }
+    }
+
+    #[test]
+    fn no_token_string_panics_the_rsa3d_parser(
+        count in prop_oneof![Just("1".to_string()), Just("2".to_string()), Just("3".to_string()), token()],
+        tokens in proptest::collection::vec(token(), 0..14),
+    ) {
+        let text = format!("{count} {}", tokens.join(" "));
+        if let Ok(shape) = Shape::from_rsa3d(&text) {
+            assert_sound(&shape);
+        }
+        let xy = format!("{count} xy {}", tokens.join(" "));
+        if let Ok(shape) = Shape::from_rsa3d(&xy) {
+            assert_sound(&shape);
+        }
+    }
+
+    #[test]
+    fn no_text_panics_the_json_parser(text in any::<String>()) {
+        if let Ok(shape) = Shape::from_json(&text, "fuzz.json") {
+            assert_sound(&shape);
+        }
+    }
+
+    #[test]
+    fn no_disk_list_panics_the_json_parser(
+        disks in proptest::collection::vec(json_disk(), 0..6),
+        newlines in any::<bool>(),
+        cut in any::<prop::sample::Index>(),
+    ) {
+        let separator = if newlines { ",\n" } else { "," };
+        let text = format!("[{}]", disks.join(separator));
+        match Shape::from_json(&text, "fuzz.json") {
+            Ok(shape) => assert_sound(&shape),
+            Err(e) => {
+                let message = e.to_string();
+                prop_assert!(message.contains("fuzz.json: line "), "{}", message);
+            }
+        }
+        // and any prefix of it (a file cut short)
+        let mut end = cut.index(text.len() + 1);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        if let Ok(shape) = Shape::from_json(&text[..end], "fuzz.json") {
+            assert_sound(&shape);
+        }
+    }
+
+    #[test]
+    fn no_disks_panic_the_shape_constructors(
+        disks in proptest::collection::vec((any::<f64>(), any::<f64>(), any::<f64>()), 0..8),
+        scale in prop_oneof![Just(1.0), Just(1e-150), Just(1e150), Just(1e300)],
+    ) {
+        let disks: Vec<Disk> = disks
+            .into_iter()
+            .map(|(x, y, r)| Disk { x: x * scale, y: y * scale, r: r.abs() * scale })
+            .collect();
+        if let Ok(shape) = Shape::new(disks.clone()) {
+            assert_sound(&shape);
+        }
+        let _ = Shape::from_centred_disks(disks);
+    }
+
+    #[test]
+    fn ordinary_disks_make_sound_shapes(
+        disks in proptest::collection::vec((-3.0..3.0f64, -3.0..3.0f64, 0.01..2.0f64), 1..10),
+    ) {
+        let disks: Vec<Disk> = disks.into_iter().map(|(x, y, r)| Disk { x, y, r }).collect();
+        let shape = Shape::new(disks).unwrap();
+        assert_sound(&shape);
+    }
+}

@@ -1,0 +1,588 @@
+//! Interruption, resume, limits, atomic writes and memory estimates (issue 5): an interrupted
+//! or limit-stopped run, resumed, gives the uninterrupted packing row for row.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use common::config;
+use polyrsa::backend::cpu::CpuBackend;
+use polyrsa::engine::{self, Config, Outcome, StopReason};
+use polyrsa::memory::{self, MemoryNeeds};
+use polyrsa::state::{self, Series};
+use polyrsa::Shape;
+
+fn polyrsa(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+        .args(args)
+        .output()
+        .expect("polyrsa runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("polyrsa-rel-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn stderr(output: &std::process::Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// `polyrsa run --backend cpu --quiet --out DIR EXTRA...`, returning its output.
+fn run_in(dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    polyrsa(&args)
+}
+
+fn resume(dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--resume",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    polyrsa(&args)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Every iteration's data and the summary's counts must be the reference's, to the bit (timers
+/// and total_time excepted: they are wall-clock).
+fn assert_same_results(reference: &Path, resumed: &Path) {
+    let (a, b) = (
+        json(&reference.join("results.json")),
+        json(&resumed.join("results.json")),
+    );
+    let (runs_a, runs_b) = (a["runs"].as_array().unwrap(), b["runs"].as_array().unwrap());
+    assert_eq!(runs_a.len(), runs_b.len());
+    for (ra, rb) in runs_a.iter().zip(runs_b) {
+        let (ia, ib) = (
+            ra["iterations"].as_array().unwrap(),
+            rb["iterations"].as_array().unwrap(),
+        );
+        assert_eq!(ia.len(), ib.len(), "iteration count");
+        for (k, (x, y)) in ia.iter().zip(ib).enumerate() {
+            assert_eq!(x["data"], y["data"], "iteration {k}");
+        }
+        for key in [
+            "fig_num",
+            "density",
+            "voxel_fraction",
+            "saturated",
+            "iterations",
+            "time",
+            "stop",
+            "interrupted",
+            "splits_refused",
+            "remaining_voxels",
+        ] {
+            assert_eq!(ra["summary"][key], rb["summary"][key], "summary.{key}");
+        }
+        assert_eq!(ra["configuration"]["seed"], rb["configuration"]["seed"]);
+    }
+}
+
+fn assert_same_packing(reference: &Path, resumed: &Path, file: &str) {
+    let a = std::fs::read_to_string(reference.join(file)).unwrap();
+    let b = std::fs::read_to_string(resumed.join(file)).unwrap();
+    assert!(a.lines().count() > 100, "{file}: a real packing");
+    assert_eq!(a.lines().count(), b.lines().count(), "{file}: rows");
+    for (k, (x, y)) in a.lines().zip(b.lines()).enumerate() {
+        assert_eq!(x, y, "{file}: row {k}");
+    }
+}
+
+fn reference(name: &str, extra: &[&str]) -> PathBuf {
+    let dir = scratch(name);
+    let output = run_in(&dir, extra);
+    assert!(output.status.success(), "{}", stderr(&output));
+    dir
+}
+
+fn state_files(dir: &Path) -> Vec<PathBuf> {
+    state::state_files(dir).unwrap()
+}
+
+#[test]
+fn resuming_an_interruption_at_any_iteration_gives_the_uninterrupted_packing() {
+    let world = ["--world", "30", "--seed", "3"];
+    let full = reference("points-ref", &world);
+    let iterations = json(&full.join("results.json"))["runs"][0]["summary"]["iterations"]
+        .as_u64()
+        .unwrap();
+    assert!(iterations >= 8, "{iterations} iterations: too few to test");
+    for point in [0, 1, 4, iterations / 2 + 1, iterations - 1] {
+        let dir = scratch(&format!("points-{point}"));
+        let n = point.to_string();
+        let mut args = world.to_vec();
+        args.extend(["--interrupt-after-iterations", &n]);
+        let output = run_in(&dir, &args);
+        assert_eq!(output.status.code(), Some(130), "{}", stderr(&output));
+        let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
+        assert_eq!(summary["saturated"], false);
+        assert_eq!(summary["interrupted"], true);
+        assert_eq!(summary["stop"], "interrupted");
+        assert_eq!(summary["iterations"], point);
+        assert!(dir.join("packing.csv").exists());
+        assert_eq!(state_files(&dir), vec![dir.join("state.bin")]);
+        // the partial packing is the reference's first rows
+        let partial = std::fs::read_to_string(dir.join("packing.csv")).unwrap();
+        let whole = std::fs::read_to_string(full.join("packing.csv")).unwrap();
+        assert!(whole.starts_with(&partial), "point {point}: a prefix");
+
+        let output = resume(&dir, &[]);
+        assert!(
+            output.status.success(),
+            "point {point}: {}",
+            stderr(&output)
+        );
+        assert_same_packing(&full, &dir, "packing.csv");
+        assert_same_results(&full, &dir);
+        assert!(
+            state_files(&dir).is_empty(),
+            "the state goes once saturated"
+        );
+    }
+}
+
+#[test]
+fn a_run_interrupted_twice_resumes_twice_to_the_same_packing() {
+    let world = ["--world", "25", "--shape", "dimer_x09"];
+    let full = reference("twice-ref", &world);
+    let dir = scratch("twice");
+    let mut args = world.to_vec();
+    args.extend(["--interrupt-after-iterations", "2"]);
+    assert_eq!(run_in(&dir, &args).status.code(), Some(130));
+    let output = resume(&dir, &["--interrupt-after-iterations", "3"]);
+    assert_eq!(output.status.code(), Some(130), "{}", stderr(&output));
+    assert_eq!(
+        json(&dir.join("results.json"))["runs"][0]["summary"]["iterations"],
+        5
+    );
+    assert!(resume(&dir, &[]).status.success());
+    assert_same_packing(&full, &dir, "packing.csv");
+    assert_same_results(&full, &dir);
+}
+
+/// Starts a real run, waits for `after` iterations to be reported on stderr, sends `signal`.
+fn signal_a_run(dir: &Path, args: &[&str], after: u64, signal: &str) -> std::process::Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+        .args(["run", "--backend", "cpu", "--log-iterations", "--out"])
+        .arg(dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("polyrsa starts");
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let marker = format!("iteration {} done", after - 1);
+    let mut seen = Vec::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        let found = line.contains(&marker);
+        seen.push(line);
+        if found {
+            break;
+        }
+    }
+    assert!(
+        seen.last().is_some_and(|l| l.contains(&marker)),
+        "never saw {marker:?}: {seen:?}"
+    );
+    let status = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success());
+    let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
+    let mut output = child.wait_with_output().unwrap();
+    output.stderr = [seen, rest].concat().join("\n").into_bytes();
+    output
+}
+
+#[test]
+fn sigint_and_sigterm_to_a_real_run_save_a_state_that_resumes_exactly() {
+    // big enough to take a second or more on 2 cores, so the signal lands mid-run
+    let world = ["--world", "70", "--seed", "11"];
+    let full = reference("signal-ref", &world);
+    let total = json(&full.join("results.json"))["runs"][0]["summary"]["iterations"]
+        .as_u64()
+        .unwrap();
+    for (signal, after) in [("-INT", 2), ("-TERM", 6)] {
+        assert!(after + 2 < total);
+        let dir = scratch(&format!("signal{signal}"));
+        let output = signal_a_run(&dir, &world, after, signal);
+        let log = stderr(&output);
+        assert_eq!(output.status.code(), Some(130), "{signal}: {log}");
+        assert!(log.contains("interrupted"), "{log}");
+        assert!(log.contains("--resume"), "{log}");
+        assert!(!log.contains("panicked"), "{log}");
+        let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
+        assert_eq!(summary["saturated"], false);
+        assert_eq!(summary["interrupted"], true);
+        let done = summary["iterations"].as_u64().unwrap();
+        assert!(done >= after && done < total, "{signal}: stopped at {done}");
+        assert!(dir.join("state.bin").exists() && dir.join("packing.csv").exists());
+        // nothing half-written is left behind
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let name = entry.unwrap().file_name().into_string().unwrap();
+            assert!(!name.contains(".tmp"), "{name}");
+        }
+        let output = resume(&dir, &[]);
+        assert!(output.status.success(), "{}", stderr(&output));
+        assert_same_packing(&full, &dir, "packing.csv");
+        assert_same_results(&full, &dir);
+    }
+}
+
+#[test]
+fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones() {
+    let series = ["--world", "15", "--collectors", "3", "--seed", "7"];
+    let full = reference("series-ref", &series);
+    let results = json(&full.join("results.json"));
+    let first = results["runs"][0]["summary"]["iterations"]
+        .as_u64()
+        .unwrap();
+    // interrupted in the second packing (seed 8)
+    let dir = scratch("series");
+    let point = (first + 2).to_string();
+    let mut args = series.to_vec();
+    args.extend(["--interrupt-after-iterations", &point]);
+    let output = run_in(&dir, &args);
+    assert_eq!(output.status.code(), Some(130), "{}", stderr(&output));
+    let partial = json(&dir.join("results.json"));
+    let runs = partial["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    assert_eq!(runs[0]["summary"]["saturated"], true);
+    assert_eq!(runs[1]["summary"]["interrupted"], true);
+    assert_eq!(runs[1]["summary"]["iterations"], 2);
+    assert_eq!(state_files(&dir), vec![dir.join("state_8.bin")]);
+    assert!(!dir.join("packing_9.csv").exists());
+    let finished = dir.join("packing_7.csv");
+    let before = std::fs::metadata(&finished).unwrap().modified().unwrap();
+    let bytes = std::fs::read(&finished).unwrap();
+
+    let output = resume(&dir, &[]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert_eq!(
+        std::fs::metadata(&finished).unwrap().modified().unwrap(),
+        before,
+        "a finished packing was rewritten"
+    );
+    assert_eq!(std::fs::read(&finished).unwrap(), bytes);
+    for seed in 7..10 {
+        assert_same_packing(&full, &dir, &format!("packing_{seed}.csv"));
+    }
+    assert_same_results(&full, &dir);
+    assert!(state_files(&dir).is_empty());
+    assert!(String::from_utf8_lossy(&output.stdout).contains("3 packings"));
+    // resuming a finished run is nothing to do, and says so
+    let again = resume(&dir, &[]);
+    assert!(again.status.success());
+    assert!(
+        stderr(&again).contains("nothing to resume"),
+        "{}",
+        stderr(&again)
+    );
+}
+
+#[test]
+fn limits_end_unsaturated_with_the_state_saved_and_resume_to_the_full_packing() {
+    let world = ["--world", "20", "--shape", "disk"];
+    let full = reference("limits-ref", &world);
+    for (limit, value, stop) in [
+        ("--max-iterations", "3", "iteration_limit"),
+        ("--max-seconds", "0.000001", "time_limit"),
+    ] {
+        let dir = scratch(&format!("limit{limit}"));
+        let mut args = world.to_vec();
+        args.extend([limit, value]);
+        let output = run_in(&dir, &args);
+        assert!(output.status.success(), "{limit}: {}", stderr(&output));
+        assert!(stderr(&output).contains("--resume"), "{}", stderr(&output));
+        let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
+        assert_eq!(summary["saturated"], false, "{limit}");
+        assert_eq!(summary["interrupted"], false, "{limit}");
+        assert_eq!(summary["stop"], stop, "{limit}");
+        assert!(
+            dir.join("state.bin").exists(),
+            "{limit}: the state is saved"
+        );
+        if limit == "--max-iterations" {
+            assert_eq!(summary["iterations"], 3);
+            // a limit at or below what is done stops at once, still resumable
+            let output = resume(&dir, &["--max-iterations", "3"]);
+            assert!(output.status.success());
+            assert!(dir.join("state.bin").exists());
+        }
+        let output = resume(&dir, &[]);
+        assert!(output.status.success(), "{}", stderr(&output));
+        assert_same_packing(&full, &dir, "packing.csv");
+        assert_same_results(&full, &dir);
+    }
+}
+
+/// The library's resume: stop at every iteration in turn, resume, get the same outcome bits.
+#[test]
+fn engine_resume_from_every_iteration_matches_an_uninterrupted_run() {
+    for (shape, cells, seed) in [("dimer_x05", 14, 1), ("disk", 12, 2), ("config3", 6, 3)] {
+        let mut c = config(shape, cells, seed);
+        c.added = 512;
+        let full = common::pack(&c);
+        assert!(full.saturated());
+        for stop_at in 1..full.iterations.len() as u64 {
+            let partial = engine::run(
+                &Config {
+                    max_iterations: Some(stop_at),
+                    ..c.clone()
+                },
+                &mut CpuBackend::new(),
+                None,
+                &mut |_| {},
+            )
+            .unwrap();
+            assert_eq!(partial.stop, StopReason::IterationLimit);
+            let resumed =
+                engine::resume(&c, partial, &mut CpuBackend::new(), None, &mut |_| {}).unwrap();
+            assert_same_outcome(&full, &resumed, &format!("{shape} at {stop_at}"));
+        }
+    }
+}
+
+fn assert_same_outcome(a: &Outcome, b: &Outcome, what: &str) {
+    assert_eq!(a.stop, b.stop, "{what}");
+    assert_eq!(a.figures.len(), b.figures.len(), "{what}");
+    for (x, y) in a.figures.iter().zip(&b.figures) {
+        assert_eq!(
+            (x.x.to_bits(), x.y.to_bits(), x.angle.to_bits()),
+            (y.x.to_bits(), y.y.to_bits(), y.angle.to_bits()),
+            "{what}"
+        );
+    }
+    let bits = |v: &[f64]| v.iter().map(|t| t.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.times), bits(&b.times), "{what}: times");
+    assert_eq!(a.iterations.len(), b.iterations.len(), "{what}");
+    for (x, y) in a.iterations.iter().zip(&b.iterations) {
+        assert_eq!(x.data.fig_num, y.data.fig_num, "{what}");
+        assert_eq!(x.data.voxel_num, y.data.voxel_num, "{what}");
+        assert_eq!(x.data.time.to_bits(), y.data.time.to_bits(), "{what}");
+    }
+    assert_eq!(a.splits_refused, b.splits_refused, "{what}");
+    assert_eq!(a.params.voxel_side.to_bits(), b.params.voxel_side.to_bits());
+}
+
+#[test]
+fn the_state_file_reads_back_bit_for_bit_and_rejects_damage() {
+    let dir = scratch("state-file");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut c = config("fibrinogen", 8, 5);
+    c.max_iterations = Some(4);
+    c.cell_size = Some(1.25);
+    let outcome = common::pack(&c);
+    assert!(!outcome.remaining_voxels.is_empty() && !outcome.figures.is_empty());
+    let series = Series {
+        first_seed: 3,
+        collectors: 4,
+    };
+    let path = state::state_path(&dir, &series, 5);
+    assert_eq!(path, dir.join("state_5.bin"));
+    state::write_state(&path, &c, &series, &outcome).unwrap();
+    let saved = state::read_state(&path).unwrap();
+    assert_eq!(saved.series, series);
+    assert_eq!(saved.config.shape, c.shape);
+    for (a, b) in saved.config.shape.disks().iter().zip(c.shape.disks()) {
+        assert_eq!(
+            (a.x.to_bits(), a.y.to_bits(), a.r.to_bits()),
+            (b.x.to_bits(), b.y.to_bits(), b.r.to_bits())
+        );
+    }
+    assert_eq!(saved.config.cell_size, Some(1.25));
+    assert_eq!(saved.config.max_iterations, Some(4));
+    assert_eq!(saved.config.seed, 5);
+    assert_same_outcome(&outcome, &saved.outcome, "read back");
+    let vbits = |o: &Outcome| {
+        o.remaining_voxels
+            .iter()
+            .map(|v| (v.x.to_bits(), v.y.to_bits(), v.angle.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(vbits(&outcome), vbits(&saved.outcome));
+    assert_eq!(
+        saved.outcome.params.voxel_angle.to_bits(),
+        outcome.params.voxel_angle.to_bits()
+    );
+    assert_eq!(saved.outcome.total_seconds, outcome.total_seconds);
+    for (x, y) in saved.outcome.iterations.iter().zip(&outcome.iterations) {
+        assert_eq!(x.data.density.to_bits(), y.data.density.to_bits());
+        assert_eq!(x.timers.iteration.to_bits(), y.timers.iteration.to_bits());
+    }
+
+    let bytes = std::fs::read(&path).unwrap();
+    let damaged = dir.join("state_6.bin");
+    for (what, content) in [
+        ("checksum", {
+            let mut b = bytes.clone();
+            let k = b.len() - 100;
+            b[k] ^= 1;
+            b
+        }),
+        ("truncated", bytes[..bytes.len() - 7].to_vec()),
+        ("truncated", bytes[..30].to_vec()),
+        ("not a polyrsa state file", b"hello".to_vec()),
+        ("not a polyrsa state file", Vec::new()),
+    ] {
+        std::fs::write(&damaged, &content).unwrap();
+        let error = state::read_state(&damaged).err().expect("damage is found");
+        assert_eq!(error.exit_code(), 2);
+        let message = error.to_string();
+        assert!(message.contains("state_6.bin"), "{message}");
+        assert!(
+            message.contains(what) || message.contains("damaged"),
+            "{what}: {message}"
+        );
+    }
+}
+
+#[test]
+fn a_shape_rebuilt_from_its_centred_disks_is_the_same_to_the_bit() {
+    let mut shapes: Vec<Shape> = Shape::builtin_names()
+        .iter()
+        .map(|n| Shape::builtin(n).unwrap())
+        .collect();
+    shapes.push(Shape::from_rsa3d("3 xy 0.1 0.2 0.3 -0.7 0.05 0.2 0.3 -0.9 0.45").unwrap());
+    shapes.push(Shape::from_rsa3d("2 rt 1e3 0.5 7 2e3 2.5 1").unwrap());
+    let bits = |s: &Shape| {
+        s.disks()
+            .iter()
+            .map(|d| (d.x.to_bits(), d.y.to_bits(), d.r.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    let mut recentring_moved_one = false;
+    for shape in shapes {
+        let again = Shape::from_centred_disks(shape.disks().to_vec()).unwrap();
+        assert_eq!(again, shape);
+        assert_eq!(bits(&again), bits(&shape));
+        assert_eq!(
+            again.enclosing_radius().to_bits(),
+            shape.enclosing_radius().to_bits()
+        );
+        assert_eq!(again.area().to_bits(), shape.area().to_bits());
+        // why the state file does not use Shape::new: centring again moves disks by rounding
+        recentring_moved_one |= bits(&Shape::new(shape.disks().to_vec()).unwrap()) != bits(&shape);
+    }
+    assert!(recentring_moved_one);
+}
+
+#[test]
+fn atomic_writes_leave_the_old_file_or_the_new_never_a_part() {
+    let dir = scratch("atomic");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("results.json");
+    polyrsa::results::write_atomic(&path, b"old").unwrap();
+    let failed = polyrsa::results::write_atomic_with(&path, &mut |out| {
+        out.write_all(b"new, half written")?;
+        Err(std::io::Error::other("disk full"))
+    });
+    let error = failed.expect_err("the failure is reported");
+    assert_eq!(error.exit_code(), 3);
+    assert!(error.to_string().contains("results.json") && error.to_string().contains("disk full"));
+    assert_eq!(std::fs::read(&path).unwrap(), b"old");
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(names, vec!["results.json"], "no temporary left behind");
+    polyrsa::results::write_atomic(&path, b"new").unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), b"new");
+}
+
+#[test]
+fn memory_is_estimated_up_front_and_a_run_that_cannot_fit_says_so() {
+    let c = Config::default();
+    let needs = MemoryNeeds::of(&c);
+    let cap = c.voxel_cap;
+    assert_eq!(needs.voxels, cap * 9 * 24);
+    assert_eq!(needs.voxel_marks, cap * 8);
+    assert_eq!(needs.candidates, 4096 * 24);
+    let area = c.shape.area();
+    assert_eq!(needs.max_figures, (75.0 * 75.0 / area).floor() as u64 + 1);
+    assert!(needs.host() > needs.voxels + needs.grid && needs.device() > needs.voxels);
+    assert!(memory::check_fits(&c, &needs, needs.host()).is_ok());
+    let error = memory::check_fits(&c, &needs, needs.host() - 1).unwrap_err();
+    assert_eq!(error.exit_code(), 2);
+    let message = error.to_string();
+    assert!(
+        message.contains("--voxel-cap")
+            && message.contains("memory")
+            && message.contains("available"),
+        "{message}"
+    );
+    assert_eq!(
+        memory::parse_meminfo("MemTotal: 100 kB\nMemAvailable:   2048 kB\n"),
+        Some(2048 * 1024)
+    );
+    assert_eq!(memory::parse_meminfo("MemTotal: 100 kB\n"), None);
+    assert!(memory::available_host_memory().is_some_and(|b| b > 0));
+    // some 190 GB (voxels 116, figures 59, grid 19): refused before anything runs
+    let dir = scratch("memory");
+    let output = run_in(&dir, &["--voxel-cap", "536870911", "--world", "23000"]);
+    assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("--voxel-cap"),
+        "{}",
+        stderr(&output)
+    );
+    assert!(stderr(&output).contains("memory"), "{}", stderr(&output));
+    assert!(!dir.join("results.json").exists());
+}
+
+#[test]
+fn bad_resumes_exit_2_and_name_the_folder_or_file() {
+    let empty = scratch("resume-empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let damaged = scratch("resume-damaged");
+    std::fs::create_dir_all(&damaged).unwrap();
+    std::fs::write(damaged.join("state.bin"), b"polyrsa state v1\nxx").unwrap();
+    let missing = "/nonexistent/polyrsa-resume";
+    for (args, needle) in [
+        (vec!["run", "--resume", missing], missing.to_string()),
+        (
+            vec!["run", "--resume", empty.to_str().unwrap()],
+            "no state file".to_string(),
+        ),
+        (
+            vec!["run", "--resume", damaged.to_str().unwrap()],
+            "state.bin".to_string(),
+        ),
+        (
+            vec!["run", "--resume", empty.to_str().unwrap(), "--world", "10"],
+            "--world".to_string(),
+        ),
+        (
+            vec!["run", "--resume", empty.to_str().unwrap(), "--seed", "1"],
+            "--seed".to_string(),
+        ),
+    ] {
+        let output = polyrsa(&args);
+        let message = stderr(&output);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {message}");
+        assert!(message.contains(&needle), "{args:?}: {message}");
+        assert!(!message.contains("panicked"), "{args:?}: {message}");
+    }
+}
