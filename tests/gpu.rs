@@ -72,3 +72,50 @@ fn gpu_packings_equal_cpu_packings_row_for_row() {
         "SKIPPED gpu_packings_equal_cpu_packings_row_for_row: built without the `cuda` feature"
     );
 }
+
+/// Without a usable GPU, `--backend cuda` is a runtime failure (exit 3) that names what is
+/// missing, and `--backend auto` falls back to the CPU with a one-line warning.
+#[test]
+fn without_a_gpu_cuda_exits_3_and_auto_falls_back() {
+    let dir = std::env::temp_dir().join(format!("polyrsa-gpu-fallback-{}", std::process::id()));
+    let run = |backend: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+            .args([
+                "run",
+                "--world",
+                "6",
+                "--quiet",
+                "--backend",
+                backend,
+                "--out",
+            ])
+            .arg(&dir)
+            .output()
+            .expect("polyrsa runs")
+    };
+    let cuda = run("cuda");
+    if cuda.status.success() {
+        eprintln!("SKIPPED without_a_gpu_cuda_exits_3_and_auto_falls_back: a GPU is usable here");
+        return;
+    }
+    let stderr = String::from_utf8_lossy(&cuda.stderr);
+    assert_eq!(cuda.status.code(), Some(3), "{stderr}");
+    assert!(
+        [
+            "libcuda",
+            "libnvrtc",
+            "device",
+            "without the `cuda` feature"
+        ]
+        .iter()
+        .any(|what| stderr.contains(what)),
+        "the message must name what is missing: {stderr}"
+    );
+    let auto = run("auto");
+    let stderr = String::from_utf8_lossy(&auto.stderr);
+    assert!(auto.status.success(), "{stderr}");
+    assert_eq!(stderr.matches("warning:").count(), 1, "{stderr}");
+    assert!(stderr.contains("using the CPU emulation"), "{stderr}");
+    let results = std::fs::read_to_string(dir.join("results.json")).unwrap();
+    assert!(results.contains("\"backend\": \"cpu\""));
+}
