@@ -1,38 +1,9 @@
 //! The command line end to end: files written, their schema, determinism, `check`.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{polyrsa, run_into, scratch};
 
-fn polyrsa(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_polyrsa"))
-        .args(args)
-        .output()
-        .expect("polyrsa runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("polyrsa-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn run_into(dir: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "run",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let output = polyrsa(&args);
-    assert!(
-        output.status.success(),
-        "polyrsa {args:?}: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
+use std::path::Path;
 
 #[test]
 fn results_json_has_the_thesis_schema_with_the_right_types() {

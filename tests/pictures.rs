@@ -2,45 +2,16 @@
 //! colours counted: the shape colour must cover about the packing's density, the stages must
 //! differ as the algorithm says, and every chart must have drawn its bars and lines.
 
+mod common;
+use common::{polyrsa, run_into, scratch};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use polyrsa::pictures::compare::{self, CompareArgs};
 use polyrsa::pictures::draw::{self, DrawArgs};
 use polyrsa::pictures::plot::{self, PlotArgs};
 use polyrsa::pictures::snapshot;
 use polyrsa::pictures::{Format, PixelBox, Written};
-
-fn polyrsa(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_polyrsa"))
-        .args(args)
-        .output()
-        .expect("polyrsa runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("polyrsa-pictures-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn run_into(dir: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "run",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let output = polyrsa(&args);
-    assert!(
-        output.status.success(),
-        "polyrsa {args:?}: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
 
 fn fixture() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/thesis_results.json")

@@ -7,42 +7,15 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use common::config;
+use common::{config, polyrsa, run_in, scratch};
 use polyrsa::backend::cpu::CpuBackend;
 use polyrsa::engine::{self, Config, Outcome, StopReason};
 use polyrsa::memory::{self, MemoryNeeds};
 use polyrsa::state::{self, Series};
 use polyrsa::Shape;
 
-fn polyrsa(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_polyrsa"))
-        .args(args)
-        .output()
-        .expect("polyrsa runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("polyrsa-rel-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
 fn stderr(output: &std::process::Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
-}
-
-/// `polyrsa run --backend cpu --quiet --out DIR EXTRA...`, returning its output.
-fn run_in(dir: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "run",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    polyrsa(&args)
 }
 
 fn resume(dir: &Path, extra: &[&str]) -> std::process::Output {

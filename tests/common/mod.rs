@@ -66,3 +66,42 @@ pub fn brute_force_overlaps(
     }
     pairs
 }
+
+/// The polyrsa binary of this build, run with `args`.
+pub fn polyrsa(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+        .args(args)
+        .output()
+        .expect("polyrsa runs")
+}
+
+/// An empty scratch folder name, unique to this test process.
+pub fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("polyrsa-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// `polyrsa run --backend cpu --quiet --out DIR EXTRA...`, returning its output.
+pub fn run_in(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    polyrsa(&args)
+}
+
+/// As `run_in`, and the run must succeed.
+pub fn run_into(dir: &std::path::Path, extra: &[&str]) {
+    let output = run_in(dir, extra);
+    assert!(
+        output.status.success(),
+        "polyrsa run {extra:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
