@@ -223,7 +223,7 @@ pub fn sweep_configs(
     configs
 }
 
-/// Thesis figure 4.7: T = 0.98, K = 1024 * s / 25, voxel cap 5e5.
+/// Thesis figure 4.7: T = 0.98, K = 1024 * s / 25, voxel cap 5e5 (or one per cell if more).
 pub fn sizes_configs(base: &Config, worlds: &[u32]) -> Vec<Config> {
     worlds
         .iter()
@@ -232,7 +232,9 @@ pub fn sizes_configs(base: &Config, worlds: &[u32]) -> Vec<Config> {
             cells_y: s,
             added: 1024 * s / 25,
             threshold: 0.98,
-            voxel_cap: 500_000,
+            // the thesis's 5e5, raised to one voxel per cell past 707^2 cells (else no split
+            // could ever happen there)
+            voxel_cap: 500_000.max(s as u64 * s as u64),
             ..base.clone()
         })
         .collect()
