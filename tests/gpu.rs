@@ -119,3 +119,35 @@ fn without_a_gpu_cuda_exits_3_and_auto_falls_back() {
     let results = std::fs::read_to_string(dir.join("results.json")).unwrap();
     assert!(results.contains("\"backend\": \"cpu\""));
 }
+
+/// NVRTC accepts the kernels as the GPU backend feeds them (needs libnvrtc, not a GPU: CI can
+/// install it from the nvidia-cuda-nvrtc wheel). Skipped, visibly, when libnvrtc is absent.
+#[cfg(feature = "cuda")]
+#[test]
+fn nvrtc_compiles_the_kernels() {
+    use polyrsa::backend::cuda;
+    if !cuda::nvrtc_present() {
+        eprintln!("SKIPPED nvrtc_compiles_the_kernels: libnvrtc not found");
+        return;
+    }
+    for arch in ["compute_80", "compute_90"] {
+        let ptx = cuda::compile_kernels(arch).unwrap_or_else(|e| panic!("{arch}: {e}"));
+        let text = ptx.to_src();
+        for kernel in [
+            "rsa_generate",
+            "rsa_reject_against_existing",
+            "rsa_split_voxels",
+            "rsa_reject_voxels",
+        ] {
+            assert!(
+                text.contains(&format!(".entry {kernel}(")),
+                "{arch}: no entry {kernel}"
+            );
+        }
+        // --fmad=false: no fused multiply-add may appear in double precision
+        assert!(
+            !text.contains("fma.rn.f64"),
+            "{arch}: FMA contraction is not off"
+        );
+    }
+}

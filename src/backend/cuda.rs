@@ -10,7 +10,7 @@ use cudarc::driver::{
     CudaContext, CudaFunction, CudaSlice, CudaStream, DeviceRepr, LaunchConfig, PushKernelArg,
     ValidAsZeroBits,
 };
-use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions};
+use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 
 use super::{kernel_source, Backend, Figure, PackingState, Params, Voxel, RSA_BLOCK_SIZE};
 use crate::error::{Error, Result};
@@ -22,6 +22,31 @@ unsafe impl DeviceRepr for Voxel {}
 // SAFETY: all-zero bits are valid values of these number-only structs.
 unsafe impl ValidAsZeroBits for Figure {}
 unsafe impl ValidAsZeroBits for Voxel {}
+
+const NVRTC_MISSING: &str =
+    "libnvrtc (CUDA runtime compiler) was not found; add /usr/local/cuda/lib64 to LD_LIBRARY_PATH";
+
+/// Is libnvrtc loadable? (checked before anything calls into it: cudarc panics otherwise)
+pub fn nvrtc_present() -> bool {
+    // SAFETY: only tries to dlopen the library.
+    unsafe { cudarc::nvrtc::sys::is_culib_present() }
+}
+
+/// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90"), FMA contraction off so
+/// that results match the host build bit for bit. Needs libnvrtc, not a GPU.
+pub fn compile_kernels(arch: &'static str) -> Result<Ptx> {
+    if !nvrtc_present() {
+        return Err(Error::Runtime(NVRTC_MISSING.into()));
+    }
+    let options = CompileOptions {
+        arch: Some(arch),
+        fmad: Some(false),
+        name: Some("stages.cu".into()),
+        ..Default::default()
+    };
+    compile_ptx_with_opts(kernel_source(), options)
+        .map_err(|e| Error::Runtime(format!("NVRTC could not compile kernels/stages.cu: {e}")))
+}
 
 fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
     move |e| Error::Runtime(format!("CUDA {what}: {e}"))
@@ -91,11 +116,8 @@ impl CudaBackend {
                 "the NVIDIA driver library libcuda.so was not found".into(),
             ));
         }
-        // SAFETY: as above.
-        if !unsafe { cudarc::nvrtc::sys::is_culib_present() } {
-            return Err(Error::Runtime(
-                "libnvrtc (CUDA runtime compiler) was not found; add /usr/local/cuda/lib64 to LD_LIBRARY_PATH".into(),
-            ));
+        if !nvrtc_present() {
+            return Err(Error::Runtime(NVRTC_MISSING.into()));
         }
         let count = CudaContext::device_count().map_err(driver_error("driver"))?;
         if count < 1 {
@@ -107,15 +129,7 @@ impl CudaBackend {
             .compute_capability()
             .map_err(driver_error("device query"))?;
         let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
-        let options = CompileOptions {
-            arch: Some(arch),
-            fmad: Some(false),
-            name: Some("stages.cu".into()),
-            ..Default::default()
-        };
-        let ptx = compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
-            Error::Runtime(format!("NVRTC could not compile kernels/stages.cu: {e}"))
-        })?;
+        let ptx = compile_kernels(arch)?;
         let module = context
             .load_module(ptx)
             .map_err(driver_error("module load"))?;
