@@ -223,7 +223,7 @@ pub fn sweep_configs(
     configs
 }
 
-/// Thesis figure 4.7: T = 0.98, K = 1024 * s / 25, voxel cap 5e5 (or one per cell if more).
+/// Thesis figure 4.7: T = 0.98, K = 1024 * s / 25, voxel cap 5e5 (8 per cell beyond 250^2).
 pub fn sizes_configs(base: &Config, worlds: &[u32]) -> Vec<Config> {
     worlds
         .iter()
@@ -232,9 +232,9 @@ pub fn sizes_configs(base: &Config, worlds: &[u32]) -> Vec<Config> {
             cells_y: s,
             added: 1024 * s / 25,
             threshold: 0.98,
-            // the thesis's 5e5, raised to one voxel per cell past 707^2 cells (else no split
-            // could ever happen there)
-            voxel_cap: 500_000.max(s as u64 * s as u64),
+            // the thesis's 5e5 (8 voxels per cell at 250^2), kept at 8 per cell beyond: a
+            // fixed 5e5 refuses every split after the first from 500^2 on and the run crawls
+            voxel_cap: 500_000.max(8 * s as u64 * s as u64),
             ..base.clone()
         })
         .collect()

@@ -150,7 +150,7 @@ enum BenchExperiment {
         #[arg(long, value_delimiter = ',', default_value = "0.1,0.3,0.5,0.7,0.9")]
         thresholds: Vec<f64>,
     },
-    /// Thesis Fig 4.7: worlds 25..250 step 25 (--max-world for more), T 0.98, K 1024*s/25, cap 5e5
+    /// Thesis Fig 4.7: worlds 25..250 step 25 (--max-world for more), T 0.98, K 1024*s/25, cap 5e5 (8 per cell past 250)
     Sizes {
         #[arg(long, default_value_t = 250)]
         max_world: u32,
