@@ -201,6 +201,8 @@ impl Picture for DensityPicture {
             .configure_mesh()
             .x_desc("dimensionless time t (attempts x shape area / world area, log scale)")
             .y_desc("density θ (covered fraction)")
+            // powers of ten as 1e6, not 1000000.0: the axis spans up to ~20 decades
+            .x_label_formatter(&|t| format!("{t:.0e}"))
             .label_style(("sans-serif", 12))
             .axis_desc_style(("sans-serif", 13))
             .light_line_style(RGBColor(238, 238, 238))
