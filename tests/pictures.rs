@@ -147,6 +147,14 @@ fn a_drawn_packing_covers_its_density_in_the_shape_colours() {
         images > 0.01 * total,
         "periodic images are drawn ({images} pixels)"
     );
+    // pictures are drawn under a temporary name and renamed: none may be left behind
+    let folder = png.path.parent().unwrap();
+    let leftovers: Vec<_> = std::fs::read_dir(folder)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".partial-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
     let svg = std::fs::read_to_string(png_of(&written, "packing.svg").path).unwrap();
     assert!(
         svg.starts_with("<svg") && svg.matches("<circle").count() > 200,

@@ -115,7 +115,36 @@ pub(crate) fn save(picture: &impl Picture, path: &Path, format: Format) -> Resul
     }
     let size = picture.size();
     let fail = |e: String| Error::Runtime(format!("could not draw {}: {e}", path.display()));
-    let data_area = match format {
+    // drawn under a temporary name (same folder, same extension: plotters picks the encoder by
+    // it) and renamed, so an interrupted draw never leaves a truncated picture
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let partial = path.with_file_name(format!(".partial-{name}"));
+    let drawn = draw_to(picture, &partial, format, size, &fail).and_then(|area| {
+        std::fs::rename(&partial, path)
+            .map(|()| area)
+            .map_err(|e| fail(e.to_string()))
+    });
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
+    Ok(Written {
+        path: path.to_path_buf(),
+        size,
+        data_area: drawn?,
+    })
+}
+
+fn draw_to(
+    picture: &impl Picture,
+    path: &Path,
+    format: Format,
+    size: (u32, u32),
+    fail: &dyn Fn(String) -> Error,
+) -> Result<Option<PixelBox>> {
+    Ok(match format {
         Format::Png => {
             let root = BitMapBackend::new(path, size).into_drawing_area();
             root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
@@ -130,11 +159,6 @@ pub(crate) fn save(picture: &impl Picture, path: &Path, format: Format) -> Resul
             root.present().map_err(|e| fail(e.to_string()))?;
             area
         }
-    };
-    Ok(Written {
-        path: path.to_path_buf(),
-        size,
-        data_area,
     })
 }
 
