@@ -630,17 +630,6 @@ pub struct TimePicture {
     pub width: u32,
 }
 
-const LINE_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
-
 impl Picture for TimePicture {
     fn size(&self) -> (u32, u32) {
         (self.width, self.width * 5 / 8)
@@ -683,7 +672,7 @@ impl Picture for TimePicture {
             .light_line_style(RGBColor(238, 238, 238))
             .draw()?;
         for (i, s) in self.series.iter().enumerate() {
-            let c = LINE_COLOURS[i % LINE_COLOURS.len()];
+            let c = super::LINE_COLOURS[i % super::LINE_COLOURS.len()];
             chart.draw_series(
                 s.points
                     .iter()

@@ -240,3 +240,15 @@ pub const STAGE_NAMES: [&str; 6] = [
     "E reject voxels",
     "other",
 ];
+
+/// Line colours of the charts, one per input or run, in order.
+pub(crate) const LINE_COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];

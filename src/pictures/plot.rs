@@ -207,14 +207,8 @@ impl Picture for DensityPicture {
             .axis_desc_style(("sans-serif", 13))
             .light_line_style(RGBColor(238, 238, 238))
             .draw()?;
-        let palette = [
-            RGBColor(31, 119, 180),
-            RGBColor(214, 39, 40),
-            RGBColor(44, 160, 44),
-            RGBColor(255, 127, 14),
-        ];
         for (i, curve) in self.curves.iter().enumerate() {
-            let c = palette[i % palette.len()];
+            let c = super::LINE_COLOURS[i % super::LINE_COLOURS.len()];
             chart
                 .draw_series(LineSeries::new(
                     curve.points.iter().copied().filter(|p| p.0 > 0.0),
