@@ -171,13 +171,26 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges
                                         const uint32_t *usable, uint32_t usable_count, real fx,
                                         real fy, real fangle)
 {
+    /* A pair (i, j) can only block when disk j's centre is within r_i + r_j of the centre of
+     * disk i's range box; disk j lies within R - r_j of the figure's centre, so only virtual
+     * disks whose box centre is within R + r_i of the figure's centre can take part. */
+    uint32_t near[RSA_MAX_DISKS];
+    uint32_t near_count = 0;
+    for (uint32_t u = 0; u < usable_count; ++u) {
+        uint32_t i = usable[u];
+        real cx = 0.5 * (ranges[i].x_low + ranges[i].x_high) - fx;
+        real cy = 0.5 * (ranges[i].y_low + ranges[i].y_high) - fy;
+        real reach = p->enclosing_radius + p->disk_r[i];
+        if (cx * cx + cy * cy < reach * reach) near[near_count++] = i;
+    }
+    if (near_count == 0) return 0;
     real sf, cf;
     rsa_sincos(fangle, &sf, &cf);
     for (uint32_t j = 0; j < p->disk_count; ++j) {
         real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;
         real py = fy + p->disk_x[j] * sf + p->disk_y[j] * cf;
-        for (uint32_t u = 0; u < usable_count; ++u) {
-            uint32_t i = usable[u];
+        for (uint32_t u = 0; u < near_count; ++u) {
+            uint32_t i = near[u];
             real ax = px - ranges[i].x_low;
             real bx = ranges[i].x_high - px;
             real ay = py - ranges[i].y_low;
