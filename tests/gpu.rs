@@ -133,12 +133,7 @@ fn nvrtc_compiles_the_kernels() {
     for arch in ["compute_80", "compute_90"] {
         let ptx = cuda::compile_kernels(arch).unwrap_or_else(|e| panic!("{arch}: {e}"));
         let text = ptx.to_src();
-        for kernel in [
-            "rsa_generate",
-            "rsa_reject_against_existing",
-            "rsa_split_voxels",
-            "rsa_reject_voxels",
-        ] {
+        for kernel in polyrsa::backend::KERNELS {
             assert!(
                 text.contains(&format!(".entry {kernel}(")),
                 "{arch}: no entry {kernel}"

@@ -55,12 +55,7 @@ fn the_spliced_source_holds_every_header_once_and_every_kernel() {
             "{guard}"
         );
     }
-    for kernel in [
-        "rsa_generate",
-        "rsa_reject_against_existing",
-        "rsa_split_voxels",
-        "rsa_reject_voxels",
-    ] {
+    for kernel in polyrsa::backend::KERNELS {
         assert!(
             source.contains(&format!("__global__ void {kernel}(")),
             "{kernel}"

@@ -12,7 +12,7 @@ use cudarc::driver::{
 };
 use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 
-use super::{kernel_source, Backend, Figure, PackingState, Params, Voxel, RSA_BLOCK_SIZE};
+use super::{kernel_source, Backend, Figure, PackingState, Params, Voxel, KERNELS, RSA_BLOCK_SIZE};
 use crate::error::{Error, Result};
 
 // SAFETY: plain #[repr(C)] structs of numbers (bindgen mirror of kernels/rsa.h).
@@ -141,10 +141,10 @@ impl CudaBackend {
         Ok(CudaBackend {
             device_name: format!("{device_name} (sm_{major}{minor})"),
             stream: context.default_stream(),
-            generate: function("rsa_generate")?,
-            reject_against_existing: function("rsa_reject_against_existing")?,
-            split_voxels: function("rsa_split_voxels")?,
-            reject_voxels: function("rsa_reject_voxels")?,
+            generate: function(KERNELS[0])?,
+            reject_against_existing: function(KERNELS[1])?,
+            split_voxels: function(KERNELS[2])?,
+            reject_voxels: function(KERNELS[3])?,
             figures: Buffer::new(),
             cell_counts: Buffer::new(),
             cell_entries: Buffer::new(),

@@ -24,6 +24,14 @@ const SOURCES: [(&str, &str); 5] = [
     ("stages.cu", include_str!("../../kernels/stages.cu")),
 ];
 
+/// The `__global__` kernels of stages.cu, one per parallel stage: A, B, D, E.
+pub const KERNELS: [&str; 4] = [
+    "rsa_generate",
+    "rsa_reject_against_existing",
+    "rsa_split_voxels",
+    "rsa_reject_voxels",
+];
+
 /// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
 /// string; the include guards are kept, and each header goes in once).
 pub fn kernel_source() -> String {
