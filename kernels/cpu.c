@@ -1,55 +1,135 @@
 /* The CPU emulation of the GPU kernels: the same per-item stage functions (stages.h), compiled by
- * the host compiler with FMA contraction off, over an index range [begin, end). Rust splits the
- * range across threads (rayon), playing the part of the CUDA grid. */
+ * the host compiler with FMA contraction off, over an index range [first, first + count). Rust
+ * splits the range across threads (rayon), playing the part of the CUDA grid. Arrays are passed
+ * whole (indexed by the global item), so each range function matches its kernel line for line. */
 #include <math.h>
 #include "stages.h"
 
-/* Each range function works on one chunk: `count` items starting at global item `first`, with the
- * output pointers already at the chunk's start. */
+#define RSA_RANGE for (uint32_t item = first; item < first + count; ++item)
+
+/* ---- the thesis pipeline ---- */
+
 void rsa_cpu_generate(const Params *p, const Voxel *voxels, uint32_t voxel_count,
                       uint64_t iteration, uint32_t first, uint32_t count, Figure *candidates)
 {
-    for (uint32_t k = 0; k < count; ++k)
-        rsa_generate_candidate(p, voxels, voxel_count, iteration, first + k, &candidates[k]);
+    RSA_RANGE rsa_generate_candidate(p, voxels, voxel_count, iteration, item, &candidates[item]);
 }
 
 void rsa_cpu_reject_against_existing(const Params *p, const Figure *figures,
                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
-                                     uint32_t count, Figure *candidates)
+                                     const Figure *candidates, uint32_t first, uint32_t count,
+                                     uint32_t *status)
 {
-    for (uint32_t k = 0; k < count; ++k)
-        rsa_reject_candidate(p, figures, cell_counts, cell_entries, &candidates[k]);
+    RSA_RANGE status[item] = rsa_reject_candidate(p, figures, cell_counts, cell_entries, &candidates[item]);
 }
 
-/* `voxels` and `split` point at the chunk's first parent and its first child (8 per parent). */
-void rsa_cpu_split_voxels(const Params *p, const Voxel *voxels, uint32_t count, Voxel *split)
+void rsa_cpu_split_voxels(const Params *p, const Voxel *voxels, uint32_t split_begin,
+                          uint32_t split_end, uint32_t first, uint32_t count, Voxel *split)
 {
-    for (uint32_t k = 0; k < count; ++k) rsa_split_voxel(p, voxels, k, split);
+    RSA_RANGE rsa_split_voxel(p, voxels, item, split_begin, split_end, split);
 }
 
 void rsa_cpu_reject_voxels(const Params *p, const Voxel *voxels, const Figure *figures,
                            const uint32_t *cell_counts, const uint32_t *cell_entries,
-                           uint32_t count, uint8_t *rejected)
+                           uint32_t first, uint32_t count, uint8_t *rejected)
 {
-    for (uint32_t k = 0; k < count; ++k)
-        rejected[k] = rsa_voxel_rejected(p, &voxels[k], figures, cell_counts, cell_entries);
+    RSA_RANGE {
+        VoxelBox box = rsa_voxel_box(p, voxels, item);
+        rejected[item] = rsa_voxel_rejected(p, &box, figures, cell_counts, cell_entries, p->first_figure);
+    }
 }
 
-/* Single-item entry points for the host stage C and for tests. */
+/* ---- the device pipeline ---- */
+
+void rsa_cpu_count_buckets(const Params *p, const Figure *candidates, const uint32_t *status,
+                           uint32_t bucket_bits, uint32_t first, uint32_t count,
+                           uint32_t *bucket_counts)
+{
+    RSA_RANGE if (status[item] == RSA_CANDIDATE_UNDECIDED)
+        RSA_ATOMIC_ADD(&bucket_counts[rsa_candidate_bucket(p, &candidates[item], bucket_bits)], 1u);
+}
+
+void rsa_cpu_fill_buckets(const Params *p, const Figure *candidates, const uint32_t *status,
+                          uint32_t bucket_bits, const uint32_t *bucket_start,
+                          uint32_t first, uint32_t count, uint32_t *bucket_fill,
+                          uint32_t *bucket_entries)
+{
+    RSA_RANGE if (status[item] == RSA_CANDIDATE_UNDECIDED) {
+        uint32_t bucket = rsa_candidate_bucket(p, &candidates[item], bucket_bits);
+        bucket_entries[bucket_start[bucket] + RSA_ATOMIC_ADD(&bucket_fill[bucket], 1u)] = item;
+    }
+}
+
+/* returns how many of the range stay undecided */
+uint32_t rsa_cpu_resolve_candidates(const Params *p, const Figure *candidates, uint32_t *status,
+                                    const uint32_t *bucket_start, const uint32_t *bucket_entries,
+                                    uint32_t bucket_bits, uint32_t first, uint32_t count)
+{
+    uint32_t undecided = 0;
+    RSA_RANGE undecided += rsa_resolve_candidate(p, candidates, status, bucket_start,
+                                                 bucket_entries, bucket_bits, item);
+    return undecided;
+}
+
+void rsa_cpu_place_candidates(const Params *p, const Figure *candidates, const uint32_t *status,
+                              const uint32_t *rank, const uint32_t *bucket_start,
+                              const uint32_t *bucket_entries, uint32_t bucket_bits,
+                              uint32_t figure_count, real time, real time_step, uint32_t first,
+                              uint32_t count, Figure *figures, real *times,
+                              const uint32_t *cell_counts, uint32_t *cell_entries, uint32_t *error)
+{
+    RSA_RANGE rsa_place_candidate(p, candidates, status, rank, bucket_start, bucket_entries,
+                                  bucket_bits, figure_count, time, time_step, item, figures, times,
+                                  cell_counts, cell_entries, error);
+}
+
+void rsa_cpu_count_placed(const Params *p, const Figure *candidates, const uint32_t *status,
+                          uint32_t first, uint32_t count, uint32_t *cell_counts)
+{
+    RSA_RANGE rsa_count_placed(p, candidates, status, item, cell_counts);
+}
+
+void rsa_cpu_split_and_reject_voxels(const Params *p, const Voxel *voxels, uint32_t split_begin,
+                                     uint32_t split_end, const Figure *figures,
+                                     const uint32_t *cell_counts, const uint32_t *cell_entries,
+                                     uint32_t first, uint32_t count, uint8_t *keep, uint32_t *kept)
+{
+    RSA_RANGE {
+        uint32_t mask = rsa_split_and_reject_voxel(p, voxels, item, split_begin, split_end,
+                                                   figures, cell_counts, cell_entries);
+        keep[item] = (uint8_t)mask;
+        kept[item] = rsa_mask_count(mask);
+    }
+}
+
+void rsa_cpu_write_kept_voxels(const Params *p, const Voxel *voxels, uint32_t split_begin,
+                               uint32_t split_end, const uint8_t *keep, const uint32_t *offsets,
+                               uint32_t first, uint32_t count, Voxel *out)
+{
+    RSA_RANGE rsa_write_voxels(p, voxels, item, split_begin, split_end, keep[item], offsets[item], out);
+}
+
+/* ---- single items, for host stage C, the grid, pictures and tests ---- */
+
 int rsa_cpu_figures_overlap(const Params *p, const Figure *a, const Figure *b)
 {
     return rsa_figures_overlap(p, a, b);
 }
 
-/* Is the voxel blocked by this one figure? (the E test without the neighbour grid) */
+uint32_t rsa_cpu_cell_of(const Params *p, real x, real y) { return rsa_cell_of(p, x, y); }
+
+/* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
 int rsa_cpu_voxel_blocked_by(const Params *p, const Voxel *voxel, const Figure *figure)
 {
     DiskRange ranges[RSA_MAX_DISKS];
     uint32_t usable[RSA_MAX_DISKS];
-    for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, voxel, i);
+    VoxelBox box = rsa_voxel_box(p, voxel, 0);
+    box.side = p->voxel_side;
+    box.angle_width = p->voxel_angle;
+    for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, &box, i);
     uint32_t usable_count = rsa_usable_disks(p, ranges, usable);
     real fx, fy;
-    return rsa_figure_near_voxel(p, voxel, figure, &fx, &fy) &&
+    return rsa_figure_near_voxel(p, &box, figure, &fx, &fy) &&
            rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure->angle);
 }
 

@@ -6,3 +6,6 @@
 struct rsa_shim_dim3 { unsigned int x, y, z; };
 static rsa_shim_dim3 blockIdx, blockDim, threadIdx;
 #include <math.h>
+#define __shared__
+static inline void __syncthreads() {}
+static inline unsigned int __shfl_up_sync(unsigned int, unsigned int value, unsigned int) { return value; }

@@ -118,17 +118,50 @@ RSA_HOSTDEVICE int rsa_interval_contains(real low, real high, real t0)
     return t0 + k * RSA_TWO_PI <= high;
 }
 
-/* For every disk of a shape whose centre lies anywhere in `voxel` (all x, y, angle inside it),
+/* A voxel with its size: the lower corner and the sides in x, y (one side) and angle. */
+typedef struct VoxelBox {
+    real x, y, angle;
+    real side, angle_width;
+} VoxelBox;
+
+/* Voxel `index` of the array: the first p->fine_voxels have the fine size, the rest twice it. */
+RSA_HOSTDEVICE VoxelBox rsa_voxel_box(const Params *p, const Voxel *voxels, uint32_t index)
+{
+    VoxelBox box;
+    real scale = index < p->fine_voxels ? 1.0 : 2.0;
+    box.x = voxels[index].x;
+    box.y = voxels[index].y;
+    box.angle = voxels[index].angle;
+    box.side = scale * p->voxel_side;
+    box.angle_width = scale * p->voxel_angle;
+    return box;
+}
+
+/* Child k (0..7) of a split: halved in x (bit 0), y (bit 1) and angle (bit 2). Children keep
+ * their parent's place in the order, so the order (and the random stream) is the same whether
+ * a pipeline splits and squashes in two passes or tests the children before writing them. */
+RSA_HOSTDEVICE VoxelBox rsa_voxel_child(VoxelBox parent, uint32_t k)
+{
+    VoxelBox child;
+    child.side = 0.5 * parent.side;
+    child.angle_width = 0.5 * parent.angle_width;
+    child.x = parent.x + ((k & 1u) ? child.side : 0.0);
+    child.y = parent.y + ((k & 2u) ? child.side : 0.0);
+    child.angle = parent.angle + ((k & 4u) ? child.angle_width : 0.0);
+    return child;
+}
+
+/* For every disk of a shape whose centre lies anywhere in `box` (all x, y, angle inside it),
  * the axis-aligned box that holds that disk's centre: the exact interval bounds of cos and sin
  * over the voxel's angle interval (thesis 2.2.4, with its y-term typo corrected). */
 typedef struct DiskRange {
     real x_low, x_high, y_low, y_high;
 } DiskRange;
 
-RSA_HOSTDEVICE DiskRange rsa_disk_range(const Params *p, const Voxel *voxel, uint32_t disk)
+RSA_HOSTDEVICE DiskRange rsa_disk_range(const Params *p, const VoxelBox *box, uint32_t disk)
 {
-    real low = voxel->angle + p->disk_direction[disk];
-    real high = low + p->voxel_angle;
+    real low = box->angle + p->disk_direction[disk];
+    real high = low + box->angle_width;
     real s_low, c_low, s_high, c_high;
     rsa_sincos(low, &s_low, &c_low);
     rsa_sincos(high, &s_high, &c_high);
@@ -138,10 +171,10 @@ RSA_HOSTDEVICE DiskRange rsa_disk_range(const Params *p, const Voxel *voxel, uin
     real sin_min = rsa_interval_contains(low, high, -0.5 * RSA_PI) ? -1.0 : (s_low < s_high ? s_low : s_high);
     real d = p->disk_distance[disk];
     DiskRange range;
-    range.x_low = voxel->x + d * cos_min;
-    range.x_high = voxel->x + p->voxel_side + d * cos_max;
-    range.y_low = voxel->y + d * sin_min;
-    range.y_high = voxel->y + p->voxel_side + d * sin_max;
+    range.x_low = box->x + d * cos_min;
+    range.x_high = box->x + box->side + d * cos_max;
+    range.y_low = box->y + d * sin_min;
+    range.y_high = box->y + box->side + d * sin_max;
     return range;
 }
 
@@ -208,11 +241,11 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges
  * voxel's centre, shifted back to absolute coordinates around the voxel. Returns 0 when the
  * figure is too far to block the voxel (the virtual shape at the voxel's centre must overlap it,
  * so the centres are closer than 2R). */
-RSA_HOSTDEVICE int rsa_figure_near_voxel(const Params *p, const Voxel *voxel, const Figure *figure,
+RSA_HOSTDEVICE int rsa_figure_near_voxel(const Params *p, const VoxelBox *box, const Figure *figure,
                                          real *fx, real *fy)
 {
-    real centre_x = voxel->x + 0.5 * p->voxel_side;
-    real centre_y = voxel->y + 0.5 * p->voxel_side;
+    real centre_x = box->x + 0.5 * box->side;
+    real centre_y = box->y + 0.5 * box->side;
     real dx = rsa_periodic_delta(figure->x - centre_x, p->world_x);
     real dy = rsa_periodic_delta(figure->y - centre_y, p->world_y);
     real reach = 2.0 * p->enclosing_radius;

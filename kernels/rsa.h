@@ -29,16 +29,19 @@ typedef double real;
 /* Largest polydisk the kernels accept (Params carries the disks by value). */
 #define RSA_MAX_DISKS 64
 
-/* A placed or candidate shape ("figure" in the thesis code): centre and orientation.
- * A candidate rejected in stage B is marked with x = y = angle = -1, as the thesis does. */
+/* A placed or candidate shape ("figure" in the thesis code): centre and orientation. What became
+ * of a candidate is kept beside it, in a status array (RSA_CANDIDATE_*), so the candidate itself
+ * stays intact for stage C and for pictures. */
 typedef struct Figure {
     real x;
     real y;
     real angle;
 } Figure;
 
-/* A voxel: the lower corner of a box in (x, y, angle). All voxels share one spatial side and one
- * angular side, held in Params, so the box needs no size of its own. */
+/* A voxel: the lower corner of a box in (x, y, angle). Voxels come in at most two sizes, held in
+ * Params: the first `fine_voxels` of the array have the fine size (voxel_side, voxel_angle), the
+ * rest twice that in every dimension (they are left from a split the voxel cap cut short). So
+ * the box needs no size of its own. */
 typedef struct Voxel {
     real x;
     real y;
@@ -56,7 +59,8 @@ typedef struct Params {
     /* stage E tests voxels only against figures from this index on: a voxel that was not split
      * has already been tested against every older figure (cell lists are in index order) */
     uint32_t first_figure;
-    uint32_t reserved;
+    /* voxels [0, fine_voxels) have the fine size, the rest are twice as large (see Voxel) */
+    uint32_t fine_voxels;
     real disk_x[RSA_MAX_DISKS];
     real disk_y[RSA_MAX_DISKS];
     real disk_r[RSA_MAX_DISKS];
@@ -70,10 +74,19 @@ typedef struct Params {
     real world_y;
     /* angles are drawn in [0, angle_range): 2 pi over the shape's rotational symmetry */
     real angle_range;
-    /* current voxel size: spatial side and angular side */
+    /* current fine voxel size: spatial side and angular side */
     real voxel_side;
     real voxel_angle;
     uint64_t seed;
 } Params;
+
+/* What became of a candidate (the status array beside the candidates). */
+#define RSA_CANDIDATE_REJECTED_EXISTING 0u /* stage B: overlaps a placed figure */
+#define RSA_CANDIDATE_UNDECIDED 1u         /* survived B; stage C not done with it yet */
+#define RSA_CANDIDATE_ACCEPTED 2u          /* placed */
+#define RSA_CANDIDATE_REJECTED_NEW 3u      /* stage C: overlaps an earlier accepted candidate */
+
+/* Error flags a device-resident stage raises (one word the host reads back per iteration). */
+#define RSA_ERROR_CELL_FULL 1u
 
 #endif

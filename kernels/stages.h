@@ -8,20 +8,37 @@
 #include "philox.h"
 #include "geometry.h"
 
-/* Stage A: candidate `item` of `iteration`: a voxel drawn uniformly, then (x, y, angle) uniformly
- * inside it. All voxels have the same size, so this is uniform over the voxels' union. */
+/* Atomics and relaxed loads/stores for the few per-item functions that share words between items
+ * (stage C's status array, the bucket and cell counters). The host build uses the compiler's
+ * builtins, so the CPU emulation runs the same functions on all cores. */
+#if defined(__CUDACC__) || defined(__CUDACC_RTC__)
+#define RSA_ATOMIC_ADD(pointer, value) atomicAdd((pointer), (value))
+#define RSA_LOAD(pointer) (*(volatile const uint32_t *)(pointer))
+#define RSA_STORE(pointer, value) (*(volatile uint32_t *)(pointer) = (value))
+#else
+#define RSA_ATOMIC_ADD(pointer, value) __atomic_fetch_add((pointer), (value), __ATOMIC_RELAXED)
+#define RSA_LOAD(pointer) __atomic_load_n((pointer), __ATOMIC_RELAXED)
+#define RSA_STORE(pointer, value) __atomic_store_n((pointer), (value), __ATOMIC_RELAXED)
+#endif
+
+/* Stage A: candidate `item` of `iteration`: a voxel drawn in proportion to its volume (a coarse
+ * voxel weighs as much as the eight fine ones it would split into), then (x, y, angle) uniformly
+ * inside it. So the candidates are uniform over the voxels' union. */
 RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
                                            uint32_t voxel_count, uint64_t iteration,
                                            uint32_t item, Figure *candidate)
 {
     PhiloxBlock first = rsa_random_block(p->seed, iteration, item, 0);
     PhiloxBlock second = rsa_random_block(p->seed, iteration, item, 1);
-    uint32_t index = (uint32_t)(rsa_uniform(first.v[0], first.v[1]) * (real)voxel_count);
-    if (index >= voxel_count) index = voxel_count - 1;
-    const Voxel *voxel = &voxels[index];
-    real x = voxel->x + rsa_uniform(first.v[2], first.v[3]) * p->voxel_side;
-    real y = voxel->y + rsa_uniform(second.v[0], second.v[1]) * p->voxel_side;
-    real angle = voxel->angle + rsa_uniform(second.v[2], second.v[3]) * p->voxel_angle;
+    uint64_t fine = p->fine_voxels < voxel_count ? p->fine_voxels : voxel_count;
+    uint64_t weight = fine + 8u * (voxel_count - fine);
+    uint64_t drawn = (uint64_t)(rsa_uniform(first.v[0], first.v[1]) * (real)weight);
+    if (drawn >= weight) drawn = weight - 1;
+    uint32_t index = (uint32_t)(drawn < fine ? drawn : fine + (drawn - fine) / 8u);
+    VoxelBox box = rsa_voxel_box(p, voxels, index);
+    real x = box.x + rsa_uniform(first.v[2], first.v[3]) * box.side;
+    real y = box.y + rsa_uniform(second.v[0], second.v[1]) * box.side;
+    real angle = box.angle + rsa_uniform(second.v[2], second.v[3]) * box.angle_width;
     /* rounding can land a coordinate exactly on the far edge of the world */
     if (x >= p->world_x) x -= p->world_x;
     if (y >= p->world_y) y -= p->world_y;
@@ -31,10 +48,11 @@ RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
     candidate->angle = angle;
 }
 
-/* Stage B: reject the candidate if it overlaps a placed figure in the 3x3 cells around it. */
-RSA_HOSTDEVICE void rsa_reject_candidate(const Params *p, const Figure *figures,
-                                         const uint32_t *cell_counts,
-                                         const uint32_t *cell_entries, Figure *candidate)
+/* Stage B: the candidate's status after testing it against the placed figures in the 3x3 cells
+ * around it. (Overlap tests always pass the newer figure first, so every stage rounds alike.) */
+RSA_HOSTDEVICE uint32_t rsa_reject_candidate(const Params *p, const Figure *figures,
+                                             const uint32_t *cell_counts,
+                                             const uint32_t *cell_entries, const Figure *candidate)
 {
     uint32_t home = rsa_cell_of(p, candidate->x, candidate->y);
     for (int k = 0; k < 9; ++k) {
@@ -42,57 +60,156 @@ RSA_HOSTDEVICE void rsa_reject_candidate(const Params *p, const Figure *figures,
         uint32_t count = cell_counts[cell];
         const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
         for (uint32_t e = 0; e < count; ++e) {
-            if (rsa_figures_overlap(p, candidate, &figures[entries[e]])) {
-                candidate->x = -1.0;
-                candidate->y = -1.0;
-                candidate->angle = -1.0;
-                return;
+            if (rsa_figures_overlap(p, candidate, &figures[entries[e]]))
+                return RSA_CANDIDATE_REJECTED_EXISTING;
+        }
+    }
+    return RSA_CANDIDATE_UNDECIDED;
+}
+
+/* ---- Stage C on the device: the thesis's sequential rule, decided in parallel rounds. ----
+ * A candidate that survived B is accepted if and only if no earlier accepted candidate of the
+ * batch overlaps it. The survivors are bucketed by cell (a hash of the cell: a bucket may hold
+ * several cells, which costs only extra distance tests). In each round an undecided candidate
+ * looks at its earlier neighbours: one accepted and overlapping rejects it; when every
+ * overlapping one is rejected, it is accepted. The earliest undecided candidate is always
+ * decided, so the rounds end, and conflicts are sparse, so there are few. The result equals
+ * host stage C bit for bit. */
+
+/* Fibonacci hashing of a cell index into 2^bits buckets. */
+RSA_HOSTDEVICE uint32_t rsa_cell_bucket(uint32_t cell, uint32_t bucket_bits)
+{
+    return (uint32_t)(cell * 2654435761u) >> (32u - bucket_bits);
+}
+
+RSA_HOSTDEVICE uint32_t rsa_candidate_bucket(const Params *p, const Figure *candidate,
+                                             uint32_t bucket_bits)
+{
+    return rsa_cell_bucket(rsa_cell_of(p, candidate->x, candidate->y), bucket_bits);
+}
+
+/* One round for candidate `item`: returns 1 while it stays undecided. Reads of other items'
+ * statuses may see this round's or the last round's value; both are true facts, so the
+ * outcome does not depend on timing. */
+RSA_HOSTDEVICE uint32_t rsa_resolve_candidate(const Params *p, const Figure *candidates,
+                                              uint32_t *status, const uint32_t *bucket_start,
+                                              const uint32_t *bucket_entries,
+                                              uint32_t bucket_bits, uint32_t item)
+{
+    if (RSA_LOAD(&status[item]) != RSA_CANDIDATE_UNDECIDED) return 0;
+    const Figure *candidate = &candidates[item];
+    uint32_t home = rsa_cell_of(p, candidate->x, candidate->y);
+    uint32_t pending = 0;
+    for (int k = 0; k < 9; ++k) {
+        uint32_t bucket = rsa_cell_bucket(rsa_neighbour_cell(p, home, k), bucket_bits);
+        for (uint32_t e = bucket_start[bucket]; e < bucket_start[bucket + 1]; ++e) {
+            uint32_t earlier = bucket_entries[e];
+            if (earlier >= item) continue;
+            uint32_t fate = RSA_LOAD(&status[earlier]);
+            if (fate == RSA_CANDIDATE_REJECTED_NEW) continue;
+            if (!rsa_figures_overlap(p, candidate, &candidates[earlier])) continue;
+            if (fate == RSA_CANDIDATE_ACCEPTED) {
+                RSA_STORE(&status[item], RSA_CANDIDATE_REJECTED_NEW);
+                return 0;
             }
+            pending = 1;
+        }
+    }
+    if (!pending) RSA_STORE(&status[item], RSA_CANDIDATE_ACCEPTED);
+    return pending;
+}
+
+/* An accepted candidate joins the figures at figure_count + rank (rank: the number of accepted
+ * candidates before it, from a scan), with its placement time, and takes the grid slot after
+ * the cell's old figures and the earlier new ones in the same cell: every cell list is in index
+ * order, as host stage C builds it. The cell counts are raised afterwards (rsa_count_placed).
+ * A full cell raises RSA_ERROR_CELL_FULL instead of dropping the figure. */
+RSA_HOSTDEVICE void rsa_place_candidate(const Params *p, const Figure *candidates,
+                                        const uint32_t *status, const uint32_t *rank,
+                                        const uint32_t *bucket_start,
+                                        const uint32_t *bucket_entries, uint32_t bucket_bits,
+                                        uint32_t figure_count, real time, real time_step,
+                                        uint32_t item, Figure *figures, real *times,
+                                        const uint32_t *cell_counts, uint32_t *cell_entries,
+                                        uint32_t *error)
+{
+    if (status[item] != RSA_CANDIDATE_ACCEPTED) return;
+    const Figure *candidate = &candidates[item];
+    uint32_t index = figure_count + rank[item];
+    figures[index] = *candidate;
+    times[index] = time + (real)(item + 1u) * time_step;
+    uint32_t cell = rsa_cell_of(p, candidate->x, candidate->y);
+    uint32_t bucket = rsa_cell_bucket(cell, bucket_bits);
+    uint32_t before = 0;
+    for (uint32_t e = bucket_start[bucket]; e < bucket_start[bucket + 1]; ++e) {
+        uint32_t other = bucket_entries[e];
+        if (other < item && status[other] == RSA_CANDIDATE_ACCEPTED &&
+            rsa_cell_of(p, candidates[other].x, candidates[other].y) == cell)
+            ++before;
+    }
+    uint32_t slot = cell_counts[cell] + before;
+    if (slot >= p->cell_capacity) {
+        RSA_STORE(error, RSA_ERROR_CELL_FULL);
+        return;
+    }
+    cell_entries[(uint64_t)cell * p->cell_capacity + slot] = index;
+}
+
+RSA_HOSTDEVICE void rsa_count_placed(const Params *p, const Figure *candidates,
+                                     const uint32_t *status, uint32_t item, uint32_t *cell_counts)
+{
+    if (status[item] != RSA_CANDIDATE_ACCEPTED) return;
+    RSA_ATOMIC_ADD(&cell_counts[rsa_cell_of(p, candidates[item].x, candidates[item].y)], 1u);
+}
+
+/* Stage D of the thesis pipeline: the voxels [split_begin, split_end) become eight each (halved
+ * in x, y and angle); the others keep their place. Output position of voxel `index`: itself
+ * before the range, split_begin + 8 (index - split_begin) + k inside it, index + 7 (split_end -
+ * split_begin) after it. p describes the voxels before the split. */
+RSA_HOSTDEVICE void rsa_split_voxel(const Params *p, const Voxel *in, uint32_t index,
+                                    uint32_t split_begin, uint32_t split_end, Voxel *out)
+{
+    if (index < split_begin) {
+        out[index] = in[index];
+    } else if (index >= split_end) {
+        out[(uint64_t)index + 7u * (uint64_t)(split_end - split_begin)] = in[index];
+    } else {
+        VoxelBox parent = rsa_voxel_box(p, in, index);
+        uint64_t first = split_begin + 8u * (uint64_t)(index - split_begin);
+        for (uint32_t k = 0; k < 8; ++k) {
+            VoxelBox child = rsa_voxel_child(parent, k);
+            out[first + k].x = child.x;
+            out[first + k].y = child.y;
+            out[first + k].angle = child.angle;
         }
     }
 }
 
-/* Stage D: voxel `index` of `in` becomes the eight voxels 8*index .. 8*index+7 of `out`, halved
- * in x, y and angle; p->voxel_side and p->voxel_angle are the sizes before the split. Children
- * keep their parent's place in the order, so squash order (and the random stream) is stable. */
-RSA_HOSTDEVICE void rsa_split_voxel(const Params *p, const Voxel *in, uint32_t index, Voxel *out)
-{
-    real half_side = 0.5 * p->voxel_side;
-    real half_angle = 0.5 * p->voxel_angle;
-    const Voxel parent = in[index];
-    for (uint32_t k = 0; k < 8; ++k) {
-        Voxel child;
-        child.x = parent.x + ((k & 1u) ? half_side : 0.0);
-        child.y = parent.y + ((k & 2u) ? half_side : 0.0);
-        child.angle = parent.angle + ((k & 4u) ? half_angle : 0.0);
-        out[(uint64_t)index * 8u + k] = child;
-    }
-}
-
-/* Stage E (mark): 1 when a single placed figure near the voxel overlaps every shape that could be
- * placed in it, so the voxel can never again hold a successful insertion. */
-RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const Voxel *voxel,
+/* Stage E (test): 1 when a single placed figure near the voxel overlaps every shape that could be
+ * placed in it, so the voxel can never again hold a successful insertion. Only figures from
+ * `first_figure` on are tried: a voxel already tested against the older ones passed them. */
+RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
                                           const Figure *figures, const uint32_t *cell_counts,
-                                          const uint32_t *cell_entries)
+                                          const uint32_t *cell_entries, uint32_t first_figure)
 {
     /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
     DiskRange ranges[RSA_MAX_DISKS];
     uint32_t usable[RSA_MAX_DISKS];
     uint32_t usable_count = 0;
     int ranges_ready = 0;
-    uint32_t home = rsa_cell_of(p, voxel->x + 0.5 * p->voxel_side, voxel->y + 0.5 * p->voxel_side);
+    uint32_t home = rsa_cell_of(p, box->x + 0.5 * box->side, box->y + 0.5 * box->side);
     for (int k = 0; k < 9; ++k) {
         uint32_t cell = rsa_neighbour_cell(p, home, k);
         uint32_t count = cell_counts[cell];
         const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
         /* newest first, down to the first figure not yet tested against this voxel */
         for (uint32_t e = count; e-- > 0;) {
-            if (entries[e] < p->first_figure) break;
+            if (entries[e] < first_figure) break;
             const Figure *figure = &figures[entries[e]];
             real fx, fy;
-            if (!rsa_figure_near_voxel(p, voxel, figure, &fx, &fy)) continue;
+            if (!rsa_figure_near_voxel(p, box, figure, &fx, &fy)) continue;
             if (!ranges_ready) {
-                for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, voxel, i);
+                for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, box, i);
                 usable_count = rsa_usable_disks(p, ranges, usable);
                 ranges_ready = 1;
             }
@@ -101,6 +218,57 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const Voxel *voxel,
         }
     }
     return 0;
+}
+
+/* Stage D and E fused (device pipeline): voxel `index` is split if it lies in [split_begin,
+ * split_end), and its children are tested before anything is written; otherwise it is tested
+ * against the figures from p->first_figure on. Returns the bit mask of what survives (bit k:
+ * child k; bit 0 alone for an unsplit voxel). The survivors' count, scanned, gives where
+ * rsa_write_voxels puts them: the same order as split, then squash. */
+RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel *voxels,
+                                                   uint32_t index, uint32_t split_begin,
+                                                   uint32_t split_end, const Figure *figures,
+                                                   const uint32_t *cell_counts,
+                                                   const uint32_t *cell_entries)
+{
+    VoxelBox box = rsa_voxel_box(p, voxels, index);
+    if (index < split_begin || index >= split_end)
+        return rsa_voxel_rejected(p, &box, figures, cell_counts, cell_entries, p->first_figure) ? 0u : 1u;
+    uint32_t keep = 0;
+    for (uint32_t k = 0; k < 8; ++k) {
+        VoxelBox child = rsa_voxel_child(box, k);
+        if (!rsa_voxel_rejected(p, &child, figures, cell_counts, cell_entries, 0)) keep |= 1u << k;
+    }
+    return keep;
+}
+
+RSA_HOSTDEVICE uint32_t rsa_mask_count(uint32_t mask)
+{
+    uint32_t count = 0;
+    for (; mask; mask &= mask - 1u) ++count;
+    return count;
+}
+
+/* Writes voxel `index`'s survivors (its `keep` mask from rsa_split_and_reject_voxel) from
+ * out[offset] on, children in k order. */
+RSA_HOSTDEVICE void rsa_write_voxels(const Params *p, const Voxel *voxels, uint32_t index,
+                                     uint32_t split_begin, uint32_t split_end, uint32_t keep,
+                                     uint32_t offset, Voxel *out)
+{
+    if (keep == 0) return;
+    if (index < split_begin || index >= split_end) {
+        out[offset] = voxels[index];
+        return;
+    }
+    VoxelBox parent = rsa_voxel_box(p, voxels, index);
+    for (uint32_t k = 0; k < 8; ++k) {
+        if (!(keep & (1u << k))) continue;
+        VoxelBox child = rsa_voxel_child(parent, k);
+        out[offset].x = child.x;
+        out[offset].y = child.y;
+        out[offset].angle = child.angle;
+        ++offset;
+    }
 }
 
 #endif

@@ -4,11 +4,13 @@
 pub mod backend;
 pub mod bench;
 pub mod check;
+pub mod config;
 pub mod engine;
 pub mod error;
 pub mod grid;
 pub mod memory;
 pub mod pictures;
+pub mod pipeline;
 pub mod results;
 pub mod shape;
 pub mod state;

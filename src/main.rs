@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use polyrsa::backend::{self, BackendKind};
 use polyrsa::engine::{self, Config, StopReason};
 use polyrsa::pictures::{self, snapshot};
+use polyrsa::pipeline::PipelineKind;
 use polyrsa::results::{self, ResultsFile, RunRecord};
 use polyrsa::{check, memory, state, Error, Result, Shape};
 
@@ -71,6 +72,9 @@ struct RunArgs {
     /// Where the kernels run
     #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
     backend: BackendKind,
+    /// Which pipeline: both make the same packing, bit for bit
+    #[arg(long, value_enum, default_value_t = PipelineKind::Device)]
+    pipeline: PipelineKind,
     /// Independent packings with seeds seed..seed+N-1; prints theta mean +- standard error
     #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     collectors: u64,
@@ -293,6 +297,7 @@ fn fresh_plan(args: &RunArgs) -> Result<RunPlan> {
         threshold: args.threshold,
         voxel_cap: args.voxel_cap,
         seed: args.seed,
+        pipeline: args.pipeline,
         max_iterations: args.max_iterations,
         max_seconds: args.max_seconds,
     };
@@ -508,13 +513,13 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         let packing = match plan.saved.remove(&seed) {
             Some(saved) => engine::Packing::from_outcome(&config, saved.outcome, backend.as_mut())?,
             None => {
-                let packing = engine::Packing::new(&config, backend.as_mut())?;
+                let mut packing = engine::Packing::new(&config, backend.as_mut())?;
                 // so that even a crash (no chance to save) leaves a state to start again from
                 state::write_state(
                     &state_path,
                     &config,
                     &plan.series,
-                    &packing.outcome_so_far(StopReason::Interrupted, backend.as_ref()),
+                    &packing.outcome_so_far(StopReason::Interrupted)?,
                 )?;
                 packing
             }
@@ -523,7 +528,8 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         if resumed_at > 0 {
             bar.suspend(|| eprintln!("{label}seed {seed}: resuming at iteration {resumed_at}"));
         }
-        let outcome = packing.run(backend.as_mut(), Some(&interrupt), &mut |view| {
+        let packing = packing.with_detail(snapshots.is_some());
+        let outcome = packing.run(Some(&interrupt), &mut |view| {
             if let Some(writer) = snapshots.as_mut() {
                 writer.observe(view);
             }

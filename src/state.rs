@@ -10,7 +10,7 @@
 //!
 //! Layout, little-endian:
 //! ```text
-//! "polyrsa state v1\n"            17 bytes
+//! "polyrsa state v2\n"            17 bytes
 //! header length                   u64
 //! header                          JSON (serde_json with float_roundtrip: f64 read back exact)
 //! figures                         figure_count x (x, y, angle) f64
@@ -28,10 +28,11 @@ use serde::{Deserialize, Serialize};
 use crate::backend::{Figure, Params, Voxel};
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
+use crate::pipeline::PipelineKind;
 use crate::shape::{Disk, Shape};
 
-const MAGIC: &[u8; 17] = b"polyrsa state v1\n";
-const FORMAT: u32 = 1;
+const MAGIC: &[u8; 17] = b"polyrsa state v2\n";
+const FORMAT: u32 = 2;
 
 /// The run a packing belongs to: `polyrsa run --collectors N --seed S` makes seeds S..S+N-1.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -66,6 +67,7 @@ struct SavedConfig {
     threshold: f64,
     voxel_cap: u64,
     seed: u64,
+    pipeline: PipelineKind,
     max_iterations: Option<u64>,
     max_seconds: Option<f64>,
 }
@@ -81,6 +83,8 @@ struct Header {
     splits_refused: u64,
     voxel_side: f64,
     voxel_angle: f64,
+    /// the first `fine_voxels` voxels have the fine size, the rest twice it
+    fine_voxels: u32,
     figure_count: u64,
     voxel_count: u64,
     backend: String,
@@ -117,14 +121,15 @@ pub fn state_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// FNV-1a 64: enough to catch a damaged or hand-edited file (this is not security).
-struct Fnv(u64);
+/// FNV-1a 64: enough to catch a damaged or hand-edited file (this is not security). Also the
+/// key and checksum hash of the kernel cache (backend::ptx_cache); `.0` is the hash so far.
+pub(crate) struct Fnv(pub(crate) u64);
 
 impl Fnv {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Fnv(0xcbf2_9ce4_8422_2325)
     }
-    fn update(&mut self, bytes: &[u8]) {
+    pub(crate) fn update(&mut self, bytes: &[u8]) {
         for &b in bytes {
             self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
         }
@@ -175,6 +180,7 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
             seed: config.seed,
             max_iterations: config.max_iterations,
             max_seconds: config.max_seconds,
+            pipeline: config.pipeline,
         },
         series: *series,
         stop: outcome.stop,
@@ -182,6 +188,7 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
         splits_refused: outcome.splits_refused,
         voxel_side: outcome.params.voxel_side,
         voxel_angle: outcome.params.voxel_angle,
+        fine_voxels: outcome.params.fine_voxels,
         figure_count: outcome.figures.len() as u64,
         voxel_count: outcome.remaining_voxels.len() as u64,
         backend: outcome.backend.to_string(),
@@ -345,6 +352,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         seed: c.seed,
         max_iterations: c.max_iterations,
         max_seconds: c.max_seconds,
+        pipeline: c.pipeline,
     };
     config.validate().map_err(|e| bad(e.to_string()))?;
     if header.series.collectors == 0 || !header.series.seeds().any(|seed| seed == config.seed) {
@@ -359,6 +367,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     let mut params: Params = config.params();
     params.voxel_side = header.voxel_side;
     params.voxel_angle = header.voxel_angle;
+    params.fine_voxels = header.fine_voxels;
     let outcome = Outcome {
         params,
         figures: figure_values

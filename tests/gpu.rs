@@ -4,73 +4,48 @@
 
 mod common;
 
+/// Both pipelines on the GPU make the CPU emulation's packing, bit for bit: shapes x seeds,
+/// with a voxel cap that cuts splits short in some (two voxel sizes). Needs a GPU: run it with
+/// `--ignored` there (results/ keeps the log).
 #[cfg(feature = "cuda")]
 #[test]
-fn gpu_packings_equal_cpu_packings_row_for_row() {
-    use common::{config, pack};
+#[ignore = "needs a CUDA GPU: run with --ignored on one"]
+fn gpu_pipelines_equal_cpu_packings_bit_for_bit() {
+    use common::{assert_same_packing, both_pipelines, config, pack};
     use polyrsa::backend::cuda::CudaBackend;
-    use polyrsa::engine;
 
-    let mut gpu = match CudaBackend::new() {
-        Ok(backend) => backend,
-        Err(reason) => {
-            eprintln!(
-                "SKIPPED gpu_packings_equal_cpu_packings_row_for_row: no usable GPU: {reason}"
-            );
-            return;
-        }
-    };
+    let mut gpu = CudaBackend::new().expect("a usable GPU");
     eprintln!("GPU: {}", polyrsa::Backend::device(&gpu));
     let mut compared = 0;
-    for (shape, cells, added) in [
-        ("dimer_x05", 40, 2048),
-        ("dimer_x09", 40, 2048),
-        ("fibrinogen", 8, 512),
-        ("disk", 50, 1024),
+    for (shape, cells, added, cap) in [
+        ("dimer_x05", 40, 2048, None),
+        ("dimer_x09", 40, 2048, None),
+        ("fibrinogen", 8, 512, None),
+        ("disk", 50, 1024, None),
+        ("dimer_x05", 100, 4096, None),
+        ("dimer_x05", 30, 1024, Some(30 * 30 * 24)),
     ] {
         for seed in [1u64, 2, 3] {
             let mut c = config(shape, cells, seed);
             c.added = added;
+            if let Some(cap) = cap {
+                c.voxel_cap = cap;
+            }
             let cpu = pack(&c);
-            let on_gpu = engine::run(&c, &mut gpu, None, &mut |_| {}).expect("GPU run");
-            assert!(cpu.saturated() && on_gpu.saturated(), "{shape} seed {seed}");
-            assert_eq!(
-                cpu.figures.len(),
-                on_gpu.figures.len(),
-                "{shape} seed {seed}: figure counts differ"
-            );
-            for (row, (a, b)) in cpu.figures.iter().zip(&on_gpu.figures).enumerate() {
-                let same = a.x.to_bits() == b.x.to_bits()
-                    && a.y.to_bits() == b.y.to_bits()
-                    && a.angle.to_bits() == b.angle.to_bits();
-                assert!(
-                    same,
-                    "{shape} seed {seed}: row {row} differs: cpu {a:?} gpu {b:?}"
-                );
-            }
-            assert_eq!(cpu.iterations.len(), on_gpu.iterations.len());
-            for (a, b) in cpu.iterations.iter().zip(&on_gpu.iterations) {
-                assert_eq!(
-                    a.data.voxel_num, b.data.voxel_num,
-                    "{shape} seed {seed}: voxel counts differ"
-                );
-            }
+            let (device, thesis) = both_pipelines(&c, &mut gpu);
+            assert!(cpu.saturated(), "{shape} seed {seed}");
+            assert_same_packing(&cpu, &device, &format!("{shape} seed {seed}: gpu device"));
+            assert_same_packing(&cpu, &thesis, &format!("{shape} seed {seed}: gpu thesis"));
             compared += cpu.figures.len();
             eprintln!(
-                "{shape} seed {seed}: {} figures identical",
-                cpu.figures.len()
+                "{shape} {cells}^2 seed {seed}: {} figures identical (cpu, gpu device, gpu thesis; {:.3} s / {:.3} s on the GPU)",
+                cpu.figures.len(),
+                device.total_seconds,
+                thesis.total_seconds
             );
         }
     }
     assert!(compared > 10_000);
-}
-
-#[cfg(not(feature = "cuda"))]
-#[test]
-fn gpu_packings_equal_cpu_packings_row_for_row() {
-    eprintln!(
-        "SKIPPED gpu_packings_equal_cpu_packings_row_for_row: built without the `cuda` feature"
-    );
 }
 
 /// Without a usable GPU, `--backend cuda` is a runtime failure (exit 3) that names what is

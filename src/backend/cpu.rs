@@ -1,9 +1,19 @@
 //! The CPU emulation: the kernels' per-item stage functions (kernels/stages.h), compiled by the
-//! host C compiler (build.rs), run over chunks of items on all cores. Chunks play the part of
-//! CUDA blocks; the results do not depend on how the items are split.
+//! host C compiler (build.rs), run over ranges of items on all cores. Ranges play the part of
+//! CUDA blocks; the results do not depend on how the items are split. Both pipelines run here:
+//! the thesis one through the [`Backend`] stages, the device one as [`CpuDevicePipeline`], the
+//! same kernels in the same order as on the GPU, with host memory as the device's.
 
-use super::{Backend, Figure, PackingState, Params, Voxel};
-use crate::error::Result;
+use std::time::Instant;
+
+use super::{Backend, Figure, PackingState, Params, Voxel, RSA_ERROR_CELL_FULL};
+use crate::engine::StageTimes;
+use crate::error::{Error, Result};
+use crate::grid::NeighbourGrid;
+use crate::pipeline::{
+    grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split, SplitOutcome,
+    StepReport,
+};
 use rayon::prelude::*;
 
 /// Items per rayon task: large enough to amortise scheduling, small enough to balance load.
@@ -26,12 +36,17 @@ mod ffi {
             figures: *const Figure,
             cell_counts: *const u32,
             cell_entries: *const u32,
+            candidates: *const Figure,
+            first: u32,
             count: u32,
-            candidates: *mut Figure,
+            status: *mut u32,
         );
         pub fn rsa_cpu_split_voxels(
             p: *const Params,
             voxels: *const Voxel,
+            split_begin: u32,
+            split_end: u32,
+            first: u32,
             count: u32,
             split: *mut Voxel,
         );
@@ -41,11 +56,94 @@ mod ffi {
             figures: *const Figure,
             cell_counts: *const u32,
             cell_entries: *const u32,
+            first: u32,
             count: u32,
             rejected: *mut u8,
         );
+        pub fn rsa_cpu_count_buckets(
+            p: *const Params,
+            candidates: *const Figure,
+            status: *const u32,
+            bucket_bits: u32,
+            first: u32,
+            count: u32,
+            bucket_counts: *mut u32,
+        );
+        pub fn rsa_cpu_fill_buckets(
+            p: *const Params,
+            candidates: *const Figure,
+            status: *const u32,
+            bucket_bits: u32,
+            bucket_start: *const u32,
+            first: u32,
+            count: u32,
+            bucket_fill: *mut u32,
+            bucket_entries: *mut u32,
+        );
+        pub fn rsa_cpu_resolve_candidates(
+            p: *const Params,
+            candidates: *const Figure,
+            status: *mut u32,
+            bucket_start: *const u32,
+            bucket_entries: *const u32,
+            bucket_bits: u32,
+            first: u32,
+            count: u32,
+        ) -> u32;
+        pub fn rsa_cpu_place_candidates(
+            p: *const Params,
+            candidates: *const Figure,
+            status: *const u32,
+            rank: *const u32,
+            bucket_start: *const u32,
+            bucket_entries: *const u32,
+            bucket_bits: u32,
+            figure_count: u32,
+            time: f64,
+            time_step: f64,
+            first: u32,
+            count: u32,
+            figures: *mut Figure,
+            times: *mut f64,
+            cell_counts: *const u32,
+            cell_entries: *mut u32,
+            error: *mut u32,
+        );
+        pub fn rsa_cpu_count_placed(
+            p: *const Params,
+            candidates: *const Figure,
+            status: *const u32,
+            first: u32,
+            count: u32,
+            cell_counts: *mut u32,
+        );
+        pub fn rsa_cpu_split_and_reject_voxels(
+            p: *const Params,
+            voxels: *const Voxel,
+            split_begin: u32,
+            split_end: u32,
+            figures: *const Figure,
+            cell_counts: *const u32,
+            cell_entries: *const u32,
+            first: u32,
+            count: u32,
+            keep: *mut u8,
+            kept: *mut u32,
+        );
+        pub fn rsa_cpu_write_kept_voxels(
+            p: *const Params,
+            voxels: *const Voxel,
+            split_begin: u32,
+            split_end: u32,
+            keep: *const u8,
+            offsets: *const u32,
+            first: u32,
+            count: u32,
+            out: *mut Voxel,
+        );
         pub fn rsa_cpu_figures_overlap(p: *const Params, a: *const Figure, b: *const Figure)
             -> i32;
+        pub fn rsa_cpu_cell_of(p: *const Params, x: f64, y: f64) -> u32;
         pub fn rsa_cpu_voxel_blocked_by(
             p: *const Params,
             voxel: *const Voxel,
@@ -62,7 +160,13 @@ pub fn figures_overlap(params: &Params, a: &Figure, b: &Figure) -> bool {
     unsafe { ffi::rsa_cpu_figures_overlap(params, a, b) != 0 }
 }
 
-/// The kernels' stage-E test of one voxel against one figure, without the grid (for tests).
+/// The kernels' neighbour-grid cell of point (x, y).
+pub fn cell_of(params: &Params, x: f64, y: f64) -> u32 {
+    // SAFETY: plain read of a valid struct.
+    unsafe { ffi::rsa_cpu_cell_of(params, x, y) }
+}
+
+/// The kernels' stage-E test of one fine voxel against one figure, without the grid (tests).
 pub fn voxel_blocked_by(params: &Params, voxel: &Voxel, figure: &Figure) -> bool {
     // SAFETY: plain reads of three valid structs; disk_count <= RSA_MAX_DISKS is checked at setup.
     unsafe { ffi::rsa_cpu_voxel_blocked_by(params, voxel, figure) != 0 }
@@ -84,6 +188,58 @@ pub fn philox(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     out
 }
 
+/// A pointer the range functions share across threads, as a CUDA grid shares device memory:
+/// every item writes only its own elements, or goes through the kernels' atomics.
+#[derive(Clone, Copy)]
+struct Shared<T>(*mut T);
+// SAFETY: see above; the pointee outlives every parallel loop that uses it.
+unsafe impl<T> Send for Shared<T> {}
+unsafe impl<T> Sync for Shared<T> {}
+
+impl<T> Shared<T> {
+    fn of(slice: &mut [T]) -> Self {
+        Shared(slice.as_mut_ptr())
+    }
+    /// (a method, so that closures capture the whole Send wrapper, not the raw field)
+    fn get(self) -> *mut T {
+        self.0
+    }
+}
+
+/// `range(first, count)` over [0, n) in CHUNK-sized ranges on all cores: the CPU's launch.
+fn launch(n: usize, range: impl Fn(u32, u32) + Sync + Send) {
+    (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|chunk| {
+        let first = chunk * CHUNK;
+        range(first as u32, CHUNK.min(n - first) as u32)
+    });
+}
+
+/// Exclusive prefix sum in place; returns the total. (Integer sums: the result does not depend
+/// on how the work is split, so it equals the GPU's scan.)
+pub fn exclusive_scan(data: &mut [u32]) -> u32 {
+    const PART: usize = 1 << 16;
+    let totals: Vec<u32> = data
+        .par_chunks(PART)
+        .map(|part| part.iter().fold(0u32, |sum, v| sum.wrapping_add(*v)))
+        .collect();
+    let mut offsets = Vec::with_capacity(totals.len());
+    let mut total = 0u32;
+    for t in totals {
+        offsets.push(total);
+        total = total.wrapping_add(t);
+    }
+    data.par_chunks_mut(PART)
+        .zip(offsets)
+        .for_each(|(part, mut running)| {
+            for v in part {
+                let value = *v;
+                *v = running;
+                running = running.wrapping_add(value);
+            }
+        });
+    total
+}
+
 #[derive(Default)]
 pub struct CpuBackend;
 
@@ -91,6 +247,51 @@ impl CpuBackend {
     pub fn new() -> Self {
         CpuBackend
     }
+}
+
+/// Stage A over all candidates (both pipelines).
+fn generate(params: &Params, voxels: &[Voxel], iteration: u64, candidates: &mut [Figure]) {
+    let out = Shared::of(candidates);
+    launch(candidates.len(), |first, count| {
+        // SAFETY: item i writes candidates[i] only; the voxel slice is valid for its length.
+        unsafe {
+            ffi::rsa_cpu_generate(
+                params,
+                voxels.as_ptr(),
+                voxels.len() as u32,
+                iteration,
+                first,
+                count,
+                out.get(),
+            )
+        }
+    });
+}
+
+/// Stage B over all candidates (both pipelines).
+fn reject_against_existing(
+    params: &Params,
+    figures: &[Figure],
+    grid: &NeighbourGrid,
+    candidates: &[Figure],
+    status: &mut [u32],
+) {
+    let out = Shared::of(status);
+    launch(candidates.len(), |first, count| {
+        // SAFETY: item i writes status[i] only; grid entries index into `figures`.
+        unsafe {
+            ffi::rsa_cpu_reject_against_existing(
+                params,
+                figures.as_ptr(),
+                grid.counts.as_ptr(),
+                grid.entries.as_ptr(),
+                candidates.as_ptr(),
+                first,
+                count,
+                out.get(),
+            )
+        }
+    });
 }
 
 impl Backend for CpuBackend {
@@ -104,43 +305,19 @@ impl Backend for CpuBackend {
 
     fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()> {
         state.candidates.resize(count, Figure::default());
-        let (params, voxels) = (&state.params, &state.voxels);
-        state
-            .candidates
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                // SAFETY: `out` holds out.len() figures; the voxel slice is valid for its length.
-                unsafe {
-                    ffi::rsa_cpu_generate(
-                        params,
-                        voxels.as_ptr(),
-                        voxels.len() as u32,
-                        iteration,
-                        (chunk * CHUNK) as u32,
-                        out.len() as u32,
-                        out.as_mut_ptr(),
-                    )
-                }
-            });
+        generate(&state.params, &state.voxels, iteration, &mut state.candidates);
         Ok(())
     }
 
     fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()> {
-        let (params, figures, grid) = (&state.params, &state.figures, &state.grid);
-        state.candidates.par_chunks_mut(CHUNK).for_each(|out| {
-            // SAFETY: the grid's entries index into `figures` (the engine inserts only valid indices).
-            unsafe {
-                ffi::rsa_cpu_reject_against_existing(
-                    params,
-                    figures.as_ptr(),
-                    grid.counts.as_ptr(),
-                    grid.entries.as_ptr(),
-                    out.len() as u32,
-                    out.as_mut_ptr(),
-                )
-            }
-        });
+        state.candidate_status.resize(state.candidates.len(), 0);
+        reject_against_existing(
+            &state.params,
+            &state.figures,
+            &state.grid,
+            &state.candidates,
+            &mut state.candidate_status,
+        );
         Ok(())
     }
 
@@ -148,52 +325,384 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn split_voxels(&mut self, state: &mut PackingState) -> Result<()> {
-        let mut split = vec![Voxel::default(); state.voxels.len() * 8];
-        let params = &state.params;
-        split
-            .par_chunks_mut(CHUNK * 8)
-            .zip(state.voxels.par_chunks(CHUNK))
-            .for_each(|(out, parents)| {
-                // SAFETY: `out` holds 8 children for each of the parents.
-                unsafe {
-                    ffi::rsa_cpu_split_voxels(
-                        params,
-                        parents.as_ptr(),
-                        parents.len() as u32,
-                        out.as_mut_ptr(),
-                    )
-                }
-            });
-        state.voxels = split;
+    fn split_voxels(&mut self, state: &mut PackingState, split: Split) -> Result<()> {
+        let count = state.voxels.len();
+        let mut out = vec![Voxel::default(); split.count_after(count as u64) as usize];
+        let (params, voxels, target) = (&state.params, &state.voxels, Shared::of(&mut out));
+        launch(count, |first, n| {
+            // SAFETY: each voxel writes its own output positions (rsa_split_voxel), all in range.
+            unsafe {
+                ffi::rsa_cpu_split_voxels(
+                    params,
+                    voxels.as_ptr(),
+                    split.begin,
+                    split.end,
+                    first,
+                    n,
+                    target.get(),
+                )
+            }
+        });
+        state.voxels = out;
         Ok(())
     }
 
     fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()> {
         state.voxel_rejected.resize(state.voxels.len(), 0);
-        let (params, figures, grid) = (&state.params, &state.figures, &state.grid);
-        state
-            .voxel_rejected
-            .par_chunks_mut(CHUNK)
-            .zip(state.voxels.par_chunks(CHUNK))
-            .for_each(|(marks, voxels)| {
-                // SAFETY: one mark per voxel; grid entries index into `figures`.
-                unsafe {
-                    ffi::rsa_cpu_reject_voxels(
-                        params,
-                        voxels.as_ptr(),
-                        figures.as_ptr(),
-                        grid.counts.as_ptr(),
-                        grid.entries.as_ptr(),
-                        voxels.len() as u32,
-                        marks.as_mut_ptr(),
-                    )
-                }
-            });
+        let (params, figures, grid, voxels) =
+            (&state.params, &state.figures, &state.grid, &state.voxels);
+        let marks = Shared::of(&mut state.voxel_rejected);
+        launch(voxels.len(), |first, count| {
+            // SAFETY: one mark per voxel; grid entries index into `figures`.
+            unsafe {
+                ffi::rsa_cpu_reject_voxels(
+                    params,
+                    voxels.as_ptr(),
+                    figures.as_ptr(),
+                    grid.counts.as_ptr(),
+                    grid.entries.as_ptr(),
+                    first,
+                    count,
+                    marks.get(),
+                )
+            }
+        });
         Ok(())
     }
 
     fn voxels_squashed(&mut self, _state: &PackingState) -> Result<()> {
         Ok(())
+    }
+
+    fn device_pipeline(
+        &mut self,
+        params: Params,
+        start: Resident,
+    ) -> Result<Box<dyn Pipeline + '_>> {
+        Ok(Box::new(CpuDevicePipeline::new(params, start)?))
+    }
+}
+
+/// Buckets for stage C's candidate grid: a power of two at least twice the candidates.
+pub fn bucket_bits(candidates: usize) -> u32 {
+    (2 * candidates.max(1)).next_power_of_two().trailing_zeros().max(1)
+}
+
+/// The device pipeline with host memory as the device's: the kernels of stages.cu, range by
+/// range, in the order the CUDA pipeline launches them.
+pub struct CpuDevicePipeline {
+    params: Params,
+    figures: Vec<Figure>,
+    times: Vec<f64>,
+    grid: NeighbourGrid,
+    voxels: Vec<Voxel>,
+    /// the next voxel array (swapped in after the squash)
+    spare: Vec<Voxel>,
+    keep: Vec<u8>,
+    kept: Vec<u32>,
+    candidates: Vec<Figure>,
+    status: Vec<u32>,
+    bucket_start: Vec<u32>,
+    bucket_fill: Vec<u32>,
+    bucket_entries: Vec<u32>,
+    rank: Vec<u32>,
+}
+
+impl CpuDevicePipeline {
+    pub fn new(params: Params, start: Resident) -> Result<Self> {
+        Ok(CpuDevicePipeline {
+            grid: grid_of(&params, &start.figures)?,
+            params,
+            figures: start.figures,
+            times: start.times,
+            voxels: start.voxels,
+            spare: Vec::new(),
+            keep: Vec::new(),
+            kept: Vec::new(),
+            candidates: Vec::new(),
+            status: Vec::new(),
+            bucket_start: Vec::new(),
+            bucket_fill: Vec::new(),
+            bucket_entries: Vec::new(),
+            rank: Vec::new(),
+        })
+    }
+
+    /// Stage C: the candidate grid, the rounds, then the accepted join the figures and the
+    /// neighbour grid. Returns how many were accepted.
+    fn reject_against_new(&mut self, plan: &IterationPlan) -> Result<u64> {
+        let k = self.candidates.len();
+        let bits = bucket_bits(k);
+        let buckets = 1usize << bits;
+        let p = &self.params;
+        let (candidates, status) = (&self.candidates, Shared::of(&mut self.status));
+        // count per bucket, scan to starts (the extra last entry ends the last bucket)
+        self.bucket_start.clear();
+        self.bucket_start.resize(buckets + 1, 0);
+        let counts = Shared::of(&mut self.bucket_start);
+        launch(k, |first, count| {
+            // SAFETY: atomic increments of bucket counters inside the array.
+            unsafe {
+                ffi::rsa_cpu_count_buckets(
+                    p,
+                    candidates.as_ptr(),
+                    status.get(),
+                    bits,
+                    first,
+                    count,
+                    counts.get(),
+                )
+            }
+        });
+        let survivors = exclusive_scan(&mut self.bucket_start) as usize;
+        self.bucket_fill.clear();
+        self.bucket_fill.resize(buckets, 0);
+        self.bucket_entries.resize(survivors.max(1), 0);
+        let (start, fill, entries) = (
+            &self.bucket_start,
+            Shared::of(&mut self.bucket_fill),
+            Shared::of(&mut self.bucket_entries),
+        );
+        launch(k, |first, count| {
+            // SAFETY: each survivor takes a distinct slot of its bucket's range (atomic cursor).
+            unsafe {
+                ffi::rsa_cpu_fill_buckets(
+                    p,
+                    candidates.as_ptr(),
+                    status.get(),
+                    bits,
+                    start.as_ptr(),
+                    first,
+                    count,
+                    fill.get(),
+                    entries.get(),
+                )
+            }
+        });
+        let entries = &self.bucket_entries;
+        loop {
+            let undecided: u32 = (0..k.div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|chunk| {
+                    let first = chunk * CHUNK;
+                    // SAFETY: statuses are read and written with relaxed atomics.
+                    unsafe {
+                        ffi::rsa_cpu_resolve_candidates(
+                            p,
+                            candidates.as_ptr(),
+                            status.get(),
+                            start.as_ptr(),
+                            entries.as_ptr(),
+                            bits,
+                            first as u32,
+                            CHUNK.min(k - first) as u32,
+                        )
+                    }
+                })
+                .sum();
+            if undecided == 0 {
+                break;
+            }
+        }
+        // rank the accepted (the trailing 0 makes rank[k] the total)
+        self.rank.clear();
+        self.rank.extend(
+            self.status
+                .iter()
+                .map(|&s| (s == super::RSA_CANDIDATE_ACCEPTED) as u32),
+        );
+        self.rank.push(0);
+        let accepted = exclusive_scan(&mut self.rank) as usize;
+        let figure_count = self.figures.len();
+        self.figures
+            .resize(figure_count + accepted, Figure::default());
+        self.times.resize(figure_count + accepted, 0.0);
+        let mut error = 0u32;
+        let (rank, status) = (&self.rank, &self.status);
+        let (figures, times) = (Shared::of(&mut self.figures), Shared::of(&mut self.times));
+        let (cell_counts, cell_entries) = (&self.grid.counts, Shared::of(&mut self.grid.entries));
+        let error_flag = Shared(&mut error as *mut u32);
+        launch(k, |first, count| {
+            // SAFETY: each accepted candidate writes its own figure, time and grid slot.
+            unsafe {
+                ffi::rsa_cpu_place_candidates(
+                    p,
+                    candidates.as_ptr(),
+                    status.as_ptr(),
+                    rank.as_ptr(),
+                    start.as_ptr(),
+                    entries.as_ptr(),
+                    bits,
+                    figure_count as u32,
+                    plan.time,
+                    plan.time_step,
+                    first,
+                    count,
+                    figures.get(),
+                    times.get(),
+                    cell_counts.as_ptr(),
+                    cell_entries.get(),
+                    error_flag.get(),
+                )
+            }
+        });
+        if error & RSA_ERROR_CELL_FULL != 0 {
+            return Err(cell_full(p.cell_capacity));
+        }
+        let cell_counts = Shared::of(&mut self.grid.counts);
+        launch(k, |first, count| {
+            // SAFETY: atomic increments of the cell counters.
+            unsafe {
+                ffi::rsa_cpu_count_placed(
+                    p,
+                    candidates.as_ptr(),
+                    status.as_ptr(),
+                    first,
+                    count,
+                    cell_counts.get(),
+                )
+            }
+        });
+        Ok(accepted as u64)
+    }
+
+    /// Stages D and E fused, then the order-preserving compaction.
+    fn split_and_reject_voxels(&mut self, split: Option<Split>) {
+        let count = self.voxels.len();
+        let (begin, end) = split.map_or((0, 0), |s| (s.begin, s.end));
+        self.keep.resize(count, 0);
+        self.kept.resize(count + 1, 0);
+        self.kept[count] = 0;
+        let (p, voxels, figures, grid) = (&self.params, &self.voxels, &self.figures, &self.grid);
+        let (keep, kept) = (Shared::of(&mut self.keep), Shared::of(&mut self.kept));
+        launch(count, |first, n| {
+            // SAFETY: one keep mask and one count per voxel; grid entries index into `figures`.
+            unsafe {
+                ffi::rsa_cpu_split_and_reject_voxels(
+                    p,
+                    voxels.as_ptr(),
+                    begin,
+                    end,
+                    figures.as_ptr(),
+                    grid.counts.as_ptr(),
+                    grid.entries.as_ptr(),
+                    first,
+                    n,
+                    keep.get(),
+                    kept.get(),
+                )
+            }
+        });
+        let total = exclusive_scan(&mut self.kept) as usize;
+        let fine_end = match split {
+            Some(split) => split.end as usize,
+            None => (self.params.fine_voxels as usize).min(count),
+        };
+        let fine = self.kept[fine_end];
+        self.spare.resize(total, Voxel::default());
+        let (keep, offsets, out) = (&self.keep, &self.kept, Shared::of(&mut self.spare));
+        launch(count, |first, n| {
+            // SAFETY: each voxel writes its survivors at its own scanned offsets.
+            unsafe {
+                ffi::rsa_cpu_write_kept_voxels(
+                    p,
+                    voxels.as_ptr(),
+                    begin,
+                    end,
+                    keep.as_ptr(),
+                    offsets.as_ptr(),
+                    first,
+                    n,
+                    out.get(),
+                )
+            }
+        });
+        std::mem::swap(&mut self.voxels, &mut self.spare);
+        if let Some(split) = split {
+            split.resize(&mut self.params);
+        }
+        self.params.fine_voxels = fine;
+    }
+}
+
+pub(crate) fn cell_full(capacity: u32) -> Error {
+    Error::Runtime(format!(
+        "a neighbour-grid cell is full ({capacity} figures): the capacity bound was exceeded; \
+         this is a bug, please report it (a larger --cell-size avoids it)"
+    ))
+}
+
+impl Pipeline for CpuDevicePipeline {
+    fn params(&self) -> &Params {
+        &self.params
+    }
+
+    fn voxel_count(&self) -> u64 {
+        self.voxels.len() as u64
+    }
+
+    fn figure_count(&self) -> u64 {
+        self.figures.len() as u64
+    }
+
+    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
+        let clock = Instant::now();
+        self.candidates
+            .resize(plan.added as usize, Figure::default());
+        generate(
+            &self.params,
+            &self.voxels,
+            plan.iteration,
+            &mut self.candidates,
+        );
+        timers.generation = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        self.status.resize(plan.added as usize, 0);
+        reject_against_existing(
+            &self.params,
+            &self.figures,
+            &self.grid,
+            &self.candidates,
+            &mut self.status,
+        );
+        timers.reject_vs_existing = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        let first_new = self.figures.len();
+        let accepted = self.reject_against_new(plan)?;
+        timers.reject_vs_new = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        self.params.first_figure = first_new as u32;
+        let count = self.voxels.len() as u64;
+        let (split, outcome) = match split_asked(plan, accepted) {
+            false => (None, SplitOutcome::NotAsked),
+            true => match Split::plan(count, self.params.fine_voxels as u64, plan.voxel_cap) {
+                Some(split) => (Some(split), SplitOutcome::Done),
+                None => (None, SplitOutcome::Refused),
+            },
+        };
+        self.split_and_reject_voxels(split);
+        timers.reject_voxels = clock.elapsed().as_secs_f64();
+        Ok(StepReport {
+            accepted,
+            split: outcome,
+        })
+    }
+
+    fn download(&mut self) -> Result<Resident> {
+        Ok(Resident {
+            figures: self.figures.clone(),
+            times: self.times.clone(),
+            voxels: self.voxels.clone(),
+        })
+    }
+
+    fn candidate_fates(&mut self) -> Result<CandidateFates> {
+        Ok(CandidateFates {
+            candidates: self.candidates.clone(),
+            status: self.status.clone(),
+        })
     }
 }

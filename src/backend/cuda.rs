@@ -1,10 +1,12 @@
 //! The GPU backend: the kernels of kernels/stages.cu compiled by NVRTC for the device's own
-//! compute capability (FMA contraction off, so results match the host build bit for bit) and
-//! launched through cudarc in RSA_BLOCK_SIZE-thread blocks. Figures, grid and voxels stay on the
-//! device between iterations; what host stage C and E-squash need crosses the bus, as in the
-//! thesis.
+//! compute capability (FMA contraction off, so results match the host build bit for bit; the PTX
+//! is cached on disk, src/backend/ptx_cache.rs) and launched through cudarc in
+//! RSA_BLOCK_SIZE-thread blocks. Two pipelines: the thesis's (its stages through [`Backend`],
+//! what host stage C and E-squash need crossing the bus) and [`CudaDevicePipeline`], whose state
+//! stays on the GPU for the whole packing.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use cudarc::driver::{
     CudaContext, CudaFunction, CudaSlice, CudaStream, DeviceRepr, LaunchConfig, PushKernelArg,
@@ -12,8 +14,17 @@ use cudarc::driver::{
 };
 use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 
-use super::{kernel_source, Backend, Figure, PackingState, Params, Voxel, KERNELS, RSA_BLOCK_SIZE};
+use super::ptx_cache::{self, CacheOutcome};
+use super::{
+    cpu, kernel_source, Backend, Figure, PackingState, Params, Voxel, KERNELS, RSA_BLOCK_SIZE,
+    RSA_ERROR_CELL_FULL,
+};
+use crate::engine::StageTimes;
 use crate::error::{Error, Result};
+use crate::pipeline::{
+    grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split, SplitOutcome,
+    StepReport,
+};
 
 // SAFETY: plain #[repr(C)] structs of numbers (bindgen mirror of kernels/rsa.h).
 unsafe impl DeviceRepr for Params {}
@@ -52,51 +63,52 @@ fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '
     move |e| Error::Runtime(format!("CUDA {what}: {e}"))
 }
 
-/// A device buffer that grows (never shrinks) to the size a run needs.
-struct Buffer<T> {
-    slice: Option<CudaSlice<T>>,
-}
-
-impl<T: DeviceRepr + ValidAsZeroBits> Buffer<T> {
-    fn new() -> Self {
-        Buffer { slice: None }
-    }
-
-    fn ensure(&mut self, stream: &Arc<CudaStream>, len: usize) -> Result<&mut CudaSlice<T>> {
-        if self.slice.as_ref().is_none_or(|s| s.len() < len) {
-            self.slice = None; // free the old one first: the device may not hold both
-            self.slice = Some(
-                stream
-                    .alloc_zeros::<T>(len.max(1))
-                    .map_err(driver_error("allocation"))?,
+/// The kernels for `arch`, from the on-disk cache when a sound entry exists for exactly this
+/// source, these options, this architecture and this polyrsa (a damaged entry is rebuilt).
+fn cached_kernels(arch: &'static str) -> Result<Ptx> {
+    let source = kernel_source();
+    let dir = ptx_cache::default_dir();
+    let key = [
+        source.as_str(),
+        "--fmad=false",
+        arch,
+        env!("CARGO_PKG_VERSION"),
+    ];
+    let (ptx, outcome) = ptx_cache::cached_ptx(dir.as_deref(), &key, || {
+        compile_kernels(arch).map(|ptx| ptx.to_src())
+    })?;
+    if outcome == CacheOutcome::Uncached {
+        if let Some(dir) = dir {
+            eprintln!(
+                "warning: could not cache the compiled kernels in {} (set POLYRSA_CACHE_DIR to \
+                 a writable folder, or to \"\" to stop trying)",
+                dir.display()
             );
         }
-        Ok(self.slice.as_mut().expect("allocated above"))
     }
-
-    fn get(&self) -> Result<&CudaSlice<T>> {
-        self.slice
-            .as_ref()
-            .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
-    }
+    Ok(Ptx::from_src(ptx))
 }
 
-pub struct CudaBackend {
-    device_name: String,
-    stream: Arc<CudaStream>,
+/// One handle per kernel of stages.cu (KERNELS order).
+struct Kernels {
     generate: CudaFunction,
     reject_against_existing: CudaFunction,
     split_voxels: CudaFunction,
     reject_voxels: CudaFunction,
-    figures: Buffer<Figure>,
-    cell_counts: Buffer<u32>,
-    cell_entries: Buffer<u32>,
-    voxels: Buffer<Voxel>,
-    split: Buffer<Voxel>,
-    voxel_count: usize,
-    candidates: Buffer<Figure>,
-    rejected: Buffer<u8>,
+    count_buckets: CudaFunction,
+    fill_buckets: CudaFunction,
+    resolve_candidates: CudaFunction,
+    accepted_flags: CudaFunction,
+    place_candidates: CudaFunction,
+    count_placed: CudaFunction,
+    split_and_reject_voxels: CudaFunction,
+    write_kept_voxels: CudaFunction,
+    scan_tiles: CudaFunction,
+    scan_add: CudaFunction,
 }
+
+/// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
+const SCAN_TILE: usize = RSA_BLOCK_SIZE as usize * 4;
 
 fn grid_for(count: usize) -> LaunchConfig {
     let blocks = count.div_ceil(RSA_BLOCK_SIZE as usize) as u32;
@@ -105,6 +117,118 @@ fn grid_for(count: usize) -> LaunchConfig {
         block_dim: (RSA_BLOCK_SIZE, 1, 1),
         shared_mem_bytes: 0,
     }
+}
+
+/// Launches `function` over `items` threads with the listed arguments, which must match the
+/// kernel's signature in stages.cu.
+macro_rules! launch {
+    ($stream:expr, $function:expr, $items:expr, [$($arg:expr),* $(,)?]) => {{
+        let mut builder = $stream.launch_builder(&$function);
+        $( builder.arg($arg); )*
+        // SAFETY: the arguments follow the kernel's signature (stages.cu); every buffer holds
+        // at least the items the kernel indexes.
+        unsafe { builder.launch(grid_for($items)) }
+            .map(|_| ())
+            .map_err(driver_error(concat!("launch of ", stringify!($function))))
+    }};
+}
+
+/// Makes `slot` hold at least `len` elements, without keeping its contents.
+fn ensure<T: DeviceRepr + ValidAsZeroBits>(
+    stream: &Arc<CudaStream>,
+    slot: &mut Option<CudaSlice<T>>,
+    len: usize,
+) -> Result<()> {
+    if slot.as_ref().is_none_or(|s| s.len() < len) {
+        *slot = None; // free the old one first: the device may not hold both
+        *slot = Some(
+            stream
+                .alloc_zeros::<T>(len.max(1))
+                .map_err(driver_error("allocation"))?,
+        );
+    }
+    Ok(())
+}
+
+/// Makes `slot` hold at least `len` elements, keeping the first `used`; grows by half again so
+/// that appending stays cheap.
+fn grow<T: DeviceRepr + ValidAsZeroBits>(
+    stream: &Arc<CudaStream>,
+    slot: &mut CudaSlice<T>,
+    len: usize,
+    used: usize,
+) -> Result<()> {
+    if slot.len() < len {
+        let mut grown = stream
+            .alloc_zeros::<T>(len + len / 2)
+            .map_err(driver_error("allocation"))?;
+        if used > 0 {
+            stream
+                .memcpy_dtod(&slot.slice(..used), &mut grown.slice_mut(..used))
+                .map_err(driver_error("copy"))?;
+        }
+        *slot = grown;
+    }
+    Ok(())
+}
+
+fn buffer<T>(slot: &Option<CudaSlice<T>>) -> Result<&CudaSlice<T>> {
+    slot.as_ref()
+        .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
+}
+
+fn buffer_mut<T>(slot: &mut Option<CudaSlice<T>>) -> Result<&mut CudaSlice<T>> {
+    slot.as_mut()
+        .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
+}
+
+fn upload<T: DeviceRepr + ValidAsZeroBits>(
+    stream: &Arc<CudaStream>,
+    data: &[T],
+    spare: usize,
+) -> Result<CudaSlice<T>> {
+    let mut slice = stream
+        .alloc_zeros::<T>((data.len() + spare).max(1))
+        .map_err(driver_error("allocation"))?;
+    if !data.is_empty() {
+        stream
+            .memcpy_htod(data, &mut slice.slice_mut(..data.len()))
+            .map_err(driver_error("upload"))?;
+    }
+    Ok(slice)
+}
+
+fn download<T: DeviceRepr + Default + Clone>(
+    stream: &Arc<CudaStream>,
+    slice: &CudaSlice<T>,
+    len: usize,
+) -> Result<Vec<T>> {
+    let mut out = vec![T::default(); len];
+    if len > 0 {
+        stream
+            .memcpy_dtoh(&slice.slice(..len), out.as_mut_slice())
+            .map_err(driver_error("download"))?;
+    }
+    stream
+        .synchronize()
+        .map_err(driver_error("synchronize"))?;
+    Ok(out)
+}
+
+pub struct CudaBackend {
+    device_name: String,
+    stream: Arc<CudaStream>,
+    kernels: Kernels,
+    // the thesis pipeline's device copies
+    figures: Option<CudaSlice<Figure>>,
+    cell_counts: Option<CudaSlice<u32>>,
+    cell_entries: Option<CudaSlice<u32>>,
+    voxels: Option<CudaSlice<Voxel>>,
+    split: Option<CudaSlice<Voxel>>,
+    voxel_count: usize,
+    candidates: Option<CudaSlice<Figure>>,
+    status: Option<CudaSlice<u32>>,
+    rejected: Option<CudaSlice<u8>>,
 }
 
 impl CudaBackend {
@@ -124,35 +248,53 @@ impl CudaBackend {
             return Err(Error::Runtime("no CUDA device is present".into()));
         }
         let context = CudaContext::new(0).map_err(driver_error("context"))?;
+        // One stream, used in order: the per-buffer events cudarc records for cross-stream
+        // safety would only add cost to every launch.
+        // SAFETY: nothing here uses a second stream.
+        unsafe { context.disable_event_tracking() };
         let device_name = context.name().map_err(driver_error("device query"))?;
         let (major, minor) = context
             .compute_capability()
             .map_err(driver_error("device query"))?;
         let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
-        let ptx = compile_kernels(arch)?;
+        let ptx = cached_kernels(arch)?;
         let module = context
             .load_module(ptx)
             .map_err(driver_error("module load"))?;
-        let function = |name: &str| {
+        let function = |index: usize| {
             module
-                .load_function(name)
+                .load_function(KERNELS[index])
                 .map_err(driver_error("kernel lookup"))
+        };
+        let kernels = Kernels {
+            generate: function(0)?,
+            reject_against_existing: function(1)?,
+            split_voxels: function(2)?,
+            reject_voxels: function(3)?,
+            count_buckets: function(4)?,
+            fill_buckets: function(5)?,
+            resolve_candidates: function(6)?,
+            accepted_flags: function(7)?,
+            place_candidates: function(8)?,
+            count_placed: function(9)?,
+            split_and_reject_voxels: function(10)?,
+            write_kept_voxels: function(11)?,
+            scan_tiles: function(12)?,
+            scan_add: function(13)?,
         };
         Ok(CudaBackend {
             device_name: format!("{device_name} (sm_{major}{minor})"),
             stream: context.default_stream(),
-            generate: function(KERNELS[0])?,
-            reject_against_existing: function(KERNELS[1])?,
-            split_voxels: function(KERNELS[2])?,
-            reject_voxels: function(KERNELS[3])?,
-            figures: Buffer::new(),
-            cell_counts: Buffer::new(),
-            cell_entries: Buffer::new(),
-            voxels: Buffer::new(),
-            split: Buffer::new(),
+            kernels,
+            figures: None,
+            cell_counts: None,
+            cell_entries: None,
+            voxels: None,
+            split: None,
             voxel_count: 0,
-            candidates: Buffer::new(),
-            rejected: Buffer::new(),
+            candidates: None,
+            status: None,
+            rejected: None,
         })
     }
 
@@ -160,6 +302,60 @@ impl CudaBackend {
         self.stream
             .synchronize()
             .map_err(driver_error("synchronize"))
+    }
+
+    /// Exclusive scan in place of `data[..count]`; `levels` holds the tile totals of each level
+    /// (grown here as needed).
+    fn scan(
+        &self,
+        data: &mut CudaSlice<u32>,
+        count: usize,
+        levels: &mut Vec<CudaSlice<u32>>,
+        level: usize,
+    ) -> Result<()> {
+        let tiles = count.div_ceil(SCAN_TILE).max(1);
+        if levels.len() <= level {
+            levels.push(
+                self.stream
+                    .alloc_zeros::<u32>(tiles)
+                    .map_err(driver_error("allocation"))?,
+            );
+        }
+        if levels[level].len() < tiles {
+            levels[level] = self
+                .stream
+                .alloc_zeros::<u32>(tiles + tiles / 2)
+                .map_err(driver_error("allocation"))?;
+        }
+        let count32 = count as u32;
+        let k = &self.kernels;
+        launch!(self.stream, k.scan_tiles, tiles * RSA_BLOCK_SIZE as usize, [
+            &mut *data, &count32, &mut levels[level]
+        ])?;
+        if tiles > 1 {
+            let mut totals = std::mem::replace(
+                &mut levels[level],
+                self.stream
+                    .alloc_zeros::<u32>(1)
+                    .map_err(driver_error("allocation"))?,
+            );
+            let scanned = self.scan(&mut totals, tiles, levels, level + 1);
+            levels[level] = totals;
+            scanned?;
+            launch!(self.stream, k.scan_add, count, [
+                &mut *data, &count32, &levels[level]
+            ])?;
+        }
+        Ok(())
+    }
+
+    fn read(&self, slice: &CudaSlice<u32>, index: usize) -> Result<u32> {
+        let mut value = [0u32];
+        self.stream
+            .memcpy_dtoh(&slice.slice(index..index + 1), &mut value)
+            .map_err(driver_error("download of a counter"))?;
+        self.sync()?;
+        Ok(value[0])
     }
 }
 
@@ -174,20 +370,16 @@ impl Backend for CudaBackend {
 
     fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()> {
         let stream = self.stream.clone();
-        let candidates = self.candidates.ensure(&stream, count)?;
-        let voxels = self.voxels.get()?;
+        ensure(&stream, &mut self.candidates, count)?;
         let (voxel_count, count32) = (self.voxel_count as u32, count as u32);
-        let mut launch = stream.launch_builder(&self.generate);
-        launch
-            .arg(&state.params)
-            .arg(voxels)
-            .arg(&voxel_count)
-            .arg(&iteration)
-            .arg(&count32)
-            .arg(candidates);
-        // SAFETY: argument types match rsa_generate's signature; buffers hold the counts passed.
-        unsafe { launch.launch(grid_for(count)) }
-            .map_err(driver_error("launch of rsa_generate"))?;
+        launch!(stream, self.kernels.generate, count, [
+            &state.params,
+            buffer(&self.voxels)?,
+            &voxel_count,
+            &iteration,
+            &count32,
+            buffer_mut(&mut self.candidates)?,
+        ])?;
         state.candidates.resize(count, Figure::default());
         self.sync()
     }
@@ -195,137 +387,402 @@ impl Backend for CudaBackend {
     fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()> {
         let stream = self.stream.clone();
         let count = state.candidates.len();
+        ensure(&stream, &mut self.status, count)?;
         let count32 = count as u32;
-        let figures = self.figures.ensure(&stream, 1)?;
-        let (counts, entries) = (self.cell_counts.get()?, self.cell_entries.get()?);
-        let candidates = self.candidates.ensure(&stream, count)?;
-        let mut launch = stream.launch_builder(&self.reject_against_existing);
-        launch
-            .arg(&state.params)
-            .arg(&*figures)
-            .arg(counts)
-            .arg(entries)
-            .arg(&count32)
-            .arg(&mut *candidates);
-        // SAFETY: argument types match; the grid only holds indices of uploaded figures.
-        unsafe { launch.launch(grid_for(count)) }
-            .map_err(driver_error("launch of rsa_reject_against_existing"))?;
-        stream
-            .memcpy_dtoh(&candidates.slice(..count), state.candidates.as_mut_slice())
-            .map_err(driver_error("download of candidates"))?;
-        self.sync()
+        launch!(stream, self.kernels.reject_against_existing, count, [
+            &state.params,
+            buffer(&self.figures)?,
+            buffer(&self.cell_counts)?,
+            buffer(&self.cell_entries)?,
+            &count32,
+            buffer(&self.candidates)?,
+            buffer_mut(&mut self.status)?,
+        ])?;
+        state.candidates = download(&stream, buffer(&self.candidates)?, count)?;
+        state.candidate_status = download(&stream, buffer(&self.status)?, count)?;
+        Ok(())
     }
 
     fn figures_added(&mut self, state: &PackingState, first_new: usize) -> Result<()> {
         let stream = self.stream.clone();
         let total = state.figures.len();
         // grow by doubling so that appending stays cheap; keep what is already there
-        if self.figures.slice.as_ref().is_none_or(|s| s.len() < total) {
-            let capacity = (total * 2).max(1024);
-            let mut grown = stream
-                .alloc_zeros::<Figure>(capacity)
-                .map_err(driver_error("allocation"))?;
-            stream
-                .memcpy_htod(&state.figures[..], &mut grown.slice_mut(..total))
-                .map_err(driver_error("upload of figures"))?;
-            self.figures.slice = Some(grown);
+        if self.figures.as_ref().is_none_or(|s| s.len() < total) {
+            self.figures = Some(upload(&stream, &state.figures, total.max(1024))?);
         } else if total > first_new {
-            let figures = self.figures.ensure(&stream, total)?;
             stream
                 .memcpy_htod(
                     &state.figures[first_new..],
-                    &mut figures.slice_mut(first_new..total),
+                    &mut buffer_mut(&mut self.figures)?.slice_mut(first_new..total),
                 )
                 .map_err(driver_error("upload of figures"))?;
         }
-        let counts = self.cell_counts.ensure(&stream, state.grid.counts.len())?;
+        ensure(&stream, &mut self.cell_counts, state.grid.counts.len())?;
         stream
             .memcpy_htod(
                 &state.grid.counts[..],
-                &mut counts.slice_mut(..state.grid.counts.len()),
+                &mut buffer_mut(&mut self.cell_counts)?.slice_mut(..state.grid.counts.len()),
             )
             .map_err(driver_error("upload of grid"))?;
-        let entries = self
-            .cell_entries
-            .ensure(&stream, state.grid.entries.len())?;
+        ensure(&stream, &mut self.cell_entries, state.grid.entries.len())?;
         stream
             .memcpy_htod(
                 &state.grid.entries[..],
-                &mut entries.slice_mut(..state.grid.entries.len()),
+                &mut buffer_mut(&mut self.cell_entries)?.slice_mut(..state.grid.entries.len()),
             )
             .map_err(driver_error("upload of grid"))?;
         self.sync()
     }
 
-    fn split_voxels(&mut self, state: &mut PackingState) -> Result<()> {
+    fn split_voxels(&mut self, state: &mut PackingState, split: Split) -> Result<()> {
         let stream = self.stream.clone();
         let count = self.voxel_count;
+        let after = split.count_after(count as u64) as usize;
+        ensure(&stream, &mut self.split, after)?;
         let count32 = count as u32;
-        let split = self.split.ensure(&stream, count * 8)?;
-        let voxels = self.voxels.get()?;
-        let mut launch = stream.launch_builder(&self.split_voxels);
-        launch
-            .arg(&state.params)
-            .arg(voxels)
-            .arg(&count32)
-            .arg(&mut *split);
-        // SAFETY: `split` holds 8 voxels per parent.
-        unsafe { launch.launch(grid_for(count)) }
-            .map_err(driver_error("launch of rsa_split_voxels"))?;
+        launch!(stream, self.kernels.split_voxels, count, [
+            &state.params,
+            buffer(&self.voxels)?,
+            &count32,
+            &split.begin,
+            &split.end,
+            buffer_mut(&mut self.split)?,
+        ])?;
         std::mem::swap(&mut self.voxels, &mut self.split);
-        self.voxel_count = count * 8;
+        self.voxel_count = after;
         self.sync()
     }
 
     fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()> {
         let stream = self.stream.clone();
         let count = self.voxel_count;
+        ensure(&stream, &mut self.rejected, count)?;
         let count32 = count as u32;
-        let rejected = self.rejected.ensure(&stream, count)?;
-        let voxels = self.voxels.get()?;
-        let figures = self.figures.ensure(&stream, 1)?;
-        let (counts, entries) = (self.cell_counts.get()?, self.cell_entries.get()?);
-        let mut launch = stream.launch_builder(&self.reject_voxels);
-        launch
-            .arg(&state.params)
-            .arg(voxels)
-            .arg(&count32)
-            .arg(&*figures)
-            .arg(counts)
-            .arg(entries)
-            .arg(&mut *rejected);
-        // SAFETY: argument types match rsa_reject_voxels; one mark per voxel.
-        unsafe { launch.launch(grid_for(count)) }
-            .map_err(driver_error("launch of rsa_reject_voxels"))?;
+        launch!(stream, self.kernels.reject_voxels, count, [
+            &state.params,
+            buffer(&self.voxels)?,
+            &count32,
+            buffer(&self.figures)?,
+            buffer(&self.cell_counts)?,
+            buffer(&self.cell_entries)?,
+            buffer_mut(&mut self.rejected)?,
+        ])?;
         // the thesis squashes on the host: voxels and marks come back
-        state.voxels.resize(count, Voxel::default());
-        state.voxel_rejected.resize(count, 0);
-        stream
-            .memcpy_dtoh(&voxels.slice(..count), state.voxels.as_mut_slice())
-            .map_err(driver_error("download of voxels"))?;
-        stream
-            .memcpy_dtoh(
-                &rejected.slice(..count),
-                state.voxel_rejected.as_mut_slice(),
-            )
-            .map_err(driver_error("download of voxel marks"))?;
-        self.sync()
+        state.voxels = download(&stream, buffer(&self.voxels)?, count)?;
+        state.voxel_rejected = download(&stream, buffer(&self.rejected)?, count)?;
+        Ok(())
     }
 
     fn voxels_squashed(&mut self, state: &PackingState) -> Result<()> {
         let stream = self.stream.clone();
         let count = state.voxels.len();
         if count > 0 {
-            let voxels = self.voxels.ensure(&stream, count)?;
+            ensure(&stream, &mut self.voxels, count)?;
             stream
-                .memcpy_htod(&state.voxels[..], &mut voxels.slice_mut(..count))
+                .memcpy_htod(
+                    &state.voxels[..],
+                    &mut buffer_mut(&mut self.voxels)?.slice_mut(..count),
+                )
                 .map_err(driver_error("upload of voxels"))?;
         }
         self.voxel_count = count;
-        // a new run starts with an empty grid: make sure the device has one
-        if state.figures.is_empty() {
-            self.figures_added(state, 0)?;
-        }
         self.sync()
+    }
+
+    fn device_pipeline(
+        &mut self,
+        params: Params,
+        start: Resident,
+    ) -> Result<Box<dyn Pipeline + '_>> {
+        Ok(Box::new(CudaDevicePipeline::new(self, params, start)?))
+    }
+}
+
+/// The device pipeline on the GPU: every array of the packing stays in GPU memory; per
+/// iteration the host reads back a few counters (stage C's undecided count per round, the
+/// accepted count, the error flag, the voxels left and the fine ones among them).
+pub struct CudaDevicePipeline<'a> {
+    backend: &'a CudaBackend,
+    params: Params,
+    figure_count: usize,
+    voxel_count: usize,
+    figures: CudaSlice<Figure>,
+    times: CudaSlice<f64>,
+    cell_counts: CudaSlice<u32>,
+    cell_entries: CudaSlice<u32>,
+    voxels: CudaSlice<Voxel>,
+    spare: Option<CudaSlice<Voxel>>,
+    keep: Option<CudaSlice<u8>>,
+    kept: Option<CudaSlice<u32>>,
+    candidates: Option<CudaSlice<Figure>>,
+    status: Option<CudaSlice<u32>>,
+    bucket_start: Option<CudaSlice<u32>>,
+    bucket_fill: Option<CudaSlice<u32>>,
+    bucket_entries: Option<CudaSlice<u32>>,
+    rank: Option<CudaSlice<u32>>,
+    /// [0]: candidates still undecided after a round of stage C; [1]: RSA_ERROR_* flags
+    counters: CudaSlice<u32>,
+    scan_levels: Vec<CudaSlice<u32>>,
+    candidate_count: usize,
+}
+
+impl<'a> CudaDevicePipeline<'a> {
+    fn new(backend: &'a CudaBackend, params: Params, start: Resident) -> Result<Self> {
+        let stream = &backend.stream;
+        let grid = grid_of(&params, &start.figures)?;
+        let figure_count = start.figures.len();
+        let spare = 1024 + figure_count;
+        Ok(CudaDevicePipeline {
+            backend,
+            params,
+            figure_count,
+            voxel_count: start.voxels.len(),
+            figures: upload(stream, &start.figures, spare)?,
+            times: upload(stream, &start.times, spare)?,
+            cell_counts: upload(stream, &grid.counts, 0)?,
+            cell_entries: upload(stream, &grid.entries, 0)?,
+            voxels: upload(stream, &start.voxels, 0)?,
+            spare: None,
+            keep: None,
+            kept: None,
+            candidates: None,
+            status: None,
+            bucket_start: None,
+            bucket_fill: None,
+            bucket_entries: None,
+            rank: None,
+            counters: upload(stream, &[0u32, 0], 0)?,
+            scan_levels: Vec::new(),
+            candidate_count: 0,
+        })
+    }
+
+    /// Stage C on the GPU (see rsa_resolve_candidate): candidate buckets, rounds, ranks, then
+    /// the accepted join the figures and the grid. Returns how many were accepted.
+    fn reject_against_new(&mut self, plan: &IterationPlan) -> Result<u64> {
+        let b = self.backend;
+        let (stream, k) = (&b.stream, &b.kernels);
+        let count = self.candidate_count;
+        let count32 = count as u32;
+        let bits = cpu::bucket_bits(count);
+        let buckets = 1usize << bits;
+        ensure(stream, &mut self.bucket_start, buckets + 1)?;
+        ensure(stream, &mut self.bucket_fill, buckets)?;
+        ensure(stream, &mut self.bucket_entries, count)?;
+        ensure(stream, &mut self.rank, count + 1)?;
+        let p = &self.params;
+        let (candidates, status) = (buffer(&self.candidates)?, buffer_mut(&mut self.status)?);
+        let start = buffer_mut(&mut self.bucket_start)?;
+        stream
+            .memset_zeros(&mut start.slice_mut(..buckets + 1))
+            .map_err(driver_error("memset"))?;
+        launch!(stream, k.count_buckets, count, [
+            p, candidates, &*status, &count32, &bits, &mut *start
+        ])?;
+        b.scan(start, buckets + 1, &mut self.scan_levels, 0)?;
+        let fill = buffer_mut(&mut self.bucket_fill)?;
+        stream
+            .memset_zeros(&mut fill.slice_mut(..buckets))
+            .map_err(driver_error("memset"))?;
+        let entries = buffer_mut(&mut self.bucket_entries)?;
+        launch!(stream, k.fill_buckets, count, [
+            p, candidates, &*status, &count32, &bits, &*start, fill, &mut *entries
+        ])?;
+        loop {
+            stream
+                .memset_zeros(&mut self.counters.slice_mut(..1))
+                .map_err(driver_error("memset"))?;
+            launch!(stream, k.resolve_candidates, count, [
+                p, candidates, &mut *status, &count32, &*start, &*entries, &bits,
+                &mut self.counters
+            ])?;
+            if b.read(&self.counters, 0)? == 0 {
+                break;
+            }
+        }
+        let rank = buffer_mut(&mut self.rank)?;
+        launch!(stream, k.accepted_flags, count + 1, [&*status, &count32, &mut *rank])?;
+        b.scan(rank, count + 1, &mut self.scan_levels, 0)?;
+        let accepted = b.read(rank, count)? as usize;
+        let total = self.figure_count + accepted;
+        grow(stream, &mut self.figures, total, self.figure_count)?;
+        grow(stream, &mut self.times, total, self.figure_count)?;
+        let figure_count32 = self.figure_count as u32;
+        let mut error = self.counters.slice_mut(1..2);
+        launch!(stream, k.place_candidates, count, [
+            p,
+            candidates,
+            &*status,
+            &count32,
+            &*rank,
+            &*start,
+            &*entries,
+            &bits,
+            &figure_count32,
+            &plan.time,
+            &plan.time_step,
+            &mut self.figures,
+            &mut self.times,
+            &self.cell_counts,
+            &mut self.cell_entries,
+            &mut error,
+        ])?;
+        drop(error);
+        launch!(stream, k.count_placed, count, [
+            p, candidates, &*status, &count32, &mut self.cell_counts
+        ])?;
+        if b.read(&self.counters, 1)? & RSA_ERROR_CELL_FULL != 0 {
+            return Err(cpu::cell_full(p.cell_capacity));
+        }
+        self.figure_count = total;
+        Ok(accepted as u64)
+    }
+
+    /// Stages D and E fused (children tested before anything is written), then the
+    /// order-preserving compaction: count, scan, scatter.
+    fn split_and_reject_voxels(&mut self, split: Option<Split>) -> Result<()> {
+        let b = self.backend;
+        let (stream, k) = (&b.stream, &b.kernels);
+        let count = self.voxel_count;
+        let count32 = count as u32;
+        let (begin, end) = split.map_or((0, 0), |s| (s.begin, s.end));
+        let after = split.map_or(count as u64, |s| s.count_after(count as u64)) as usize;
+        ensure(stream, &mut self.keep, count)?;
+        ensure(stream, &mut self.kept, count + 1)?;
+        ensure(stream, &mut self.spare, after)?;
+        let p = &self.params;
+        let (keep, kept) = (buffer_mut(&mut self.keep)?, buffer_mut(&mut self.kept)?);
+        launch!(stream, k.split_and_reject_voxels, count + 1, [
+            p,
+            &self.voxels,
+            &count32,
+            &begin,
+            &end,
+            &self.figures,
+            &self.cell_counts,
+            &self.cell_entries,
+            &mut *keep,
+            &mut *kept,
+        ])?;
+        b.scan(kept, count + 1, &mut self.scan_levels, 0)?;
+        let fine_end = match split {
+            Some(split) => split.end as usize,
+            None => (p.fine_voxels as usize).min(count),
+        };
+        let total = b.read(kept, count)? as usize;
+        let fine = match fine_end == count {
+            true => total as u32,
+            false => b.read(kept, fine_end)?,
+        };
+        let spare = buffer_mut(&mut self.spare)?;
+        launch!(stream, k.write_kept_voxels, count, [
+            p, &self.voxels, &count32, &begin, &end, &*keep, &*kept, &mut *spare
+        ])?;
+        std::mem::swap(&mut self.voxels, spare);
+        if let Some(split) = split {
+            split.resize(&mut self.params);
+        }
+        self.params.fine_voxels = fine;
+        self.voxel_count = total;
+        b.sync()
+    }
+}
+
+impl Pipeline for CudaDevicePipeline<'_> {
+    fn params(&self) -> &Params {
+        &self.params
+    }
+
+    fn voxel_count(&self) -> u64 {
+        self.voxel_count as u64
+    }
+
+    fn figure_count(&self) -> u64 {
+        self.figure_count as u64
+    }
+
+    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
+        let b = self.backend;
+        let (stream, k) = (&b.stream, &b.kernels);
+        let count = plan.added as usize;
+        let count32 = plan.added;
+        self.candidate_count = count;
+        ensure(stream, &mut self.candidates, count)?;
+        ensure(stream, &mut self.status, count)?;
+
+        let clock = Instant::now();
+        let voxel_count32 = self.voxel_count as u32;
+        launch!(stream, k.generate, count, [
+            &self.params,
+            &self.voxels,
+            &voxel_count32,
+            &plan.iteration,
+            &count32,
+            buffer_mut(&mut self.candidates)?,
+        ])?;
+        b.sync()?;
+        timers.generation = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        launch!(stream, k.reject_against_existing, count, [
+            &self.params,
+            &self.figures,
+            &self.cell_counts,
+            &self.cell_entries,
+            &count32,
+            buffer(&self.candidates)?,
+            buffer_mut(&mut self.status)?,
+        ])?;
+        b.sync()?;
+        timers.reject_vs_existing = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        let first_new = self.figure_count;
+        let accepted = self.reject_against_new(plan)?;
+        timers.reject_vs_new = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        self.params.first_figure = first_new as u32;
+        let (split, outcome) = match split_asked(plan, accepted) {
+            false => (None, SplitOutcome::NotAsked),
+            true => match Split::plan(
+                self.voxel_count as u64,
+                self.params.fine_voxels as u64,
+                plan.voxel_cap,
+            ) {
+                Some(split) => (Some(split), SplitOutcome::Done),
+                None => (None, SplitOutcome::Refused),
+            },
+        };
+        self.split_and_reject_voxels(split)?;
+        timers.reject_voxels = clock.elapsed().as_secs_f64();
+        Ok(StepReport {
+            accepted,
+            split: outcome,
+        })
+    }
+
+    fn download(&mut self) -> Result<Resident> {
+        let stream = &self.backend.stream;
+        Ok(Resident {
+            figures: download(stream, &self.figures, self.figure_count)?,
+            times: download(stream, &self.times, self.figure_count)?,
+            voxels: download(stream, &self.voxels, self.voxel_count)?,
+        })
+    }
+
+    fn candidate_fates(&mut self) -> Result<CandidateFates> {
+        let stream = &self.backend.stream;
+        let count = self.candidate_count;
+        Ok(CandidateFates {
+            candidates: match &self.candidates {
+                Some(c) => download(stream, c, count)?,
+                None => Vec::new(),
+            },
+            status: match &self.status {
+                Some(s) => download(stream, s, count)?,
+                None => Vec::new(),
+            },
+        })
     }
 }

@@ -1,20 +1,25 @@
-//! Backends run the parallel stages of the thesis pipeline (A generate, B reject against
-//! existing, D split voxels, E reject voxels) over the packing state the engine owns. The CPU
-//! emulation works on the host arrays in place; the CUDA backend keeps device copies and moves
-//! only what the host stages (C, E-squash) need, as the thesis does.
+//! Backends run the kernels: the CPU emulation (the per-item functions over rayon) or CUDA.
+//! Each offers the thesis pipeline's parallel stages (A generate, B reject against existing,
+//! D split voxels, E reject voxels) over a host-owned [`PackingState`], and a device pipeline
+//! that owns its state where the kernels run (src/pipeline.rs).
 
 pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
+pub mod ptx_cache;
 #[allow(clippy::all)]
 mod rsa_sys;
 
-pub use rsa_sys::{Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_MAX_DISKS};
+pub use rsa_sys::{
+    Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_DISKS,
+};
 
 #[cfg(not(feature = "cuda"))]
 use crate::error::Error;
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
+use crate::pipeline::{Pipeline, Resident, Split};
 
 const SOURCES: [(&str, &str); 5] = [
     ("rsa.h", include_str!("../../kernels/rsa.h")),
@@ -24,12 +29,23 @@ const SOURCES: [(&str, &str); 5] = [
     ("stages.cu", include_str!("../../kernels/stages.cu")),
 ];
 
-/// The `__global__` kernels of stages.cu, one per parallel stage: A, B, D, E.
-pub const KERNELS: [&str; 4] = [
+/// The `__global__` kernels of stages.cu: the thesis pipeline's A, B, D, E, then the device
+/// pipeline's stage C, grid insertion, fused D + E and the scan.
+pub const KERNELS: [&str; 14] = [
     "rsa_generate",
     "rsa_reject_against_existing",
     "rsa_split_voxels",
     "rsa_reject_voxels",
+    "rsa_count_buckets",
+    "rsa_fill_buckets",
+    "rsa_resolve_candidates",
+    "rsa_accepted_flags",
+    "rsa_place_candidates",
+    "rsa_count_placed_figures",
+    "rsa_split_and_reject_voxels",
+    "rsa_write_kept_voxels",
+    "rsa_scan_tiles",
+    "rsa_scan_add",
 ];
 
 /// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
@@ -73,8 +89,10 @@ pub struct PackingState {
     pub grid: NeighbourGrid,
     /// live voxels (after the last squash, or after a split until E has run)
     pub voxels: Vec<Voxel>,
-    /// this iteration's candidates; stage B marks rejected ones with x = y = angle = -1
+    /// this iteration's candidates
     pub candidates: Vec<Figure>,
+    /// what became of each candidate (RSA_CANDIDATE_*): stage B, then host stage C
+    pub candidate_status: Vec<u32>,
     /// stage E's marks, one per voxel
     pub voxel_rejected: Vec<u8>,
 }
@@ -86,16 +104,21 @@ pub trait Backend {
     fn device(&self) -> String;
     /// Stage A: `state.candidates` gets `count` new candidates for `iteration`.
     fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()>;
-    /// Stage B: marks the candidates that overlap a placed figure; they are on the host after.
+    /// Stage B: the candidates (on the host after) and their status, overlapping a placed
+    /// figure or not.
     fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()>;
     /// Host stage C appended `state.figures[first_new..]` and updated the grid.
     fn figures_added(&mut self, state: &PackingState, first_new: usize) -> Result<()>;
-    /// Stage D: every voxel becomes eight; `state.params` still has the sizes before the split.
-    fn split_voxels(&mut self, state: &mut PackingState) -> Result<()>;
+    /// Stage D: the voxels of `split` become eight each; `state.params` still has the sizes
+    /// before the split.
+    fn split_voxels(&mut self, state: &mut PackingState, split: Split) -> Result<()>;
     /// Stage E (mark): `state.voxels` and `state.voxel_rejected` hold the voxels and marks after.
     fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()>;
     /// Host E-squash removed the rejected voxels from `state.voxels`.
     fn voxels_squashed(&mut self, state: &PackingState) -> Result<()>;
+    /// The device pipeline on this backend, starting from `start` (figures in index order).
+    fn device_pipeline(&mut self, params: Params, start: Resident)
+        -> Result<Box<dyn Pipeline + '_>>;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

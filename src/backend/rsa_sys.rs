@@ -5,6 +5,11 @@
 
 pub const RSA_BLOCK_SIZE: u32 = 512;
 pub const RSA_MAX_DISKS: u32 = 64;
+pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
+pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
+pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
+pub const RSA_CANDIDATE_REJECTED_NEW: u32 = 3;
+pub const RSA_ERROR_CELL_FULL: u32 = 1;
 pub type real = f64;
 #[repr(C)]
 #[derive(Debug, Default, Copy, Clone)]
@@ -44,7 +49,7 @@ pub struct Params {
     pub cells_y: u32,
     pub cell_capacity: u32,
     pub first_figure: u32,
-    pub reserved: u32,
+    pub fine_voxels: u32,
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
@@ -70,7 +75,7 @@ const _: () = {
         [::std::mem::offset_of!(Params, cell_capacity) - 12usize];
     ["Offset of field: Params::first_figure"]
         [::std::mem::offset_of!(Params, first_figure) - 16usize];
-    ["Offset of field: Params::reserved"][::std::mem::offset_of!(Params, reserved) - 20usize];
+    ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 24usize];
     ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 536usize];
     ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1048usize];

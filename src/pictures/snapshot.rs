@@ -10,10 +10,9 @@
 //!   and `fate`: one letter each, `B` rejected against the existing figures, `C` rejected
 //!   against other new ones, `P` placed. The placed figures of a packing are the `P`
 //!   candidates of its snapshots in order.
-//! - `generated_positions`: stage B overwrites the candidates it rejects with -1; their drawn
-//!   positions are regenerated here with the kernels' counter-based stream (the same numbers for
-//!   the same seed, iteration and voxels). false when that did not reproduce the survivors, and
-//!   the `B` candidates are then [-1, -1, -1].
+//! - `generated_positions`: true: every candidate is where stage A drew it (the stages keep
+//!   their verdicts in a status array beside the candidates). Snapshots of older versions,
+//!   whose stage B overwrote rejected candidates with -1, may say false.
 //! - `voxels`: those left after stage E as whole multiples [i, j, k] of (voxel_side,
 //!   voxel_side, voxel_angle): exact and compact.
 //!
@@ -23,11 +22,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::cpu::CpuBackend;
-use crate::backend::{Backend, Figure, PackingState, Params, Voxel};
+use crate::backend::{Figure, Params, Voxel, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING};
 use crate::engine::IterationView;
 use crate::error::{Error, Result};
-use crate::grid::NeighbourGrid;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Snapshot {
@@ -143,7 +140,7 @@ pub fn read_snapshot(path: &Path) -> Result<Snapshot> {
 pub struct SnapshotWriter {
     dir: PathBuf,
     /// voxels and sizes as stage A of the coming iteration sees them
-    previous: Option<(Params, Vec<Voxel>)>,
+    previous: Option<Params>,
     error: Option<Error>,
 }
 
@@ -188,50 +185,21 @@ impl SnapshotWriter {
 
     fn write(&mut self, view: &IterationView) -> Result<()> {
         let p = view.params;
-        let (before, before_voxels) = self.previous.take().unwrap_or_else(|| {
+        let before = self.previous.take().unwrap_or_else(|| {
             let mut initial = *p;
             initial.voxel_side = p.cell_size;
             initial.voxel_angle = p.angle_range;
-            let voxels = (0..p.cells_y)
-                .flat_map(|cy| (0..p.cells_x).map(move |cx| (cx, cy)))
-                .map(|(cx, cy)| Voxel {
-                    x: cx as f64 * p.cell_size,
-                    y: cy as f64 * p.cell_size,
-                    angle: 0.0,
-                })
-                .collect();
-            (initial, voxels)
+            initial
         });
-        let placed = &view.figures[view.first_new..];
-        let mut fate = String::with_capacity(view.candidates.len());
-        let mut next_placed = 0;
-        for c in view.candidates {
-            if c.x < 0.0 {
-                fate.push('B');
-            } else if next_placed < placed.len() && same(c, &placed[next_placed]) {
-                fate.push('P');
-                next_placed += 1;
-            } else {
-                fate.push('C');
-            }
-        }
-        let regenerated = regenerate(
-            &before,
-            before_voxels,
-            view.iteration,
-            view.candidates.len(),
-        )?;
-        let generated_positions = regenerated.as_ref().is_some_and(|all| {
-            view.candidates
-                .iter()
-                .zip(all)
-                .all(|(c, g)| c.x < 0.0 || same(c, g))
-        });
-        let source = if generated_positions {
-            regenerated.as_deref().unwrap_or(view.candidates)
-        } else {
-            view.candidates
-        };
+        let fate: String = view
+            .candidate_status
+            .iter()
+            .map(|&status| match status {
+                RSA_CANDIDATE_REJECTED_EXISTING => 'B',
+                RSA_CANDIDATE_ACCEPTED => 'P',
+                _ => 'C',
+            })
+            .collect();
         let snapshot = Snapshot {
             iteration: view.iteration,
             cells: [p.cells_x, p.cells_y],
@@ -243,9 +211,10 @@ impl SnapshotWriter {
             split: p.voxel_side < before.voxel_side,
             first_new: view.first_new as u64,
             fig_num: view.figures.len() as u64,
-            generated_positions,
+            generated_positions: true,
             fate,
-            candidates: source
+            candidates: view
+                .candidates
                 .iter()
                 .map(|c| [c.x as f32, c.y as f32, c.angle as f32])
                 .collect(),
@@ -263,33 +232,7 @@ impl SnapshotWriter {
         };
         let text = serde_json::to_string(&snapshot).map_err(|e| Error::Runtime(e.to_string()))?;
         crate::results::write_atomic(&snapshot_path(&self.dir, view.iteration), text.as_bytes())?;
-        self.previous = Some((*p, view.voxels.to_vec()));
+        self.previous = Some(*p);
         Ok(())
     }
-}
-
-fn same(a: &Figure, b: &Figure) -> bool {
-    (a.x - b.x).abs() <= 1e-9 && (a.y - b.y).abs() <= 1e-9 && (a.angle - b.angle).abs() <= 1e-9
-}
-
-/// Stage A again on the CPU, for the positions that stage B overwrote.
-fn regenerate(
-    params: &Params,
-    voxels: Vec<Voxel>,
-    iteration: u64,
-    count: usize,
-) -> Result<Option<Vec<Figure>>> {
-    if voxels.is_empty() || count == 0 {
-        return Ok(None);
-    }
-    let mut state = PackingState {
-        params: *params,
-        figures: Vec::new(),
-        grid: NeighbourGrid::new(1, 1, 1),
-        voxels,
-        candidates: Vec::new(),
-        voxel_rejected: Vec::new(),
-    };
-    CpuBackend::new().generate(&mut state, iteration, count)?;
-    Ok(Some(state.candidates))
 }

@@ -1,0 +1,172 @@
+//! One packing's inputs and their validation (DESIGN.md "Contracts"), and the kernels' view of
+//! them (`Params`).
+
+use crate::backend::{Params, RSA_MAX_DISKS};
+use crate::error::{Error, Result};
+use crate::grid::NeighbourGrid;
+use crate::pipeline::PipelineKind;
+use crate::shape::Shape;
+
+/// The largest voxel cap: voxel indices and the scans over them are 32-bit.
+pub const MAX_VOXEL_CAP: u64 = (u32::MAX / 2) as u64;
+
+/// One packing's inputs. `Config::default()` is the thesis's benchmark case.
+#[derive(Clone, Debug)]
+pub struct Config {
+    pub shape: Shape,
+    /// world size in cells
+    pub cells_x: u32,
+    pub cells_y: u32,
+    /// cell side; None = the shape's enclosing diameter 2R
+    pub cell_size: Option<f64>,
+    /// K: candidates generated per iteration
+    pub added: u32,
+    /// T: split the voxels when the rejected fraction of an iteration exceeds this
+    pub threshold: f64,
+    /// at most this many voxels exist: a split that would pass it splits only what fits
+    pub voxel_cap: u64,
+    pub seed: u64,
+    /// the device-resident pipeline or the thesis's (same packing, bit for bit)
+    pub pipeline: PipelineKind,
+    pub max_iterations: Option<u64>,
+    pub max_seconds: Option<f64>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            shape: Shape::builtin("dimer_x05").expect("the builtin catalogue has dimer_x05"),
+            cells_x: 75,
+            cells_y: 75,
+            cell_size: None,
+            added: 4096,
+            threshold: 0.9,
+            voxel_cap: 1 << 22,
+            seed: 0,
+            pipeline: PipelineKind::Device,
+            max_iterations: None,
+            max_seconds: None,
+        }
+    }
+}
+
+/// The largest K accepted: candidates are indexed by 32-bit counters and held in memory.
+pub const MAX_ADDED: u32 = 1 << 26;
+
+impl Config {
+    pub fn cell_size(&self) -> f64 {
+        self.cell_size
+            .unwrap_or(2.0 * self.shape.enclosing_radius())
+    }
+
+    /// 2 pi over the shape's order of rotational symmetry (a centred disk: 2 pi, any angle).
+    pub fn angle_range(&self) -> f64 {
+        match self.shape.rotational_symmetry() {
+            0 | 1 => std::f64::consts::TAU,
+            n => std::f64::consts::TAU / n as f64,
+        }
+    }
+
+    pub fn world_area(&self) -> f64 {
+        let c = self.cell_size();
+        self.cells_x as f64 * self.cells_y as f64 * c * c
+    }
+
+    /// Checks every input against what the algorithm needs; messages name the flag.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |message: String| Err(Error::Input(message));
+        if self.cells_x < 3 || self.cells_y < 3 {
+            return bad(format!(
+                "--world: {}x{} cells is too small; at least 3x3 cells are needed so that the \
+                 periodic neighbourhood of a cell holds nine distinct cells",
+                self.cells_x, self.cells_y
+            ));
+        }
+        let cells = self.cells_x as u64 * self.cells_y as u64;
+        if cells > u32::MAX as u64 / 2 {
+            return bad(format!(
+                "--world: {}x{} cells is more than this build can index",
+                self.cells_x, self.cells_y
+            ));
+        }
+        let diameter = 2.0 * self.shape.enclosing_radius();
+        let c = self.cell_size();
+        if !(c.is_finite() && c > 0.0) || c < diameter * (1.0 - 1e-12) {
+            return bad(format!(
+                "--cell-size: {c} is below the shape's enclosing diameter {diameter}; the cell \
+                 side must be at least 2R so that only adjacent cells can touch"
+            ));
+        }
+        if self.added == 0 || self.added > MAX_ADDED {
+            return bad(format!(
+                "--added: {} must be between 1 and {MAX_ADDED}",
+                self.added
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.threshold) {
+            return bad(format!(
+                "--threshold: {} must lie in [0, 1]",
+                self.threshold
+            ));
+        }
+        if self.voxel_cap < cells || self.voxel_cap > MAX_VOXEL_CAP {
+            return bad(format!(
+                "--voxel-cap: {} must be at least the initial voxel count {cells} (one per cell) \
+                 and at most {MAX_VOXEL_CAP} (voxel indices are 32-bit)",
+                self.voxel_cap
+            ));
+        }
+        if self.shape.disks().len() > RSA_MAX_DISKS as usize {
+            return bad(format!(
+                "shape: {} disks, the kernels take at most {RSA_MAX_DISKS}",
+                self.shape.disks().len()
+            ));
+        }
+        if !self.world_area().is_finite() {
+            return bad(format!(
+                "--cell-size: {c:e} makes the world area overflow; use a cell size near the \
+                 shape's enclosing diameter {diameter}"
+            ));
+        }
+        if self.max_iterations == Some(0) {
+            return bad("--max-iterations: must be at least 1".to_string());
+        }
+        if let Some(seconds) = self.max_seconds {
+            if !(seconds.is_finite() && seconds > 0.0) {
+                return bad(format!(
+                    "--max-seconds: {seconds} must be a positive number"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The kernels' view of this configuration, with voxels one cell large.
+    pub fn params(&self) -> Params {
+        let mut p = Params::default();
+        let disks = self.shape.disks();
+        p.disk_count = disks.len() as u32;
+        for (i, d) in disks.iter().enumerate() {
+            p.disk_x[i] = d.x;
+            p.disk_y[i] = d.y;
+            p.disk_r[i] = d.r;
+            p.disk_distance[i] = d.x.hypot(d.y);
+            p.disk_direction[i] = d.y.atan2(d.x);
+        }
+        let c = self.cell_size();
+        p.enclosing_radius = self.shape.enclosing_radius();
+        p.cells_x = self.cells_x;
+        p.cells_y = self.cells_y;
+        p.cell_size = c;
+        p.world_x = self.cells_x as f64 * c;
+        p.world_y = self.cells_y as f64 * c;
+        p.cell_capacity = NeighbourGrid::capacity_bound(c, p.enclosing_radius, self.shape.area());
+        p.angle_range = self.angle_range();
+        p.voxel_side = c;
+        p.voxel_angle = p.angle_range;
+        p.fine_voxels = self.cells_x * self.cells_y;
+        p.seed = self.seed;
+        p
+    }
+}
+

@@ -1,0 +1,322 @@
+//! A pipeline owns one packing's state (figures, neighbour grid, voxels, candidates) and takes
+//! one iteration, A to E, per `step()`; the engine keeps only the loop, the stop rule, timers and
+//! records. Two pipelines make the same packing bit for bit:
+//! - `device`: the state lives where the kernels run (GPU memory, or host memory for the CPU
+//!   emulation) for the whole packing; stage C, grid insertion and the squash run there too, and
+//!   per iteration the host reads back a few counters. Figures, times and voxels come down only
+//!   when asked ([`Pipeline::download`]).
+//! - `thesis`: the thesis's design: parallel stages A, B, D, E on the backend, host stage C and
+//!   host squash, the arrays crossing the bus every iteration (for its timings and breakdown).
+
+use std::time::Instant;
+
+use crate::backend::{
+    cpu, Backend, Figure, PackingState, Params, Voxel, RSA_CANDIDATE_ACCEPTED,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED,
+};
+use crate::engine::StageTimes;
+use crate::error::Result;
+use crate::grid::NeighbourGrid;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PipelineKind {
+    /// state resident on the device; stage C, grid insertion and squash there too
+    Device,
+    /// the thesis's: host stage C and host squash, arrays round-trip every iteration
+    Thesis,
+}
+
+impl PipelineKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PipelineKind::Device => "device",
+            PipelineKind::Thesis => "thesis",
+        }
+    }
+}
+
+/// A split of the voxels [begin, end) into eight each (stage D), as the voxel cap allows.
+///
+/// The rule, shared by both pipelines: voxels come in at most two sizes, the fine ones first
+/// (`Params::fine_voxels`). A split turns coarse voxels into fine ones while any are left, else
+/// fine ones into a new, finer level; and it splits only as many as keep the count within the
+/// cap (each split adds seven voxels). So a cap bounds memory, never progress: the run goes on
+/// with two sizes, each sampled in proportion to its volume.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Split {
+    pub begin: u32,
+    pub end: u32,
+    /// the split starts a finer level: the fine size halves, the unsplit voxels become coarse
+    pub new_level: bool,
+}
+
+impl Split {
+    /// The split of `count` voxels (the first `fine` fine) under `cap`; None when not one more
+    /// voxel fits.
+    pub fn plan(count: u64, fine: u64, cap: u64) -> Option<Split> {
+        let room = cap.saturating_sub(count) / 7;
+        let coarse = count - fine.min(count);
+        let (begin, candidates, new_level) = match coarse {
+            0 => (0, count, true),
+            _ => (fine, coarse, false),
+        };
+        let split = candidates.min(room);
+        (split > 0).then_some(Split {
+            begin: begin as u32,
+            end: (begin + split) as u32,
+            new_level,
+        })
+    }
+
+    /// After the split (before stage E removes any), voxels [0, fine_end) have the fine size.
+    pub fn fine_end(&self) -> u64 {
+        self.begin as u64 + 8 * (self.end - self.begin) as u64
+    }
+
+    /// Voxels after the split of `count`.
+    pub fn count_after(&self, count: u64) -> u64 {
+        count + 7 * (self.end - self.begin) as u64
+    }
+
+    /// The sizes after the split.
+    pub fn resize(&self, params: &mut Params) {
+        if self.new_level {
+            params.voxel_side *= 0.5;
+            params.voxel_angle *= 0.5;
+        }
+    }
+}
+
+/// What the engine asks of one iteration.
+#[derive(Clone, Copy, Debug)]
+pub struct IterationPlan {
+    pub iteration: u64,
+    /// K
+    pub added: u32,
+    /// dimensionless time before the iteration, and what each attempt adds to it
+    pub time: f64,
+    pub time_step: f64,
+    /// T
+    pub threshold: f64,
+    pub voxel_cap: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SplitOutcome {
+    NotAsked,
+    Done,
+    /// asked for, but the voxel cap left no room
+    Refused,
+}
+
+/// What one iteration did (the counters the host reads back).
+#[derive(Clone, Copy, Debug)]
+pub struct StepReport {
+    pub accepted: u64,
+    pub split: SplitOutcome,
+}
+
+/// A packing's arrays on the host: what a pipeline starts from and what it downloads.
+#[derive(Clone, Debug, Default)]
+pub struct Resident {
+    pub figures: Vec<Figure>,
+    /// dimensionless time of each figure's placement
+    pub times: Vec<f64>,
+    pub voxels: Vec<Voxel>,
+}
+
+/// The last iteration's candidates and what became of them (RSA_CANDIDATE_*), for pictures.
+#[derive(Clone, Debug, Default)]
+pub struct CandidateFates {
+    pub candidates: Vec<Figure>,
+    pub status: Vec<u32>,
+}
+
+pub trait Pipeline {
+    /// sizes and counts after the last iteration (voxel sizes, `fine_voxels`)
+    fn params(&self) -> &Params;
+    fn voxel_count(&self) -> u64;
+    fn figure_count(&self) -> u64;
+    /// One iteration, A to E; `timers` gets the seconds of each stage.
+    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport>;
+    /// Figures, placement times and voxels, brought to the host.
+    fn download(&mut self) -> Result<Resident>;
+    /// The last iteration's candidates and their fates, brought to the host.
+    fn candidate_fates(&mut self) -> Result<CandidateFates>;
+}
+
+/// The neighbour grid of `figures`, built by inserting them in index order, as the stages do.
+pub fn grid_of(params: &Params, figures: &[Figure]) -> Result<NeighbourGrid> {
+    let mut grid = NeighbourGrid::new(params.cells_x, params.cells_y, params.cell_capacity);
+    for (index, f) in figures.iter().enumerate() {
+        grid.insert(cpu::cell_of(params, f.x, f.y), index as u32)?;
+    }
+    Ok(grid)
+}
+
+/// The thesis pipeline over a backend's parallel stages.
+pub struct ThesisPipeline<'a> {
+    backend: &'a mut dyn Backend,
+    state: PackingState,
+    times: Vec<f64>,
+}
+
+impl<'a> ThesisPipeline<'a> {
+    pub fn new(backend: &'a mut dyn Backend, params: Params, start: Resident) -> Result<Self> {
+        let state = PackingState {
+            params,
+            grid: grid_of(&params, &start.figures)?,
+            figures: start.figures,
+            voxels: start.voxels,
+            candidates: Vec::new(),
+            candidate_status: Vec::new(),
+            voxel_rejected: Vec::new(),
+        };
+        backend.figures_added(&state, 0)?;
+        backend.voxels_squashed(&state)?;
+        Ok(ThesisPipeline {
+            backend,
+            state,
+            times: start.times,
+        })
+    }
+}
+
+impl Pipeline for ThesisPipeline<'_> {
+    fn params(&self) -> &Params {
+        &self.state.params
+    }
+
+    fn voxel_count(&self) -> u64 {
+        self.state.voxels.len() as u64
+    }
+
+    fn figure_count(&self) -> u64 {
+        self.state.figures.len() as u64
+    }
+
+    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
+        let (backend, state) = (&mut *self.backend, &mut self.state);
+        let clock = Instant::now();
+        backend.generate(state, plan.iteration, plan.added as usize)?;
+        timers.generation = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        backend.reject_against_existing(state)?;
+        timers.reject_vs_existing = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        let first_new = state.figures.len();
+        reject_against_new(state, plan.time, plan.time_step, &mut self.times)?;
+        backend.figures_added(state, first_new)?;
+        let accepted = (state.figures.len() - first_new) as u64;
+        timers.reject_vs_new = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        // unsplit voxels were tested against every older figure already: E needs only the new
+        state.params.first_figure = first_new as u32;
+        let count = state.voxels.len() as u64;
+        let mut fine_end = state.params.fine_voxels as u64;
+        let split = match split_asked(plan, accepted) {
+            false => SplitOutcome::NotAsked,
+            true => match Split::plan(count, fine_end, plan.voxel_cap) {
+                Some(split) => {
+                    backend.split_voxels(state, split)?;
+                    split.resize(&mut state.params);
+                    fine_end = split.fine_end();
+                    state.params.fine_voxels = fine_end as u32;
+                    state.params.first_figure = 0;
+                    SplitOutcome::Done
+                }
+                None => SplitOutcome::Refused,
+            },
+        };
+        timers.split_voxels = clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        backend.reject_voxels(state)?;
+        squash_voxels(state, fine_end as usize);
+        backend.voxels_squashed(state)?;
+        timers.reject_voxels = clock.elapsed().as_secs_f64();
+        Ok(StepReport { accepted, split })
+    }
+
+    fn download(&mut self) -> Result<Resident> {
+        Ok(Resident {
+            figures: self.state.figures.clone(),
+            times: self.times.clone(),
+            voxels: self.state.voxels.clone(),
+        })
+    }
+
+    fn candidate_fates(&mut self) -> Result<CandidateFates> {
+        Ok(CandidateFates {
+            candidates: self.state.candidates.clone(),
+            status: self.state.candidate_status.clone(),
+        })
+    }
+}
+
+/// The thesis's split trigger: the rejected fraction of the iteration exceeds T.
+pub fn split_asked(plan: &IterationPlan, accepted: u64) -> bool {
+    let rejected_fraction = (plan.added as u64 - accepted) as f64 / plan.added as f64;
+    rejected_fraction > plan.threshold
+}
+
+/// Host stage C: the survivors of B, in index order, are accepted unless they overlap a figure
+/// accepted earlier in this batch. This is exactly sequential RSA of the K attempts. Only new
+/// figures need checking: B already cleared every survivor against the older ones.
+fn reject_against_new(
+    state: &mut PackingState,
+    time: f64,
+    time_step: f64,
+    times: &mut Vec<f64>,
+) -> Result<()> {
+    let first_new = state.figures.len() as u32;
+    for (attempt, candidate) in state.candidates.iter().enumerate() {
+        if state.candidate_status[attempt] != RSA_CANDIDATE_UNDECIDED {
+            continue;
+        }
+        let cell = cpu::cell_of(&state.params, candidate.x, candidate.y);
+        let blocked = state.grid.neighbourhood(cell).iter().any(|&near| {
+            // cells list figures in placement order: the new ones are at the end
+            state
+                .grid
+                .cell(near)
+                .iter()
+                .rev()
+                .take_while(|&&index| index >= first_new)
+                .any(|&index| {
+                    cpu::figures_overlap(&state.params, candidate, &state.figures[index as usize])
+                })
+        });
+        state.candidate_status[attempt] = if blocked {
+            RSA_CANDIDATE_REJECTED_NEW
+        } else {
+            let index = state.figures.len() as u32;
+            state.grid.insert(cell, index)?;
+            state.figures.push(*candidate);
+            times.push(time + (attempt + 1) as f64 * time_step);
+            RSA_CANDIDATE_ACCEPTED
+        };
+    }
+    Ok(())
+}
+
+/// Host E-squash: drop the marked voxels, keeping the survivors in order; those of the first
+/// `fine_end` that survive are the fine ones.
+fn squash_voxels(state: &mut PackingState, fine_end: usize) {
+    let marks = &state.voxel_rejected;
+    let fine = marks[..fine_end.min(marks.len())]
+        .iter()
+        .filter(|&&m| m == 0)
+        .count();
+    let mut index = 0;
+    state.voxels.retain(|_| {
+        let keep = marks[index] == 0;
+        index += 1;
+        keep
+    });
+    state.params.fine_voxels = fine as u32;
+}
