@@ -35,7 +35,7 @@ void rsa_cpu_reject_voxels(const Params *p, const Voxel *voxels, const Figure *f
 {
     RSA_RANGE {
         VoxelBox box = rsa_voxel_box(p, voxels, item);
-        rejected[item] = rsa_voxel_rejected(p, &box, figures, cell_counts, cell_entries, p->first_figure);
+        rejected[item] = rsa_voxel_covered(p, &box, figures, cell_counts, cell_entries, p->first_figure);
     }
 }
 

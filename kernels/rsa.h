@@ -26,6 +26,8 @@ typedef double real;
 
 /* Every kernel launch uses blocks of this many threads (thesis 4.1.2). */
 #define RSA_BLOCK_SIZE 512
+/* Deepest virtual subdivision of stage E's union test (8^depth sub-voxels at most). */
+#define RSA_MAX_COVER_DEPTH 3
 /* Largest polydisk the kernels accept (Params carries the disks by value). */
 #define RSA_MAX_DISKS 64
 
@@ -61,6 +63,10 @@ typedef struct Params {
     uint32_t first_figure;
     /* voxels [0, fine_voxels) have the fine size, the rest are twice as large (see Voxel) */
     uint32_t fine_voxels;
+    /* stage E also removes a voxel whose sub-voxels, this many levels down, are each blocked by
+     * one figure (0: the thesis's single-figure test only); see rsa_voxel_covered */
+    uint32_t cover_depth;
+    uint32_t reserved;
     real disk_x[RSA_MAX_DISKS];
     real disk_y[RSA_MAX_DISKS];
     real disk_r[RSA_MAX_DISKS];

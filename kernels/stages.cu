@@ -40,7 +40,7 @@ extern "C" __global__ void rsa_reject_voxels(Params p, const Voxel *voxels, uint
     uint32_t index = RSA_ITEM;
     if (index < voxel_count) {
         VoxelBox box = rsa_voxel_box(&p, voxels, index);
-        rejected[index] = rsa_voxel_rejected(&p, &box, figures, cell_counts, cell_entries, p.first_figure);
+        rejected[index] = rsa_voxel_covered(&p, &box, figures, cell_counts, cell_entries, p.first_figure);
     }
 }
 

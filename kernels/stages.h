@@ -220,6 +220,40 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     return 0;
 }
 
+/* Stage E with the union of nearby figures. The single-figure test is conservative by about a
+ * voxel's size, so where the voxel cap stops the splits, voxels that several figures cover
+ * together would stay for ever. So a voxel is also removed when every sub-voxel, down to
+ * p->cover_depth levels of halving, is blocked by one figure (any figure; different ones for
+ * different sub-voxels): their union covers it, and no insertion can ever succeed in it. This
+ * never removes free space. Depth first, stopping at the first sub-voxel left uncovered at the
+ * deepest level. */
+RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
+                                         const Figure *figures, const uint32_t *cell_counts,
+                                         const uint32_t *cell_entries, uint32_t first_figure)
+{
+    if (rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure)) return 1;
+    uint32_t depth = p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH;
+    if (depth == 0) return 0;
+    VoxelBox parents[RSA_MAX_COVER_DEPTH];
+    uint32_t next[RSA_MAX_COVER_DEPTH];
+    uint32_t level = 0;
+    parents[0] = *box;
+    next[0] = 0;
+    for (;;) {
+        if (next[level] == 8) {
+            if (level == 0) return 1;
+            --level;
+            continue;
+        }
+        VoxelBox child = rsa_voxel_child(parents[level], next[level]++);
+        if (rsa_voxel_rejected(p, &child, figures, cell_counts, cell_entries, 0)) continue;
+        if (level + 1 == depth) return 0;
+        ++level;
+        parents[level] = child;
+        next[level] = 0;
+    }
+}
+
 /* Stage D and E fused (device pipeline): voxel `index` is split if it lies in [split_begin,
  * split_end), and its children are tested before anything is written; otherwise it is tested
  * against the figures from p->first_figure on. Returns the bit mask of what survives (bit k:
@@ -233,11 +267,11 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
 {
     VoxelBox box = rsa_voxel_box(p, voxels, index);
     if (index < split_begin || index >= split_end)
-        return rsa_voxel_rejected(p, &box, figures, cell_counts, cell_entries, p->first_figure) ? 0u : 1u;
+        return rsa_voxel_covered(p, &box, figures, cell_counts, cell_entries, p->first_figure) ? 0u : 1u;
     uint32_t keep = 0;
     for (uint32_t k = 0; k < 8; ++k) {
         VoxelBox child = rsa_voxel_child(box, k);
-        if (!rsa_voxel_rejected(p, &child, figures, cell_counts, cell_entries, 0)) keep |= 1u << k;
+        if (!rsa_voxel_covered(p, &child, figures, cell_counts, cell_entries, 0)) keep |= 1u << k;
     }
     return keep;
 }

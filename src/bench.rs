@@ -8,6 +8,7 @@ use crate::backend::Backend;
 use crate::check::Verifier;
 use crate::engine::{self, Config};
 use crate::error::{Error, Result};
+use crate::pipeline::PipelineKind;
 use crate::results::{write_atomic, write_results, ResultsFile, RunRecord};
 use rand::{Rng, SeedableRng};
 
@@ -17,6 +18,7 @@ pub type CsvWriter = fn(&Path, &[BenchRow]) -> Result<()>;
 /// One measured packing of a bench.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchRow {
+    pub pipeline: &'static str,
     pub world: u32,
     pub added: u32,
     pub threshold: f64,
@@ -27,6 +29,8 @@ pub struct BenchRow {
     pub iterations: usize,
     pub saturated: bool,
     pub verified: bool,
+    /// stopped at --max-seconds (thesis-pipeline runs of `bench scale`)
+    pub stopped_at_limit: bool,
     /// seconds per stage, summed over the run
     pub stage_seconds: [f64; 5],
 }
@@ -91,6 +95,7 @@ pub fn run_series(
             }
             let record = RunRecord::new(&config, &outcome);
             let row = BenchRow {
+                pipeline: config.pipeline.name(),
                 world: config.cells_x,
                 added: config.added,
                 threshold: config.threshold,
@@ -101,6 +106,7 @@ pub fn run_series(
                 iterations: outcome.iterations.len(),
                 saturated: outcome.saturated(),
                 verified,
+                stopped_at_limit: outcome.stop == engine::StopReason::TimeLimit,
                 stage_seconds,
             };
             println!(
@@ -137,12 +143,12 @@ fn csv(path: &Path, header: &str, lines: impl Iterator<Item = String>) -> Result
 pub fn write_runs_csv(out: &Path, rows: &[BenchRow]) -> Result<()> {
     csv(
         &out.join("runs.csv"),
-        "world,added,threshold,trial,seconds,shapes,density,iterations,saturated,verified,generation,reject_vs_existing,reject_vs_new,split_voxels,reject_voxels",
+        "world,added,threshold,trial,seconds,shapes,density,iterations,saturated,verified,generation,reject_vs_existing,reject_vs_new,split_voxels,reject_voxels,pipeline",
         rows.iter().map(|r| {
             let s = r.stage_seconds;
             format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.world, r.added, r.threshold, r.trial, r.seconds, r.figures, r.density, r.iterations, r.saturated, r.verified, s[0], s[1], s[2], s[3], s[4]
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.world, r.added, r.threshold, r.trial, r.seconds, r.figures, r.density, r.iterations, r.saturated, r.verified, s[0], s[1], s[2], s[3], s[4], r.pipeline
             )
         }),
     )
@@ -197,6 +203,10 @@ pub fn write_sizes_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
     write_atomic(&out.join("results_sizes_avg.csv"), average.as_bytes())
 }
 
+/// The thesis's cap rule split while at most `cap` voxels existed, so up to 8 x cap could; ours
+/// bounds the count itself. Its caps, in ours: 8 x theirs.
+const THESIS_CAP_FACTOR: u64 = 8;
+
 /// Thesis figure 4.2: worlds x K x T, voxel cap 1e6.
 pub fn sweep_configs(
     base: &Config,
@@ -214,7 +224,7 @@ pub fn sweep_configs(
                     added: k,
                     threshold,
                     // the thesis's cap for these runs (4.1.2: "more than 1 million")
-                    voxel_cap: 1_000_000,
+                    voxel_cap: 1_000_000 * THESIS_CAP_FACTOR,
                     ..base.clone()
                 });
             }
@@ -234,14 +244,74 @@ pub fn sizes_configs(base: &Config, worlds: &[u32]) -> Vec<Config> {
             threshold: 0.98,
             // the thesis's 5e5 (8 voxels per cell at 250^2), kept at 8 per cell beyond: a
             // fixed 5e5 refuses every split after the first from 500^2 on and the run crawls
-            voxel_cap: 500_000.max(8 * s as u64 * s as u64),
+            voxel_cap: 500_000.max(8 * s as u64 * s as u64) * THESIS_CAP_FACTOR,
             ..base.clone()
         })
         .collect()
 }
 
+/// The issue-8 scaling bench: worlds with the `auto` K, T and voxel cap (for a device with
+/// `memory` free bytes), each pipeline in `pipelines`; thesis-pipeline runs stop after
+/// `thesis_seconds` (it takes minutes on large worlds).
+pub fn scale_configs(
+    base: &Config,
+    worlds: &[u32],
+    pipelines: &[PipelineKind],
+    memory: u64,
+    thesis_seconds: f64,
+) -> Vec<Config> {
+    let mut configs = Vec::new();
+    for &s in worlds {
+        let cells = s as u64 * s as u64;
+        let added = crate::config::auto_added(cells);
+        for &pipeline in pipelines {
+            configs.push(Config {
+                cells_x: s,
+                cells_y: s,
+                added,
+                threshold: crate::config::auto_threshold(added),
+                voxel_cap: crate::config::auto_voxel_cap(cells, memory),
+                pipeline,
+                auto: vec!["added".into(), "threshold".into(), "voxel_cap".into()],
+                max_seconds: (pipeline == PipelineKind::Thesis).then_some(thesis_seconds),
+                ..base.clone()
+            });
+        }
+    }
+    configs
+}
+
+/// `bench scale`'s file: results_scale.csv (pipeline, world, shapes, seconds, us per shape).
+pub fn write_scale_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
+    csv(
+        &out.join("results_scale.csv"),
+        "pipeline,world,added,threshold,trial,shapes,seconds,us_per_shape,iterations,saturated,verified",
+        rows.iter().map(|r| {
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{}",
+                r.pipeline,
+                r.world,
+                r.added,
+                r.threshold,
+                r.trial,
+                r.figures,
+                r.seconds,
+                r.seconds * 1e6 / r.figures.max(1) as f64,
+                r.iterations,
+                r.saturated,
+                r.verified
+            )
+        }),
+    )
+}
+
+/// Every saturated run passed its check, and every unsaturated one is a thesis-pipeline run
+/// stopped at its time limit (the only runs a bench lets stop early).
 pub fn check_all_verified(rows: &[BenchRow]) -> Result<()> {
-    let failed = rows.iter().filter(|r| !r.verified).count();
+    let failed = rows
+        .iter()
+        .filter(|r| !r.verified && (r.saturated || r.pipeline != "thesis" || !r.stopped_at_limit))
+        .count();
     if failed > 0 {
         return Err(Error::Runtime(format!(
             "{failed} bench runs ended unsaturated or failed the check"

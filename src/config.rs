@@ -10,6 +10,32 @@ use crate::shape::Shape;
 /// The largest voxel cap: voxel indices and the scans over them are 32-bit.
 pub const MAX_VOXEL_CAP: u64 = (u32::MAX / 2) as u64;
 
+/// Bytes one voxel can take at the cap in either pipeline: the voxel array and the next one
+/// (split output or compaction target), its keep mask and its scanned count.
+pub const BYTES_PER_VOXEL: u64 = 2 * std::mem::size_of::<crate::backend::Voxel>() as u64 + 1 + 4;
+
+/// `auto` K: about one candidate per cell in multiples of 4096, at least the thesis's 4096 (so
+/// the thesis case, 75x75 cells, keeps its K). A large world needs a large batch to keep the
+/// device busy; stage C's conflicts stay sparse at one candidate per cell.
+pub fn auto_added(cells: u64) -> u32 {
+    let k = (cells / 4096).max(1) * 4096;
+    k.min(MAX_ADDED as u64) as u32
+}
+
+/// `auto` T for a batch of K: split once fewer than 6.4 sqrt(K) of the K candidates succeed.
+/// At the thesis's K = 4096 that is its T = 0.9; a larger batch measures the success rate more
+/// finely, so it can wait for a lower one, and splits (which multiply the voxels) come later.
+pub fn auto_threshold(added: u32) -> f64 {
+    (1.0 - 6.4 / (added as f64).sqrt()).clamp(0.0, 0.999)
+}
+
+/// `auto` voxel cap: what half of `memory` bytes (the device's free memory, or the host's for
+/// the CPU emulation) holds, within the kernels' limit. It bounds memory only: a split that would
+/// pass it splits what fits (src/pipeline.rs).
+pub fn auto_voxel_cap(cells: u64, memory: u64) -> u64 {
+    (memory / 2 / BYTES_PER_VOXEL).clamp(cells.min(MAX_VOXEL_CAP), MAX_VOXEL_CAP)
+}
+
 /// One packing's inputs. `Config::default()` is the thesis's benchmark case.
 #[derive(Clone, Debug)]
 pub struct Config {
@@ -28,6 +54,8 @@ pub struct Config {
     pub seed: u64,
     /// the device-resident pipeline or the thesis's (same packing, bit for bit)
     pub pipeline: PipelineKind,
+    /// which of added, threshold, voxel_cap were chosen by polyrsa (`auto`), for results.json
+    pub auto: Vec<String>,
     pub max_iterations: Option<u64>,
     pub max_seconds: Option<f64>,
 }
@@ -44,6 +72,7 @@ impl Default for Config {
             voxel_cap: 1 << 22,
             seed: 0,
             pipeline: PipelineKind::Device,
+            auto: Vec::new(),
             max_iterations: None,
             max_seconds: None,
         }
@@ -103,9 +132,10 @@ impl Config {
                 self.added
             ));
         }
-        if !(0.0..=1.0).contains(&self.threshold) {
+        if !(0.0..1.0).contains(&self.threshold) {
             return bad(format!(
-                "--threshold: {} must lie in [0, 1]",
+                "--threshold: {} must be at least 0 and below 1 (at 1 the voxels never split, \
+                 and the run could not end)",
                 self.threshold
             ));
         }
@@ -169,4 +199,3 @@ impl Config {
         p
     }
 }
-

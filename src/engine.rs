@@ -9,7 +9,9 @@ use std::time::Instant;
 use crate::backend::{Backend, Figure, Params, Voxel};
 pub use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::pipeline::{IterationPlan, Pipeline, PipelineKind, Resident, SplitOutcome, ThesisPipeline};
+use crate::pipeline::{
+    IterationPlan, Pipeline, PipelineKind, Resident, SplitOutcome, ThesisPipeline,
+};
 
 /// Seconds spent in each stage of one iteration (results.json "timers").
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -285,6 +287,10 @@ impl<'a> Packing<'a> {
         params.voxel_side = saved.params.voxel_side;
         params.voxel_angle = saved.params.voxel_angle;
         params.fine_voxels = saved.params.fine_voxels;
+        params.cover_depth = saved
+            .params
+            .cover_depth
+            .min(crate::backend::RSA_MAX_COVER_DEPTH);
         let start = Resident {
             figures: saved.figures,
             times: saved.times,
@@ -390,10 +396,7 @@ impl<'a> Packing<'a> {
             },
         };
         let (resident, fates) = match self.detail {
-            true => (
-                self.pipeline.download()?,
-                self.pipeline.candidate_fates()?,
-            ),
+            true => (self.pipeline.download()?, self.pipeline.candidate_fates()?),
             false => Default::default(),
         };
         observe(&IterationView {

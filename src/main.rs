@@ -9,12 +9,12 @@ use std::sync::Arc;
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use polyrsa::backend::{self, BackendKind};
+use polyrsa::backend::{self, Backend, BackendKind};
 use polyrsa::engine::{self, Config, StopReason};
 use polyrsa::pictures::{self, snapshot};
 use polyrsa::pipeline::PipelineKind;
 use polyrsa::results::{self, ResultsFile, RunRecord};
-use polyrsa::{check, memory, state, Error, Result, Shape};
+use polyrsa::{check, config, memory, state, Error, Result, Shape};
 
 #[derive(Parser)]
 #[command(name = "polyrsa", version, about = "Saturated random sequential adsorption (RSA) packings of polydisks", long_about = None)]
@@ -56,16 +56,19 @@ struct RunArgs {
     /// Cell side (default: the shape's enclosing diameter 2R; must be at least that)
     #[arg(long, allow_negative_numbers = true)]
     cell_size: Option<f64>,
-    /// K: candidate shapes generated per iteration
-    #[arg(long, allow_negative_numbers = true, default_value_t = 4096)]
-    added: u32,
-    /// T: split the voxels when the rejected fraction of an iteration exceeds T (0..1)
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.9)]
-    threshold: f64,
-    /// Voxel cap: voxels are split only while there are at most this many (so at most 8x as
-    /// many exist); a split refused by the cap is counted in results.json, never hidden
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1 << 22)]
-    voxel_cap: u64,
+    /// K: candidate shapes generated per iteration [default: auto: about one per cell in
+    /// multiples of 4096, at least 4096 (the thesis's, at 75x75 cells)]
+    #[arg(long, allow_negative_numbers = true)]
+    added: Option<u32>,
+    /// T: split the voxels when the rejected fraction of an iteration exceeds T (0 <= T < 1)
+    /// [default: auto: 1 - 6.4/sqrt(K), the thesis's 0.9 at K = 4096]
+    #[arg(long, allow_negative_numbers = true)]
+    threshold: Option<f64>,
+    /// Voxel cap: at most this many voxels exist; a split that would pass it splits only what
+    /// fits (voxels of two sizes) and counts the refusal in results.json [default: auto: what
+    /// half the device's free memory holds]
+    #[arg(long, allow_negative_numbers = true)]
+    voxel_cap: Option<u64>,
     /// Seed of the counter-based random stream: the same seed gives the same packing
     #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     seed: u64,
@@ -141,6 +144,9 @@ struct BenchArgs {
     /// Shape (builtin name); the thesis used dimer_x05
     #[arg(long, default_value = "dimer_x05", global = true)]
     shape: String,
+    /// Pipeline of every run (bench scale runs both unless this is given)
+    #[arg(long, value_enum, global = true)]
+    pipeline: Option<PipelineKind>,
 }
 
 #[derive(Subcommand)]
@@ -156,47 +162,80 @@ enum BenchExperiment {
     },
     /// Thesis Fig 4.7: worlds 25..250 step 25 (--max-world for more), T 0.98, K 1024*s/25, cap 5e5 (8 per cell past 250)
     Sizes {
+        /// Largest world side in cells
         #[arg(long, default_value_t = 250)]
         max_world: u32,
+        /// Step between world sides
         #[arg(long, default_value_t = 25)]
         step: u32,
+    },
+    /// Scaling with the default (auto) K, T and voxel cap: time per shape against shapes, both
+    /// pipelines
+    Scale {
+        /// World sides in cells
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "100,250,500,1000,2000,3162"
+        )]
+        worlds: Vec<u32>,
+        /// Thesis-pipeline runs stop (unsaturated, overlap-checked) after this many seconds
+        #[arg(long, default_value_t = 60.0)]
+        thesis_seconds: f64,
     },
 }
 
 fn bench_command(args: &BenchArgs) -> Result<()> {
     let base = Config {
         shape: Shape::builtin(&args.shape)?,
+        pipeline: args.pipeline.unwrap_or(PipelineKind::Device),
         ..Config::default()
     };
     let mut backend =
         backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
     eprintln!("bench on {} ({})", backend.name(), backend.device());
-    let (configs, name, writer): (Vec<Config>, &str, polyrsa::bench::CsvWriter) =
-        match &args.experiment {
-            BenchExperiment::Sweep {
-                worlds,
-                added,
-                thresholds,
-            } => (
-                polyrsa::bench::sweep_configs(&base, worlds, added, thresholds),
-                "sweep",
-                polyrsa::bench::write_sweep_csvs,
-            ),
-            BenchExperiment::Sizes { max_world, step } => {
-                if *step == 0 {
-                    return Err(Error::Input("--step: must be at least 1".into()));
-                }
-                let worlds: Vec<u32> = (1..)
-                    .map(|k| k * step)
-                    .take_while(|s| s <= max_world)
-                    .collect();
-                (
-                    polyrsa::bench::sizes_configs(&base, &worlds),
-                    "sizes",
-                    polyrsa::bench::write_sizes_csvs,
-                )
+    let (configs, name, writer): (Vec<Config>, &str, polyrsa::bench::CsvWriter) = match &args
+        .experiment
+    {
+        BenchExperiment::Sweep {
+            worlds,
+            added,
+            thresholds,
+        } => (
+            polyrsa::bench::sweep_configs(&base, worlds, added, thresholds),
+            "sweep",
+            polyrsa::bench::write_sweep_csvs,
+        ),
+        BenchExperiment::Sizes { max_world, step } => {
+            if *step == 0 {
+                return Err(Error::Input("--step: must be at least 1".into()));
             }
-        };
+            let worlds: Vec<u32> = (1..)
+                .map(|k| k * step)
+                .take_while(|s| s <= max_world)
+                .collect();
+            (
+                polyrsa::bench::sizes_configs(&base, &worlds),
+                "sizes",
+                polyrsa::bench::write_sizes_csvs,
+            )
+        }
+        BenchExperiment::Scale {
+            worlds,
+            thesis_seconds,
+        } => {
+            let pipelines = match args.pipeline {
+                Some(one) => vec![one],
+                None => vec![PipelineKind::Device, PipelineKind::Thesis],
+            };
+            let memory = backend.free_memory().unwrap_or(1 << 30);
+            (
+                polyrsa::bench::scale_configs(&base, worlds, &pipelines, memory, *thesis_seconds),
+                "scale",
+                polyrsa::bench::write_scale_csvs,
+            )
+        }
+    };
     for config in &configs {
         config.validate()?;
     }
@@ -286,18 +325,36 @@ struct RunPlan {
     saved: BTreeMap<u64, state::SavedPacking>,
 }
 
-fn fresh_plan(args: &RunArgs) -> Result<RunPlan> {
+fn fresh_plan(args: &RunArgs, backend: &dyn Backend) -> Result<RunPlan> {
     let (cells_x, cells_y) = args.world;
+    let cells = cells_x as u64 * cells_y as u64;
+    let added = args.added.unwrap_or_else(|| config::auto_added(cells));
+    let memory = backend.free_memory().unwrap_or(1 << 30);
+    let mut auto = Vec::new();
+    for (name, is_auto) in [
+        ("added", args.added.is_none()),
+        ("threshold", args.threshold.is_none()),
+        ("voxel_cap", args.voxel_cap.is_none()),
+    ] {
+        if is_auto {
+            auto.push(name.to_string());
+        }
+    }
     let base = Config {
         shape: shape_of(args)?,
         cells_x,
         cells_y,
         cell_size: args.cell_size,
-        added: args.added,
-        threshold: args.threshold,
-        voxel_cap: args.voxel_cap,
+        added,
+        threshold: args
+            .threshold
+            .unwrap_or_else(|| config::auto_threshold(added)),
+        voxel_cap: args
+            .voxel_cap
+            .unwrap_or_else(|| config::auto_voxel_cap(cells, memory)),
         seed: args.seed,
         pipeline: args.pipeline,
+        auto,
         max_iterations: args.max_iterations,
         max_seconds: args.max_seconds,
     };
@@ -450,12 +507,20 @@ fn write_results_of(plan: &RunPlan) -> Result<()> {
 }
 
 fn run_command(args: &RunArgs) -> Result<RunEnd> {
+    let mut selected: Option<Box<dyn Backend>> = None;
     let mut plan = match &args.resume {
         Some(dir) => match resume_plan(args, dir)? {
             Some(plan) => plan,
             None => return Ok(RunEnd::Done),
         },
-        None => fresh_plan(args)?,
+        None => {
+            // the `auto` voxel cap depends on the memory of the device in use
+            let backend =
+                backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
+            let plan = fresh_plan(args, backend.as_ref())?;
+            selected = Some(backend);
+            plan
+        }
     };
     if let Some(limit) = args.max_iterations {
         if plan
@@ -470,8 +535,10 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
     }
     // before any work: a packing that cannot fit in memory says so now, not hours from now
     memory::check_host(&plan.base)?;
-    let mut backend =
-        backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
+    let mut backend = match selected {
+        Some(backend) => backend,
+        None => backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?,
+    };
     let interrupt = interrupt_flag();
     if args.interrupt_after_iterations == Some(0) {
         interrupt.store(true, Ordering::SeqCst);

@@ -39,11 +39,12 @@ impl MemoryNeeds {
             .floor()
             .min(1e18) as u64
             + 1;
+        // at most `cap` voxels exist; two arrays of them (the live one and the next), a keep
+        // mask and a scanned count each
         let cap = config.voxel_cap;
-        let max_voxels = cap.saturating_mul(8);
         MemoryNeeds {
-            voxels: max_voxels.saturating_add(cap).saturating_mul(VOXEL),
-            voxel_marks: max_voxels,
+            voxels: cap.saturating_mul(2 * VOXEL),
+            voxel_marks: cap.saturating_mul(5),
             grid: NeighbourGrid::bytes(p.cells_x, p.cells_y, p.cell_capacity),
             figures: max_figures.saturating_mul(2 * (FIGURE + 8)),
             candidates: config.added as u64 * FIGURE,
@@ -61,14 +62,13 @@ impl MemoryNeeds {
             .saturating_add(self.candidates)
     }
 
-    /// What a device holding the whole packing needs: the voxel buffer and the split buffer
-    /// (which trade places, so both may reach 8 x cap voxels), the marks, the grid, the
+    /// What a device holding the whole packing needs: the voxel buffer and the next one (each
+    /// up to the cap), the keep masks and counts, the grid, the
     /// figures (grown by doubling) and the candidates with one mark each. For the GPU backend
     /// to compare with the device's free memory; it knows its own buffers best and may refine
     /// this.
     pub fn device(&self) -> u64 {
-        self.voxel_marks
-            .saturating_mul(2 * VOXEL)
+        self.voxels
             .saturating_add(self.voxel_marks)
             .saturating_add(self.grid)
             .saturating_add(self.max_figures.saturating_mul(2 * FIGURE))
@@ -78,7 +78,7 @@ impl MemoryNeeds {
     /// The largest parts, for messages: "voxels 805 MB, grid 2 MB, ...".
     pub fn breakdown(&self) -> String {
         format!(
-            "voxels {} (9 x voxel cap x {VOXEL} bytes), voxel marks {}, neighbour grid {}, \
+            "voxels {} (2 x voxel cap x {VOXEL} bytes), voxel marks {}, neighbour grid {}, \
              figures {}, candidates {}",
             human(self.voxels),
             human(self.voxel_marks),

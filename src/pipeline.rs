@@ -12,13 +12,15 @@ use std::time::Instant;
 
 use crate::backend::{
     cpu, Backend, Figure, PackingState, Params, Voxel, RSA_CANDIDATE_ACCEPTED,
-    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_MAX_COVER_DEPTH,
 };
 use crate::engine::StageTimes;
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum PipelineKind {
     /// state resident on the device; stage C, grid insertion and squash there too
@@ -85,6 +87,18 @@ impl Split {
             params.voxel_side *= 0.5;
             params.voxel_angle *= 0.5;
         }
+    }
+}
+
+/// Stage E's cover depth (rsa_voxel_covered) after this iteration's split decision: none while
+/// splits go through; each refusal by the voxel cap looks one level deeper, up to
+/// RSA_MAX_COVER_DEPTH. So voxels that the cap keeps coarse still go once covered, and a run
+/// under any cap keeps making progress.
+pub fn cover_depth(previous: u32, split: SplitOutcome) -> u32 {
+    match split {
+        SplitOutcome::Done => 0,
+        SplitOutcome::NotAsked => previous,
+        SplitOutcome::Refused => (previous + 1).min(RSA_MAX_COVER_DEPTH),
     }
 }
 
@@ -232,6 +246,7 @@ impl Pipeline for ThesisPipeline<'_> {
                 None => SplitOutcome::Refused,
             },
         };
+        state.params.cover_depth = cover_depth(state.params.cover_depth, split);
         timers.split_voxels = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();

@@ -47,6 +47,9 @@ pub struct Configuration {
     pub pipeline: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_range: Option<f64>,
+    /// which of K (`added`), T (`threshold`) and the cap (`voxel_cap`) polyrsa chose (`auto`)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub auto: Vec<String>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -93,8 +96,9 @@ impl RunRecord {
                 seed: Some(config.seed),
                 backend: Some(outcome.backend.to_string()),
                 device: Some(outcome.device.clone()),
-                pipeline: Some("thesis".to_string()),
+                pipeline: Some(config.pipeline.name().to_string()),
                 angle_range: Some(p.angle_range),
+                auto: config.auto.clone(),
             },
             iterations: outcome.iterations.clone(),
             summary: Summary {

@@ -68,6 +68,8 @@ struct SavedConfig {
     voxel_cap: u64,
     seed: u64,
     pipeline: PipelineKind,
+    #[serde(default)]
+    auto: Vec<String>,
     max_iterations: Option<u64>,
     max_seconds: Option<f64>,
 }
@@ -85,6 +87,8 @@ struct Header {
     voxel_angle: f64,
     /// the first `fine_voxels` voxels have the fine size, the rest twice it
     fine_voxels: u32,
+    /// stage E's cover depth (rsa_voxel_covered) for the next iteration
+    cover_depth: u32,
     figure_count: u64,
     voxel_count: u64,
     backend: String,
@@ -181,6 +185,7 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
             max_iterations: config.max_iterations,
             max_seconds: config.max_seconds,
             pipeline: config.pipeline,
+            auto: config.auto.clone(),
         },
         series: *series,
         stop: outcome.stop,
@@ -189,6 +194,7 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
         voxel_side: outcome.params.voxel_side,
         voxel_angle: outcome.params.voxel_angle,
         fine_voxels: outcome.params.fine_voxels,
+        cover_depth: outcome.params.cover_depth,
         figure_count: outcome.figures.len() as u64,
         voxel_count: outcome.remaining_voxels.len() as u64,
         backend: outcome.backend.to_string(),
@@ -353,6 +359,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         max_iterations: c.max_iterations,
         max_seconds: c.max_seconds,
         pipeline: c.pipeline,
+        auto: c.auto.clone(),
     };
     config.validate().map_err(|e| bad(e.to_string()))?;
     if header.series.collectors == 0 || !header.series.seeds().any(|seed| seed == config.seed) {
@@ -368,6 +375,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     params.voxel_side = header.voxel_side;
     params.voxel_angle = header.voxel_angle;
     params.fine_voxels = header.fine_voxels;
+    params.cover_depth = header.cover_depth;
     let outcome = Outcome {
         params,
         figures: figure_values

@@ -2,7 +2,9 @@
 
 mod common;
 
-use common::{brute_force_overlaps, config, overlap_depth, pack};
+use common::{
+    assert_same_packing, both_pipelines, brute_force_overlaps, config, overlap_depth, pack,
+};
 use polyrsa::backend::cpu::{self, CpuBackend};
 use polyrsa::check::Verifier;
 use polyrsa::engine::{self, Config, StopReason};
@@ -241,21 +243,71 @@ fn time_and_counts_are_consistent() {
     approx::assert_relative_eq!(first.time, expected, max_relative = 1e-12);
 }
 
+/// A voxel cap bounds memory, never progress: under caps down to the initial voxel count the
+/// runs saturate (splits cut short to two voxel sizes, refused ones deepening stage E's union
+/// test), never hold more voxels than the cap, and pass the overlap check and the probe.
 #[test]
-fn a_voxel_cap_refuses_splits_but_never_reports_a_false_saturation() {
-    let mut c = config("dimer_x05", 10, 4);
-    // splits are allowed while there are at most `voxel_cap` voxels: the first (100 -> 800)
-    // passes, later ones find more than 100 and are refused
-    c.voxel_cap = 100;
-    c.max_iterations = Some(400);
-    let outcome = pack(&c);
-    assert!(outcome.splits_refused > 0);
-    if outcome.saturated() {
-        assert!(outcome.remaining_voxels.is_empty());
+fn a_voxel_cap_bounds_memory_but_never_progress() {
+    for (cells, cap_per_cell, seed) in [(10, 1, 4), (10, 2, 5), (30, 2, 1), (30, 4, 1)] {
+        let mut c = config("dimer_x05", cells, seed);
+        c.added = 1024;
+        c.voxel_cap = cap_per_cell * cells as u64 * cells as u64;
+        c.max_iterations = Some(5000);
+        let outcome = pack(&c);
+        let what = format!("{cells}^2 cells, cap {}", c.voxel_cap);
+        assert!(outcome.saturated(), "{what}: stopped {:?}", outcome.stop);
+        assert!(outcome.splits_refused > 0, "{what}: the cap never bound");
+        let peak = outcome.iterations.iter().map(|r| r.data.voxel_num).max();
+        assert!(peak <= Some(c.voxel_cap), "{what}: {peak:?} voxels");
         assert!(brute_force_overlaps(&c.shape, world(&outcome), &outcome.figures).is_empty());
-    } else {
-        assert_eq!(outcome.stop, StopReason::IterationLimit);
+        let verifier = Verifier::new(
+            c.shape.disks(),
+            [outcome.params.world_x, outcome.params.world_y],
+            &outcome.figures,
+        );
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let free = (0..100_000)
+            .filter(|_| {
+                verifier.fits(&Figure {
+                    x: rng.random::<f64>() * outcome.params.world_x,
+                    y: rng.random::<f64>() * outcome.params.world_y,
+                    angle: rng.random::<f64>() * std::f64::consts::TAU,
+                })
+            })
+            .count();
+        assert_eq!(free, 0, "{what}: {free} probe insertions fit");
     }
+}
+
+/// The device pipeline (stage C in rounds, grid insertion and squash by scans, split and
+/// rejection fused) makes the thesis pipeline's packing bit for bit, on the CPU emulation:
+/// shapes x seeds, with and without a voxel cap that cuts splits short.
+#[test]
+fn both_pipelines_make_the_same_packing_bit_for_bit() {
+    let mut compared = 0;
+    for (shape, cells, added, cap_per_cell) in [
+        ("dimer_x05", 30, 2048, None),
+        ("dimer_x09", 24, 1024, None),
+        ("dimer_x01", 20, 512, None),
+        ("disk", 30, 1024, None),
+        ("fibrinogen", 6, 256, None),
+        ("config3", 10, 512, None),
+        ("dimer_x05", 30, 1024, Some(4)),
+        ("dimer_x09", 16, 512, Some(2)),
+    ] {
+        for seed in [1u64, 2] {
+            let mut c = config(shape, cells, seed);
+            c.added = added;
+            if let Some(per_cell) = cap_per_cell {
+                c.voxel_cap = per_cell * cells as u64 * cells as u64;
+            }
+            let (device, thesis) = both_pipelines(&c, &mut CpuBackend::new());
+            assert!(device.saturated(), "{shape} seed {seed}");
+            assert_same_packing(&device, &thesis, &format!("{shape} {cells}^2 seed {seed}"));
+            compared += device.figures.len();
+        }
+    }
+    assert!(compared > 5000, "{compared}");
 }
 
 #[test]

@@ -490,8 +490,9 @@ fn memory_is_estimated_up_front_and_a_run_that_cannot_fit_says_so() {
     let c = Config::default();
     let needs = MemoryNeeds::of(&c);
     let cap = c.voxel_cap;
-    assert_eq!(needs.voxels, cap * 9 * 24);
-    assert_eq!(needs.voxel_marks, cap * 8);
+    // at most `cap` voxels: two arrays of them, a keep mask and a scanned count each
+    assert_eq!(needs.voxels, cap * 2 * 24);
+    assert_eq!(needs.voxel_marks, cap * 5);
     assert_eq!(needs.candidates, 4096 * 24);
     let area = c.shape.area();
     assert_eq!(needs.max_figures, (75.0 * 75.0 / area).floor() as u64 + 1);
@@ -512,9 +513,9 @@ fn memory_is_estimated_up_front_and_a_run_that_cannot_fit_says_so() {
     );
     assert_eq!(memory::parse_meminfo("MemTotal: 100 kB\n"), None);
     assert!(memory::available_host_memory().is_some_and(|b| b > 0));
-    // some 190 GB (voxels 116, figures 59, grid 19): refused before anything runs
+    // some 107 GB (voxels 96, marks 10): refused before anything runs
     let dir = scratch("memory");
-    let output = run_in(&dir, &["--voxel-cap", "536870911", "--world", "23000"]);
+    let output = run_in(&dir, &["--voxel-cap", "2000000000", "--world", "1000"]);
     assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
     assert!(
         stderr(&output).contains("--voxel-cap"),

@@ -11,8 +11,8 @@ use crate::engine::StageTimes;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
 use crate::pipeline::{
-    grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split, SplitOutcome,
-    StepReport,
+    cover_depth, grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split,
+    SplitOutcome, StepReport,
 };
 use rayon::prelude::*;
 
@@ -303,9 +303,18 @@ impl Backend for CpuBackend {
         format!("CPU emulation, {} threads", rayon::current_num_threads())
     }
 
+    fn free_memory(&self) -> Option<u64> {
+        crate::memory::available_host_memory()
+    }
+
     fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()> {
         state.candidates.resize(count, Figure::default());
-        generate(&state.params, &state.voxels, iteration, &mut state.candidates);
+        generate(
+            &state.params,
+            &state.voxels,
+            iteration,
+            &mut state.candidates,
+        );
         Ok(())
     }
 
@@ -385,7 +394,10 @@ impl Backend for CpuBackend {
 
 /// Buckets for stage C's candidate grid: a power of two at least twice the candidates.
 pub fn bucket_bits(candidates: usize) -> u32 {
-    (2 * candidates.max(1)).next_power_of_two().trailing_zeros().max(1)
+    (2 * candidates.max(1))
+        .next_power_of_two()
+        .trailing_zeros()
+        .max(1)
 }
 
 /// The device pipeline with host memory as the device's: the kernels of stages.cu, range by
@@ -683,6 +695,7 @@ impl Pipeline for CpuDevicePipeline {
                 None => (None, SplitOutcome::Refused),
             },
         };
+        self.params.cover_depth = cover_depth(self.params.cover_depth, outcome);
         self.split_and_reject_voxels(split);
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {

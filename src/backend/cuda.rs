@@ -22,8 +22,8 @@ use super::{
 use crate::engine::StageTimes;
 use crate::error::{Error, Result};
 use crate::pipeline::{
-    grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split, SplitOutcome,
-    StepReport,
+    cover_depth, grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split,
+    SplitOutcome, StepReport,
 };
 
 // SAFETY: plain #[repr(C)] structs of numbers (bindgen mirror of kernels/rsa.h).
@@ -209,9 +209,7 @@ fn download<T: DeviceRepr + Default + Clone>(
             .memcpy_dtoh(&slice.slice(..len), out.as_mut_slice())
             .map_err(driver_error("download"))?;
     }
-    stream
-        .synchronize()
-        .map_err(driver_error("synchronize"))?;
+    stream.synchronize().map_err(driver_error("synchronize"))?;
     Ok(out)
 }
 
@@ -329,9 +327,12 @@ impl CudaBackend {
         }
         let count32 = count as u32;
         let k = &self.kernels;
-        launch!(self.stream, k.scan_tiles, tiles * RSA_BLOCK_SIZE as usize, [
-            &mut *data, &count32, &mut levels[level]
-        ])?;
+        launch!(
+            self.stream,
+            k.scan_tiles,
+            tiles * RSA_BLOCK_SIZE as usize,
+            [&mut *data, &count32, &mut levels[level]]
+        )?;
         if tiles > 1 {
             let mut totals = std::mem::replace(
                 &mut levels[level],
@@ -342,9 +343,12 @@ impl CudaBackend {
             let scanned = self.scan(&mut totals, tiles, levels, level + 1);
             levels[level] = totals;
             scanned?;
-            launch!(self.stream, k.scan_add, count, [
-                &mut *data, &count32, &levels[level]
-            ])?;
+            launch!(
+                self.stream,
+                k.scan_add,
+                count,
+                [&mut *data, &count32, &levels[level]]
+            )?;
         }
         Ok(())
     }
@@ -368,18 +372,30 @@ impl Backend for CudaBackend {
         self.device_name.clone()
     }
 
+    fn free_memory(&self) -> Option<u64> {
+        self.stream.context().bind_to_thread().ok()?;
+        cudarc::driver::result::mem_get_info()
+            .ok()
+            .map(|(free, _total)| free as u64)
+    }
+
     fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()> {
         let stream = self.stream.clone();
         ensure(&stream, &mut self.candidates, count)?;
         let (voxel_count, count32) = (self.voxel_count as u32, count as u32);
-        launch!(stream, self.kernels.generate, count, [
-            &state.params,
-            buffer(&self.voxels)?,
-            &voxel_count,
-            &iteration,
-            &count32,
-            buffer_mut(&mut self.candidates)?,
-        ])?;
+        launch!(
+            stream,
+            self.kernels.generate,
+            count,
+            [
+                &state.params,
+                buffer(&self.voxels)?,
+                &voxel_count,
+                &iteration,
+                &count32,
+                buffer_mut(&mut self.candidates)?,
+            ]
+        )?;
         state.candidates.resize(count, Figure::default());
         self.sync()
     }
@@ -389,15 +405,20 @@ impl Backend for CudaBackend {
         let count = state.candidates.len();
         ensure(&stream, &mut self.status, count)?;
         let count32 = count as u32;
-        launch!(stream, self.kernels.reject_against_existing, count, [
-            &state.params,
-            buffer(&self.figures)?,
-            buffer(&self.cell_counts)?,
-            buffer(&self.cell_entries)?,
-            &count32,
-            buffer(&self.candidates)?,
-            buffer_mut(&mut self.status)?,
-        ])?;
+        launch!(
+            stream,
+            self.kernels.reject_against_existing,
+            count,
+            [
+                &state.params,
+                buffer(&self.figures)?,
+                buffer(&self.cell_counts)?,
+                buffer(&self.cell_entries)?,
+                &count32,
+                buffer(&self.candidates)?,
+                buffer_mut(&mut self.status)?,
+            ]
+        )?;
         state.candidates = download(&stream, buffer(&self.candidates)?, count)?;
         state.candidate_status = download(&stream, buffer(&self.status)?, count)?;
         Ok(())
@@ -440,14 +461,19 @@ impl Backend for CudaBackend {
         let after = split.count_after(count as u64) as usize;
         ensure(&stream, &mut self.split, after)?;
         let count32 = count as u32;
-        launch!(stream, self.kernels.split_voxels, count, [
-            &state.params,
-            buffer(&self.voxels)?,
-            &count32,
-            &split.begin,
-            &split.end,
-            buffer_mut(&mut self.split)?,
-        ])?;
+        launch!(
+            stream,
+            self.kernels.split_voxels,
+            count,
+            [
+                &state.params,
+                buffer(&self.voxels)?,
+                &count32,
+                &split.begin,
+                &split.end,
+                buffer_mut(&mut self.split)?,
+            ]
+        )?;
         std::mem::swap(&mut self.voxels, &mut self.split);
         self.voxel_count = after;
         self.sync()
@@ -458,15 +484,20 @@ impl Backend for CudaBackend {
         let count = self.voxel_count;
         ensure(&stream, &mut self.rejected, count)?;
         let count32 = count as u32;
-        launch!(stream, self.kernels.reject_voxels, count, [
-            &state.params,
-            buffer(&self.voxels)?,
-            &count32,
-            buffer(&self.figures)?,
-            buffer(&self.cell_counts)?,
-            buffer(&self.cell_entries)?,
-            buffer_mut(&mut self.rejected)?,
-        ])?;
+        launch!(
+            stream,
+            self.kernels.reject_voxels,
+            count,
+            [
+                &state.params,
+                buffer(&self.voxels)?,
+                &count32,
+                buffer(&self.figures)?,
+                buffer(&self.cell_counts)?,
+                buffer(&self.cell_entries)?,
+                buffer_mut(&mut self.rejected)?,
+            ]
+        )?;
         // the thesis squashes on the host: voxels and marks come back
         state.voxels = download(&stream, buffer(&self.voxels)?, count)?;
         state.voxel_rejected = download(&stream, buffer(&self.rejected)?, count)?;
@@ -576,32 +607,63 @@ impl<'a> CudaDevicePipeline<'a> {
         stream
             .memset_zeros(&mut start.slice_mut(..buckets + 1))
             .map_err(driver_error("memset"))?;
-        launch!(stream, k.count_buckets, count, [
-            p, candidates, &*status, &count32, &bits, &mut *start
-        ])?;
+        launch!(
+            stream,
+            k.count_buckets,
+            count,
+            [p, candidates, &*status, &count32, &bits, &mut *start]
+        )?;
         b.scan(start, buckets + 1, &mut self.scan_levels, 0)?;
         let fill = buffer_mut(&mut self.bucket_fill)?;
         stream
             .memset_zeros(&mut fill.slice_mut(..buckets))
             .map_err(driver_error("memset"))?;
         let entries = buffer_mut(&mut self.bucket_entries)?;
-        launch!(stream, k.fill_buckets, count, [
-            p, candidates, &*status, &count32, &bits, &*start, fill, &mut *entries
-        ])?;
+        launch!(
+            stream,
+            k.fill_buckets,
+            count,
+            [
+                p,
+                candidates,
+                &*status,
+                &count32,
+                &bits,
+                &*start,
+                fill,
+                &mut *entries
+            ]
+        )?;
         loop {
             stream
                 .memset_zeros(&mut self.counters.slice_mut(..1))
                 .map_err(driver_error("memset"))?;
-            launch!(stream, k.resolve_candidates, count, [
-                p, candidates, &mut *status, &count32, &*start, &*entries, &bits,
-                &mut self.counters
-            ])?;
+            launch!(
+                stream,
+                k.resolve_candidates,
+                count,
+                [
+                    p,
+                    candidates,
+                    &mut *status,
+                    &count32,
+                    &*start,
+                    &*entries,
+                    &bits,
+                    &mut self.counters
+                ]
+            )?;
             if b.read(&self.counters, 0)? == 0 {
                 break;
             }
         }
         let rank = buffer_mut(&mut self.rank)?;
-        launch!(stream, k.accepted_flags, count + 1, [&*status, &count32, &mut *rank])?;
+        launch!(
+            stream,
+            k.accepted_flags,
+            count + 1,
+            [&*status, &count32, &mut *rank]
+        )?;
         b.scan(rank, count + 1, &mut self.scan_levels, 0)?;
         let accepted = b.read(rank, count)? as usize;
         let total = self.figure_count + accepted;
@@ -609,28 +671,35 @@ impl<'a> CudaDevicePipeline<'a> {
         grow(stream, &mut self.times, total, self.figure_count)?;
         let figure_count32 = self.figure_count as u32;
         let mut error = self.counters.slice_mut(1..2);
-        launch!(stream, k.place_candidates, count, [
-            p,
-            candidates,
-            &*status,
-            &count32,
-            &*rank,
-            &*start,
-            &*entries,
-            &bits,
-            &figure_count32,
-            &plan.time,
-            &plan.time_step,
-            &mut self.figures,
-            &mut self.times,
-            &self.cell_counts,
-            &mut self.cell_entries,
-            &mut error,
-        ])?;
-        drop(error);
-        launch!(stream, k.count_placed, count, [
-            p, candidates, &*status, &count32, &mut self.cell_counts
-        ])?;
+        launch!(
+            stream,
+            k.place_candidates,
+            count,
+            [
+                p,
+                candidates,
+                &*status,
+                &count32,
+                &*rank,
+                &*start,
+                &*entries,
+                &bits,
+                &figure_count32,
+                &plan.time,
+                &plan.time_step,
+                &mut self.figures,
+                &mut self.times,
+                &self.cell_counts,
+                &mut self.cell_entries,
+                &mut error,
+            ]
+        )?;
+        launch!(
+            stream,
+            k.count_placed,
+            count,
+            [p, candidates, &*status, &count32, &mut self.cell_counts]
+        )?;
         if b.read(&self.counters, 1)? & RSA_ERROR_CELL_FULL != 0 {
             return Err(cpu::cell_full(p.cell_capacity));
         }
@@ -652,18 +721,23 @@ impl<'a> CudaDevicePipeline<'a> {
         ensure(stream, &mut self.spare, after)?;
         let p = &self.params;
         let (keep, kept) = (buffer_mut(&mut self.keep)?, buffer_mut(&mut self.kept)?);
-        launch!(stream, k.split_and_reject_voxels, count + 1, [
-            p,
-            &self.voxels,
-            &count32,
-            &begin,
-            &end,
-            &self.figures,
-            &self.cell_counts,
-            &self.cell_entries,
-            &mut *keep,
-            &mut *kept,
-        ])?;
+        launch!(
+            stream,
+            k.split_and_reject_voxels,
+            count + 1,
+            [
+                p,
+                &self.voxels,
+                &count32,
+                &begin,
+                &end,
+                &self.figures,
+                &self.cell_counts,
+                &self.cell_entries,
+                &mut *keep,
+                &mut *kept,
+            ]
+        )?;
         b.scan(kept, count + 1, &mut self.scan_levels, 0)?;
         let fine_end = match split {
             Some(split) => split.end as usize,
@@ -675,9 +749,21 @@ impl<'a> CudaDevicePipeline<'a> {
             false => b.read(kept, fine_end)?,
         };
         let spare = buffer_mut(&mut self.spare)?;
-        launch!(stream, k.write_kept_voxels, count, [
-            p, &self.voxels, &count32, &begin, &end, &*keep, &*kept, &mut *spare
-        ])?;
+        launch!(
+            stream,
+            k.write_kept_voxels,
+            count,
+            [
+                p,
+                &self.voxels,
+                &count32,
+                &begin,
+                &end,
+                &*keep,
+                &*kept,
+                &mut *spare
+            ]
+        )?;
         std::mem::swap(&mut self.voxels, spare);
         if let Some(split) = split {
             split.resize(&mut self.params);
@@ -712,27 +798,37 @@ impl Pipeline for CudaDevicePipeline<'_> {
 
         let clock = Instant::now();
         let voxel_count32 = self.voxel_count as u32;
-        launch!(stream, k.generate, count, [
-            &self.params,
-            &self.voxels,
-            &voxel_count32,
-            &plan.iteration,
-            &count32,
-            buffer_mut(&mut self.candidates)?,
-        ])?;
+        launch!(
+            stream,
+            k.generate,
+            count,
+            [
+                &self.params,
+                &self.voxels,
+                &voxel_count32,
+                &plan.iteration,
+                &count32,
+                buffer_mut(&mut self.candidates)?,
+            ]
+        )?;
         b.sync()?;
         timers.generation = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
-        launch!(stream, k.reject_against_existing, count, [
-            &self.params,
-            &self.figures,
-            &self.cell_counts,
-            &self.cell_entries,
-            &count32,
-            buffer(&self.candidates)?,
-            buffer_mut(&mut self.status)?,
-        ])?;
+        launch!(
+            stream,
+            k.reject_against_existing,
+            count,
+            [
+                &self.params,
+                &self.figures,
+                &self.cell_counts,
+                &self.cell_entries,
+                &count32,
+                buffer(&self.candidates)?,
+                buffer_mut(&mut self.status)?,
+            ]
+        )?;
         b.sync()?;
         timers.reject_vs_existing = clock.elapsed().as_secs_f64();
 
@@ -754,6 +850,7 @@ impl Pipeline for CudaDevicePipeline<'_> {
                 None => (None, SplitOutcome::Refused),
             },
         };
+        self.params.cover_depth = cover_depth(self.params.cover_depth, outcome);
         self.split_and_reject_voxels(split)?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {

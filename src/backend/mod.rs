@@ -12,7 +12,8 @@ mod rsa_sys;
 
 pub use rsa_sys::{
     Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
-    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_DISKS,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH,
+    RSA_MAX_DISKS,
 };
 
 #[cfg(not(feature = "cuda"))]
@@ -102,6 +103,8 @@ pub trait Backend {
     fn name(&self) -> &'static str;
     /// what runs the kernels, for results.json
     fn device(&self) -> String;
+    /// bytes free where the device pipeline keeps its state (the `auto` voxel cap uses half)
+    fn free_memory(&self) -> Option<u64>;
     /// Stage A: `state.candidates` gets `count` new candidates for `iteration`.
     fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()>;
     /// Stage B: the candidates (on the host after) and their status, overlapping a placed
@@ -117,8 +120,11 @@ pub trait Backend {
     /// Host E-squash removed the rejected voxels from `state.voxels`.
     fn voxels_squashed(&mut self, state: &PackingState) -> Result<()>;
     /// The device pipeline on this backend, starting from `start` (figures in index order).
-    fn device_pipeline(&mut self, params: Params, start: Resident)
-        -> Result<Box<dyn Pipeline + '_>>;
+    fn device_pipeline(
+        &mut self,
+        params: Params,
+        start: Resident,
+    ) -> Result<Box<dyn Pipeline + '_>>;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

@@ -4,6 +4,7 @@
 #![allow(non_camel_case_types, non_upper_case_globals, dead_code, clippy::all)]
 
 pub const RSA_BLOCK_SIZE: u32 = 512;
+pub const RSA_MAX_COVER_DEPTH: u32 = 3;
 pub const RSA_MAX_DISKS: u32 = 64;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
@@ -50,6 +51,8 @@ pub struct Params {
     pub cell_capacity: u32,
     pub first_figure: u32,
     pub fine_voxels: u32,
+    pub cover_depth: u32,
+    pub reserved: u32,
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
@@ -66,7 +69,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 2648usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 2656usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -76,24 +79,26 @@ const _: () = {
     ["Offset of field: Params::first_figure"]
         [::std::mem::offset_of!(Params, first_figure) - 16usize];
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 24usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 536usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1048usize];
+    ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
+    ["Offset of field: Params::reserved"][::std::mem::offset_of!(Params, reserved) - 28usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 32usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 544usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1056usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1560usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1568usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 2072usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 2080usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 2584usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2592usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2600usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2608usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 2592usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2600usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2608usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2616usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 2616usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2624usize];
+        [::std::mem::offset_of!(Params, angle_range) - 2624usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2632usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 2632usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2640usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 2640usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2648usize];
 };
 impl Default for Params {
     fn default() -> Self {

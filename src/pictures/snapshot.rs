@@ -22,7 +22,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::{Figure, Params, Voxel, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING};
+use crate::backend::{
+    Figure, Params, Voxel, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
+};
 use crate::engine::IterationView;
 use crate::error::{Error, Result};
 

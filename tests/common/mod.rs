@@ -109,7 +109,11 @@ pub fn run_into(dir: &std::path::Path, extra: &[&str]) {
 /// Asserts that two runs made the same packing bit for bit: every figure, every placement time,
 /// the voxel count and fine size of every iteration, the voxels left.
 pub fn assert_same_packing(a: &Outcome, b: &Outcome, what: &str) {
-    assert_eq!(a.figures.len(), b.figures.len(), "{what}: figure counts differ");
+    assert_eq!(
+        a.figures.len(),
+        b.figures.len(),
+        "{what}: figure counts differ"
+    );
     for (row, (x, y)) in a.figures.iter().zip(&b.figures).enumerate() {
         let same = x.x.to_bits() == y.x.to_bits()
             && x.y.to_bits() == y.y.to_bits()
@@ -117,25 +121,45 @@ pub fn assert_same_packing(a: &Outcome, b: &Outcome, what: &str) {
         assert!(same, "{what}: row {row} differs: {x:?} against {y:?}");
     }
     let bits = |t: &[f64]| t.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&a.times), bits(&b.times), "{what}: placement times differ");
-    assert_eq!(a.iterations.len(), b.iterations.len(), "{what}: iteration counts differ");
+    assert_eq!(
+        bits(&a.times),
+        bits(&b.times),
+        "{what}: placement times differ"
+    );
+    assert_eq!(
+        a.iterations.len(),
+        b.iterations.len(),
+        "{what}: iteration counts differ"
+    );
     for (i, (x, y)) in a.iterations.iter().zip(&b.iterations).enumerate() {
         assert_eq!(
-            (x.data.voxel_num, x.data.voxel_fraction.to_bits(), x.data.added),
-            (y.data.voxel_num, y.data.voxel_fraction.to_bits(), y.data.added),
+            (
+                x.data.voxel_num,
+                x.data.voxel_fraction.to_bits(),
+                x.data.added
+            ),
+            (
+                y.data.voxel_num,
+                y.data.voxel_fraction.to_bits(),
+                y.data.added
+            ),
             "{what}: iteration {i} differs"
         );
     }
     assert_eq!(a.stop, b.stop, "{what}: stop reasons differ");
-    assert_eq!(a.params.fine_voxels, b.params.fine_voxels, "{what}: fine voxels differ");
-    assert_eq!(a.remaining_voxels.len(), b.remaining_voxels.len(), "{what}: voxels left differ");
+    assert_eq!(
+        a.params.fine_voxels, b.params.fine_voxels,
+        "{what}: fine voxels differ"
+    );
+    assert_eq!(
+        a.remaining_voxels.len(),
+        b.remaining_voxels.len(),
+        "{what}: voxels left differ"
+    );
 }
 
 /// The same packing on one backend with both pipelines.
-pub fn both_pipelines(
-    config: &Config,
-    backend: &mut dyn polyrsa::Backend,
-) -> (Outcome, Outcome) {
+pub fn both_pipelines(config: &Config, backend: &mut dyn polyrsa::Backend) -> (Outcome, Outcome) {
     use polyrsa::pipeline::PipelineKind;
     let mut run = |pipeline| {
         let c = Config {
