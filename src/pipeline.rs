@@ -90,15 +90,19 @@ impl Split {
     }
 }
 
-/// Stage E's cover depth (rsa_voxel_covered) after this iteration's split decision: none while
-/// splits go through; each refusal by the voxel cap looks one level deeper, up to
-/// RSA_MAX_COVER_DEPTH. So voxels that the cap keeps coarse still go once covered, and a run
-/// under any cap keeps making progress.
-pub fn cover_depth(previous: u32, split: SplitOutcome) -> u32 {
+/// Stage E's cover depth (rsa_voxel_covered) after this iteration's split decision. It looks
+/// one level deeper each time splitting stops paying: when the voxel cap refuses a split, and
+/// when a split comes after an iteration that placed nothing at all (voxels left only in
+/// slivers that several figures cover together, which splitting alone resolves only after the
+/// count has grown fourfold per split); up to RSA_MAX_COVER_DEPTH. It is back to none once a
+/// split follows an iteration that placed something. So a run under any cap keeps making
+/// progress, and slivers go without a flood of voxels.
+pub fn cover_depth(previous: u32, split: SplitOutcome, accepted: u64) -> u32 {
+    let deeper = (previous + 1).min(RSA_MAX_COVER_DEPTH);
     match split {
-        SplitOutcome::Done => 0,
+        SplitOutcome::Done if accepted > 0 => 0,
+        SplitOutcome::Done | SplitOutcome::Refused => deeper,
         SplitOutcome::NotAsked => previous,
-        SplitOutcome::Refused => (previous + 1).min(RSA_MAX_COVER_DEPTH),
     }
 }
 
@@ -246,7 +250,7 @@ impl Pipeline for ThesisPipeline<'_> {
                 None => SplitOutcome::Refused,
             },
         };
-        state.params.cover_depth = cover_depth(state.params.cover_depth, split);
+        state.params.cover_depth = cover_depth(state.params.cover_depth, split, accepted);
         timers.split_voxels = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();

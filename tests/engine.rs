@@ -248,7 +248,7 @@ fn time_and_counts_are_consistent() {
 /// test), never hold more voxels than the cap, and pass the overlap check and the probe.
 #[test]
 fn a_voxel_cap_bounds_memory_but_never_progress() {
-    for (cells, cap_per_cell, seed) in [(10, 1, 4), (10, 2, 5), (30, 2, 1), (30, 4, 1)] {
+    for (cells, cap_per_cell, seed) in [(10, 1, 4), (20, 1, 5), (30, 1, 1), (30, 2, 1)] {
         let mut c = config("dimer_x05", cells, seed);
         c.added = 1024;
         c.voxel_cap = cap_per_cell * cells as u64 * cells as u64;
@@ -400,4 +400,22 @@ fn bad_configurations_are_errors_not_panics() {
             "{error} should name {flag}"
         );
     }
+}
+
+/// Seed 4042 at 100^2 cells (K 4096, T 0.9: the defaults when it was found) ends with every
+/// voxel in a sliver that two figures cover together and neither alone: before stage E's union
+/// test it never saturated (4.3M voxels, 7000 iterations without an insertion). Now it must
+/// saturate with a peak voxel count within 2x the median peak of seeds 4000-4041 (386,282).
+#[test]
+fn the_sliver_of_seed_4042_goes_within_twice_the_median_peak() {
+    let mut c = config("dimer_x05", 100, 4042);
+    c.added = 4096;
+    c.threshold = 0.9;
+    c.voxel_cap = 1 << 22;
+    c.max_iterations = Some(200);
+    let outcome = pack(&c);
+    assert!(outcome.saturated(), "stopped {:?}", outcome.stop);
+    let peak = outcome.iterations.iter().map(|r| r.data.voxel_num).max();
+    assert!(peak <= Some(2 * 386_282), "peak {peak:?} voxels");
+    assert_eq!(outcome.splits_refused, 0);
 }

@@ -695,7 +695,7 @@ impl Pipeline for CpuDevicePipeline {
                 None => (None, SplitOutcome::Refused),
             },
         };
-        self.params.cover_depth = cover_depth(self.params.cover_depth, outcome);
+        self.params.cover_depth = cover_depth(self.params.cover_depth, outcome, accepted);
         self.split_and_reject_voxels(split);
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {
