@@ -281,8 +281,21 @@ pub fn scale_configs(
     configs
 }
 
-/// `bench scale`'s file: results_scale.csv (pipeline, world, shapes, seconds, us per shape).
+/// `bench scale`'s files: results_scale.csv (pipeline, world, shapes, seconds, us per shape)
+/// and scale.png (time per shape against shapes, per pipeline).
 pub fn write_scale_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for r in rows.iter().filter(|r| r.saturated) {
+        let point = (r.figures as f64, r.seconds * 1e6 / r.figures.max(1) as f64);
+        match series.iter_mut().find(|(label, _)| label == r.pipeline) {
+            Some((_, points)) => points.push(point),
+            None => series.push((r.pipeline.to_string(), vec![point])),
+        }
+    }
+    crate::pictures::scale::write(
+        &crate::pictures::scale::ScalePicture { series },
+        &out.join("scale.png"),
+    )?;
     csv(
         &out.join("results_scale.csv"),
         "pipeline,world,added,threshold,trial,shapes,seconds,us_per_shape,iterations,saturated,verified",

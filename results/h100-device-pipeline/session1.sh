@@ -15,7 +15,7 @@ for i in 1 2; do t $B/polyrsa run --backend cuda --world 250 --quiet --out /tmp/
 for p in thesis device thesis device; do t $B/polyrsa run --backend cuda --pipeline $p --quiet --out /tmp/tc-$p; tt /tmp/tc-$p; done 2>&1 | tee $R/thesis-case.log
 cmp /tmp/tc-thesis/packing.csv /tmp/tc-device/packing.csv && echo "thesis case: same packing" | tee -a $R/thesis-case.log
 # 4. default flags, device pipeline, larger worlds
-for w in 250 333 500 1000 2000; do timeout 100 $B/polyrsa run --backend cuda --world $w --quiet --out /tmp/w$w >/dev/null 2>&1; echo "world $w rc=$? $(tt /tmp/w$w)"; done 2>&1 | tee $R/worlds.log
+for w in 250 333 500 1000 2000; do timeout 60 $B/polyrsa run --backend cuda --world $w --quiet --out /tmp/w$w >/dev/null 2>&1; echo "world $w rc=$? $(tt /tmp/w$w)"; done 2>&1 | tee $R/worlds.log
 # 5. the 16-core CPU emulation, device pipeline, 1000^2 defaults (same packing as the GPU's)
 timeout 150 $B/polyrsa run --backend cpu --world 1000 --voxel-cap $(grep -o '"voxel_num_treshold": [0-9.]*' /tmp/w1000/results.json | grep -o '[0-9]*' | head -1) --quiet --out /tmp/cpu1000 >/dev/null 2>&1; echo "cpu 1000 rc=$? $(tt /tmp/cpu1000)" | tee -a $R/worlds.log
 cmp /tmp/cpu1000/packing.csv /tmp/w1000/packing.csv && echo "1000^2: cpu == gpu" | tee -a $R/worlds.log

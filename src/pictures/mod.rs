@@ -8,6 +8,7 @@
 pub mod compare;
 pub mod draw;
 pub mod plot;
+pub mod scale;
 pub mod snapshot;
 
 use std::path::{Path, PathBuf};
