@@ -28,7 +28,7 @@ fn main() {
     generate_bindings();
 }
 
-/// Writes src/backend/rsa_sys.rs from kernels/rsa.h. The file is checked in so that a machine
+/// Writes src/kernel/rsa_sys.rs from kernels/rsa.h. The file is checked in so that a machine
 /// without libclang builds the crate; CI regenerates it and fails on any difference.
 #[cfg(feature = "bindgen")]
 fn generate_bindings() {
@@ -45,6 +45,6 @@ fn generate_bindings() {
         .generate()
         .expect("bindgen could not read kernels/rsa.h");
     bindings
-        .write_to_file("src/backend/rsa_sys.rs")
-        .expect("could not write src/backend/rsa_sys.rs");
+        .write_to_file("src/kernel/rsa_sys.rs")
+        .expect("could not write src/kernel/rsa_sys.rs");
 }

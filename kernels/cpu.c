@@ -118,6 +118,11 @@ int rsa_cpu_figures_overlap(const Params *p, const Figure *a, const Figure *b)
 
 uint32_t rsa_cpu_cell_of(const Params *p, real x, real y) { return rsa_cell_of(p, x, y); }
 
+uint32_t rsa_cpu_neighbour_cell(const Params *p, uint32_t cell, int k)
+{
+    return rsa_neighbour_cell(p, cell, k);
+}
+
 /* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
 int rsa_cpu_voxel_blocked_by(const Params *p, const Voxel *voxel, const Figure *figure)
 {

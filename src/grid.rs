@@ -2,7 +2,6 @@
 //! figures whose centre lies in it. With a cell side of at least the enclosing diameter, two
 //! figures can only touch when their cells are the same or adjacent (periodically).
 
-use crate::backend::Params;
 use crate::error::{Error, Result};
 
 #[derive(Clone, Debug)]
@@ -60,23 +59,5 @@ impl NeighbourGrid {
         self.entries[cell as usize * self.capacity as usize + *count as usize] = index;
         *count += 1;
         Ok(())
-    }
-
-    /// The cell holding point (x, y): the kernels' own rule.
-    pub fn cell_of(params: &Params, x: f64, y: f64) -> u32 {
-        let clamp = |v: f64, n: u32| ((v / params.cell_size).floor().max(0.0) as u32).min(n - 1);
-        clamp(y, params.cells_y) * params.cells_x + clamp(x, params.cells_x)
-    }
-
-    /// The nine cells of the periodic 3x3 neighbourhood of `cell`.
-    pub fn neighbourhood(&self, cell: u32) -> [u32; 9] {
-        let (cx, cy) = (cell % self.cells_x, cell / self.cells_x);
-        let mut out = [0; 9];
-        for (k, slot) in out.iter_mut().enumerate() {
-            let nx = (cx + self.cells_x + (k % 3) as u32 - 1) % self.cells_x;
-            let ny = (cy + self.cells_y + (k / 3) as u32 - 1) % self.cells_y;
-            *slot = ny * self.cells_x + nx;
-        }
-        out
     }
 }

@@ -8,6 +8,7 @@ pub mod config;
 pub mod engine;
 pub mod error;
 pub mod grid;
+pub mod kernel;
 pub mod memory;
 pub mod pictures;
 pub mod pipeline;

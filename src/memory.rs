@@ -6,7 +6,7 @@
 //! whole at the start.
 
 use crate::backend::{Figure, Voxel};
-use crate::engine::Config;
+use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
 

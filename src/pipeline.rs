@@ -11,12 +11,13 @@
 use std::time::Instant;
 
 use crate::backend::{
-    cpu, Backend, Figure, PackingState, Params, Voxel, RSA_CANDIDATE_ACCEPTED,
+    Backend, Figure, PackingState, Params, Voxel, RSA_CANDIDATE_ACCEPTED,
     RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_MAX_COVER_DEPTH,
 };
 use crate::engine::StageTimes;
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
+use crate::kernel;
 
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -168,7 +169,7 @@ pub trait Pipeline {
 pub fn grid_of(params: &Params, figures: &[Figure]) -> Result<NeighbourGrid> {
     let mut grid = NeighbourGrid::new(params.cells_x, params.cells_y, params.cell_capacity);
     for (index, f) in figures.iter().enumerate() {
-        grid.insert(cpu::cell_of(params, f.x, f.y), index as u32)?;
+        grid.insert(kernel::cell_of(params, f.x, f.y), index as u32)?;
     }
     Ok(grid)
 }
@@ -297,8 +298,9 @@ fn reject_against_new(
         if state.candidate_status[attempt] != RSA_CANDIDATE_UNDECIDED {
             continue;
         }
-        let cell = cpu::cell_of(&state.params, candidate.x, candidate.y);
-        let blocked = state.grid.neighbourhood(cell).iter().any(|&near| {
+        let cell = kernel::cell_of(&state.params, candidate.x, candidate.y);
+        let blocked = (0..9).any(|k| {
+            let near = kernel::neighbour_cell(&state.params, cell, k);
             // cells list figures in placement order: the new ones are at the end
             state
                 .grid
@@ -307,7 +309,11 @@ fn reject_against_new(
                 .rev()
                 .take_while(|&&index| index >= first_new)
                 .any(|&index| {
-                    cpu::figures_overlap(&state.params, candidate, &state.figures[index as usize])
+                    kernel::figures_overlap(
+                        &state.params,
+                        candidate,
+                        &state.figures[index as usize],
+                    )
                 })
         });
         state.candidate_status[attempt] = if blocked {

@@ -10,6 +10,7 @@ use super::{Backend, Figure, PackingState, Params, Voxel, RSA_ERROR_CELL_FULL};
 use crate::engine::StageTimes;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
+pub use crate::kernel::{cell_of, figures_overlap, philox, sincos, voxel_blocked_by};
 use crate::pipeline::{
     cover_depth, grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split,
     SplitOutcome, StepReport,
@@ -141,51 +142,7 @@ mod ffi {
             count: u32,
             out: *mut Voxel,
         );
-        pub fn rsa_cpu_figures_overlap(p: *const Params, a: *const Figure, b: *const Figure)
-            -> i32;
-        pub fn rsa_cpu_cell_of(p: *const Params, x: f64, y: f64) -> u32;
-        pub fn rsa_cpu_voxel_blocked_by(
-            p: *const Params,
-            voxel: *const Voxel,
-            figure: *const Figure,
-        ) -> i32;
-        pub fn rsa_cpu_sincos(angle: f64, sine: *mut f64, cosine: *mut f64);
-        pub fn rsa_cpu_philox(counter: *const u32, key: *const u32, out: *mut u32);
     }
-}
-
-/// The kernels' overlap test (used by host stage C, so that B and C agree to the last bit).
-pub fn figures_overlap(params: &Params, a: &Figure, b: &Figure) -> bool {
-    // SAFETY: plain reads of three valid structs.
-    unsafe { ffi::rsa_cpu_figures_overlap(params, a, b) != 0 }
-}
-
-/// The kernels' neighbour-grid cell of point (x, y).
-pub fn cell_of(params: &Params, x: f64, y: f64) -> u32 {
-    // SAFETY: plain read of a valid struct.
-    unsafe { ffi::rsa_cpu_cell_of(params, x, y) }
-}
-
-/// The kernels' stage-E test of one fine voxel against one figure, without the grid (tests).
-pub fn voxel_blocked_by(params: &Params, voxel: &Voxel, figure: &Figure) -> bool {
-    // SAFETY: plain reads of three valid structs; disk_count <= RSA_MAX_DISKS is checked at setup.
-    unsafe { ffi::rsa_cpu_voxel_blocked_by(params, voxel, figure) != 0 }
-}
-
-/// The kernels' own sine and cosine (for tests).
-pub fn sincos(angle: f64) -> (f64, f64) {
-    let (mut s, mut c) = (0.0, 0.0);
-    // SAFETY: writes two f64 through valid pointers.
-    unsafe { ffi::rsa_cpu_sincos(angle, &mut s, &mut c) };
-    (s, c)
-}
-
-/// The kernels' Philox4x32-10 of one block (for the known-answer test).
-pub fn philox(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
-    let mut out = [0; 4];
-    // SAFETY: fixed-size arrays of the lengths the C function reads and writes.
-    unsafe { ffi::rsa_cpu_philox(counter.as_ptr(), key.as_ptr(), out.as_mut_ptr()) };
-    out
 }
 
 /// A pointer the range functions share across threads, as a CUDA grid shares device memory:

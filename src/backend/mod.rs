@@ -7,13 +7,11 @@ pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
 pub mod ptx_cache;
-#[allow(clippy::all)]
-mod rsa_sys;
 
-pub use rsa_sys::{
-    Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
-    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH,
-    RSA_MAX_DISKS,
+pub use crate::kernel::{
+    kernel_source, Figure, Params, Voxel, KERNELS, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED,
+    RSA_CANDIDATE_REJECTED_EXISTING, RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED,
+    RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH, RSA_MAX_DISKS,
 };
 
 #[cfg(not(feature = "cuda"))]
@@ -21,66 +19,6 @@ use crate::error::Error;
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
 use crate::pipeline::{Pipeline, Resident, Split};
-
-const SOURCES: [(&str, &str); 5] = [
-    ("rsa.h", include_str!("../../kernels/rsa.h")),
-    ("philox.h", include_str!("../../kernels/philox.h")),
-    ("geometry.h", include_str!("../../kernels/geometry.h")),
-    ("stages.h", include_str!("../../kernels/stages.h")),
-    ("stages.cu", include_str!("../../kernels/stages.cu")),
-];
-
-/// The `__global__` kernels of stages.cu: the thesis pipeline's A, B, D, E, then the device
-/// pipeline's stage C, grid insertion, fused D + E and the scan.
-pub const KERNELS: [&str; 14] = [
-    "rsa_generate",
-    "rsa_reject_against_existing",
-    "rsa_split_voxels",
-    "rsa_reject_voxels",
-    "rsa_count_buckets",
-    "rsa_fill_buckets",
-    "rsa_resolve_candidates",
-    "rsa_accepted_flags",
-    "rsa_place_candidates",
-    "rsa_count_placed_figures",
-    "rsa_split_and_reject_voxels",
-    "rsa_write_kept_voxels",
-    "rsa_scan_tiles",
-    "rsa_scan_add",
-];
-
-/// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
-/// string; the include guards are kept, and each header goes in once).
-pub fn kernel_source() -> String {
-    fn splice(name: &str, out: &mut String, done: &mut Vec<String>) {
-        if done.iter().any(|d| d == name) {
-            return;
-        }
-        done.push(name.to_string());
-        let text = SOURCES
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map_or("", |(_, t)| t);
-        for line in text.lines() {
-            let included = line
-                .trim()
-                .strip_prefix("#include \"")
-                .and_then(|rest| rest.strip_suffix('"'));
-            match included {
-                Some(header) if SOURCES.iter().any(|(n, _)| *n == header) => {
-                    splice(header, out, done)
-                }
-                _ => {
-                    out.push_str(line);
-                    out.push('\n');
-                }
-            }
-        }
-    }
-    let mut out = String::new();
-    splice("stages.cu", &mut out, &mut Vec::new());
-    out
-}
 
 /// Everything the stages read and write, held on the host.
 pub struct PackingState {

@@ -692,20 +692,15 @@ fn read_snapshots(dir: &Path, iteration: u64, results_path: &Path) -> Result<Vec
     Ok(snapshots)
 }
 
-/// Splits each voxel into eight (stage D): halved position and angle sides.
+/// Splits each voxel into eight (stage D, the kernels' own split): halved sides.
 fn split(voxels: &[Voxel], side: f64, angle: f64) -> Vec<Voxel> {
-    let (h, a) = (side / 2.0, angle / 2.0);
-    let mut out = Vec::with_capacity(voxels.len() * 8);
-    for v in voxels {
-        for k in 0..8 {
-            out.push(Voxel {
-                x: v.x + if k & 1 != 0 { h } else { 0.0 },
-                y: v.y + if k & 2 != 0 { h } else { 0.0 },
-                angle: v.angle + if k & 4 != 0 { a } else { 0.0 },
-            });
-        }
-    }
-    out
+    let params = crate::kernel::Params {
+        voxel_side: side,
+        voxel_angle: angle,
+        fine_voxels: voxels.len() as u32,
+        ..Default::default()
+    };
+    crate::kernel::split_voxels(&params, voxels, 0, voxels.len() as u32)
 }
 
 fn draw_iteration(
@@ -733,16 +728,13 @@ fn draw_iteration(
         None => {
             let [cx, cy] = now.cells;
             let c = now.cell_size;
-            let voxels = (0..cy)
-                .flat_map(|y| {
-                    (0..cx).map(move |x| Voxel {
-                        x: x as f64 * c,
-                        y: y as f64 * c,
-                        angle: 0.0,
-                    })
-                })
-                .collect();
-            (voxels, c, now.angle_range)
+            let params = crate::kernel::Params {
+                cells_x: cx,
+                cells_y: cy,
+                cell_size: c,
+                ..Default::default()
+            };
+            (crate::engine::initial_voxels(&params), c, now.angle_range)
         }
     };
     let candidates: Vec<(Figure, Fate)> = now.candidate_figures().collect();

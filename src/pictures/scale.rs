@@ -24,8 +24,14 @@ impl Picture for ScalePicture {
         let bound = |f: fn(f64, f64) -> f64, start: f64, pick: fn((f64, f64)) -> f64| {
             points().map(pick).filter(|v| *v > 0.0).fold(start, f)
         };
-        let (x_min, x_max) = (bound(f64::min, 1e12, |p| p.0), bound(f64::max, 1.0, |p| p.0));
-        let (y_min, y_max) = (bound(f64::min, 1e12, |p| p.1), bound(f64::max, 1e-3, |p| p.1));
+        let (x_min, x_max) = (
+            bound(f64::min, 1e12, |p| p.0),
+            bound(f64::max, 1.0, |p| p.0),
+        );
+        let (y_min, y_max) = (
+            bound(f64::min, 1e12, |p| p.1),
+            bound(f64::max, 1e-3, |p| p.1),
+        );
         let mut chart = ChartBuilder::on(root)
             .caption("Time per shape against shapes", ("sans-serif", 20))
             .margin(12)

@@ -1,0 +1,159 @@
+//! The bottom layer: the kernels' interface, shared by every other module. The C structs of
+//! kernels/rsa.h (bindgen's mirror, `rsa_sys`), the kernel sources and names that NVRTC gets,
+//! and the kernels' single-item functions on the host (the same C, built by build.rs), so that
+//! host stage C, the neighbour grid, pictures and tests use the kernels' own rules rather than
+//! a second copy in Rust.
+
+#[allow(clippy::all)]
+mod rsa_sys;
+
+pub use rsa_sys::{
+    Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH,
+    RSA_MAX_DISKS,
+};
+
+const SOURCES: [(&str, &str); 5] = [
+    ("rsa.h", include_str!("../../kernels/rsa.h")),
+    ("philox.h", include_str!("../../kernels/philox.h")),
+    ("geometry.h", include_str!("../../kernels/geometry.h")),
+    ("stages.h", include_str!("../../kernels/stages.h")),
+    ("stages.cu", include_str!("../../kernels/stages.cu")),
+];
+
+/// The `__global__` kernels of stages.cu: the thesis pipeline's A, B, D, E, then the device
+/// pipeline's stage C, grid insertion, fused D + E and the scan.
+pub const KERNELS: [&str; 14] = [
+    "rsa_generate",
+    "rsa_reject_against_existing",
+    "rsa_split_voxels",
+    "rsa_reject_voxels",
+    "rsa_count_buckets",
+    "rsa_fill_buckets",
+    "rsa_resolve_candidates",
+    "rsa_accepted_flags",
+    "rsa_place_candidates",
+    "rsa_count_placed_figures",
+    "rsa_split_and_reject_voxels",
+    "rsa_write_kept_voxels",
+    "rsa_scan_tiles",
+    "rsa_scan_add",
+];
+
+/// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
+/// string; the include guards are kept, and each header goes in once).
+pub fn kernel_source() -> String {
+    fn splice(name: &str, out: &mut String, done: &mut Vec<String>) {
+        if done.iter().any(|d| d == name) {
+            return;
+        }
+        done.push(name.to_string());
+        let text = SOURCES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or("", |(_, t)| t);
+        for line in text.lines() {
+            let included = line
+                .trim()
+                .strip_prefix("#include \"")
+                .and_then(|rest| rest.strip_suffix('"'));
+            match included {
+                Some(header) if SOURCES.iter().any(|(n, _)| *n == header) => {
+                    splice(header, out, done)
+                }
+                _ => {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        }
+    }
+    let mut out = String::new();
+    splice("stages.cu", &mut out, &mut Vec::new());
+    out
+}
+
+mod ffi {
+    use super::{Figure, Params, Voxel};
+    extern "C" {
+        pub fn rsa_cpu_figures_overlap(p: *const Params, a: *const Figure, b: *const Figure)
+            -> i32;
+        pub fn rsa_cpu_cell_of(p: *const Params, x: f64, y: f64) -> u32;
+        pub fn rsa_cpu_voxel_blocked_by(
+            p: *const Params,
+            voxel: *const Voxel,
+            figure: *const Figure,
+        ) -> i32;
+        pub fn rsa_cpu_sincos(angle: f64, sine: *mut f64, cosine: *mut f64);
+        pub fn rsa_cpu_philox(counter: *const u32, key: *const u32, out: *mut u32);
+        pub fn rsa_cpu_neighbour_cell(p: *const Params, cell: u32, k: i32) -> u32;
+        pub fn rsa_cpu_split_voxels(
+            p: *const Params,
+            voxels: *const Voxel,
+            split_begin: u32,
+            split_end: u32,
+            first: u32,
+            count: u32,
+            split: *mut Voxel,
+        );
+    }
+}
+
+/// The kernels' overlap test (used by host stage C, so that B and C agree to the last bit).
+pub fn figures_overlap(params: &Params, a: &Figure, b: &Figure) -> bool {
+    // SAFETY: plain reads of three valid structs.
+    unsafe { ffi::rsa_cpu_figures_overlap(params, a, b) != 0 }
+}
+
+/// The kernels' neighbour-grid cell of point (x, y).
+pub fn cell_of(params: &Params, x: f64, y: f64) -> u32 {
+    // SAFETY: plain read of a valid struct.
+    unsafe { ffi::rsa_cpu_cell_of(params, x, y) }
+}
+
+/// The kernels' stage-E test of one fine voxel against one figure, without the grid (tests).
+pub fn voxel_blocked_by(params: &Params, voxel: &Voxel, figure: &Figure) -> bool {
+    // SAFETY: plain reads of three valid structs; disk_count <= RSA_MAX_DISKS is checked at setup.
+    unsafe { ffi::rsa_cpu_voxel_blocked_by(params, voxel, figure) != 0 }
+}
+
+/// The kernels' own sine and cosine (for tests).
+pub fn sincos(angle: f64) -> (f64, f64) {
+    let (mut s, mut c) = (0.0, 0.0);
+    // SAFETY: writes two f64 through valid pointers.
+    unsafe { ffi::rsa_cpu_sincos(angle, &mut s, &mut c) };
+    (s, c)
+}
+
+/// The kernels' Philox4x32-10 of one block (for the known-answer test).
+pub fn philox(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
+    let mut out = [0; 4];
+    // SAFETY: fixed-size arrays of the lengths the C function reads and writes.
+    unsafe { ffi::rsa_cpu_philox(counter.as_ptr(), key.as_ptr(), out.as_mut_ptr()) };
+    out
+}
+
+/// The k-th (0..8) cell of the periodic 3x3 neighbourhood of `cell` (the kernels' rule).
+pub fn neighbour_cell(params: &Params, cell: u32, k: usize) -> u32 {
+    // SAFETY: plain read of a valid struct.
+    unsafe { ffi::rsa_cpu_neighbour_cell(params, cell, k as i32) }
+}
+
+/// Stage D on the host, one thread: the voxels [begin, end) become eight each (pictures).
+pub fn split_voxels(params: &Params, voxels: &[Voxel], begin: u32, end: u32) -> Vec<Voxel> {
+    let after = voxels.len() + 7 * (end - begin) as usize;
+    let mut out = vec![Voxel::default(); after];
+    // SAFETY: rsa_split_voxel writes each voxel's outputs inside the `after` voxels of `out`.
+    unsafe {
+        ffi::rsa_cpu_split_voxels(
+            params,
+            voxels.as_ptr(),
+            begin,
+            end,
+            0,
+            voxels.len() as u32,
+            out.as_mut_ptr(),
+        )
+    };
+    out
+}
