@@ -68,9 +68,17 @@ pub fn run_series(
 ) -> Result<Vec<BenchRow>> {
     let mut rows = Vec::new();
     let mut results = ResultsFile { runs: Vec::new() };
-    println!(
+    crate::say!(
         "{:>6} {:>6} {:>5} {:>5} {:>10} {:>8} {:>9} {:>5} {:>9}",
-        "world", "K", "T", "trial", "seconds", "shapes", "density", "iter", "verified"
+        "world",
+        "K",
+        "T",
+        "trial",
+        "seconds",
+        "shapes",
+        "density",
+        "iter",
+        "verified"
     );
     for config in configs {
         for trial in 0..trials {
@@ -109,7 +117,7 @@ pub fn run_series(
                 stopped_at_limit: outcome.stop == engine::StopReason::TimeLimit,
                 stage_seconds,
             };
-            println!(
+            crate::say!(
                 "{:>6} {:>6} {:>5} {:>5} {:>10.4} {:>8} {:>9.6} {:>5} {:>9}",
                 row.world,
                 row.added,

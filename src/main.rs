@@ -191,9 +191,10 @@ fn bench_command(args: &BenchArgs) -> Result<()> {
         pipeline: args.pipeline.unwrap_or(PipelineKind::Device),
         ..Config::default()
     };
-    let mut backend =
-        backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
-    eprintln!("bench on {} ({})", backend.name(), backend.device());
+    let mut backend = backend::select(args.backend, &mut |warning| {
+        polyrsa::tell!("warning: {warning}")
+    })?;
+    polyrsa::tell!("bench on {} ({})", backend.name(), backend.device());
     let (configs, name, writer): (Vec<Config>, &str, polyrsa::bench::CsvWriter) = match &args
         .experiment
     {
@@ -255,7 +256,7 @@ fn bench_command(args: &BenchArgs) -> Result<()> {
         &out,
         writer,
     )?;
-    eprintln!("wrote {}", out.display());
+    polyrsa::tell!("wrote {}", out.display());
     polyrsa::bench::check_all_verified(&rows)
 }
 
@@ -401,7 +402,7 @@ fn resume_plan(args: &RunArgs, dir: &Path) -> Result<Option<RunPlan>> {
     let files = state::state_files(dir)?;
     if files.is_empty() {
         if !records.is_empty() && records.values().all(|r| r.summary.saturated == Some(true)) {
-            eprintln!(
+            polyrsa::tell!(
                 "--resume {}: every packing there is saturated; nothing to resume",
                 dir.display()
             );
@@ -481,16 +482,20 @@ fn interrupt_flag() -> Arc<AtomicBool> {
     let handler_flag = flag.clone();
     let installed = ctrlc::set_handler(move || {
         if handler_flag.swap(true, Ordering::SeqCst) {
-            eprintln!("\npolyrsa: interrupted again: quitting without saving the current packing");
+            polyrsa::tell!(
+                "\npolyrsa: interrupted again: quitting without saving the current packing"
+            );
             std::process::exit(130);
         }
-        eprintln!(
+        polyrsa::tell!(
             "\npolyrsa: interrupted: finishing the current iteration, then saving the state \
              (interrupt again to quit at once without saving)"
         );
     });
     if let Err(e) = installed {
-        eprintln!("warning: no handler for Ctrl-C ({e}); an interrupted run cannot be resumed");
+        polyrsa::tell!(
+            "warning: no handler for Ctrl-C ({e}); an interrupted run cannot be resumed"
+        );
     }
     flag
 }
@@ -515,8 +520,9 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         },
         None => {
             // the `auto` voxel cap depends on the memory of the device in use
-            let backend =
-                backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?;
+            let backend = backend::select(args.backend, &mut |warning| {
+                polyrsa::tell!("warning: {warning}")
+            })?;
             let plan = fresh_plan(args, backend.as_ref())?;
             selected = Some(backend);
             plan
@@ -528,7 +534,7 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
             .values()
             .any(|s| s.outcome.iterations.len() as u64 >= limit)
         {
-            eprintln!(
+            polyrsa::tell!(
                 "note: --max-iterations {limit} counts the iterations made before the resume too"
             );
         }
@@ -537,7 +543,9 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
     memory::check_host(&plan.base)?;
     let mut backend = match selected {
         Some(backend) => backend,
-        None => backend::select(args.backend, &mut |warning| eprintln!("warning: {warning}"))?,
+        None => backend::select(args.backend, &mut |warning| {
+            polyrsa::tell!("warning: {warning}")
+        })?,
     };
     let interrupt = interrupt_flag();
     if args.interrupt_after_iterations == Some(0) {
@@ -593,7 +601,9 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         };
         let resumed_at = packing.iteration();
         if resumed_at > 0 {
-            bar.suspend(|| eprintln!("{label}seed {seed}: resuming at iteration {resumed_at}"));
+            bar.suspend(|| {
+                polyrsa::tell!("{label}seed {seed}: resuming at iteration {resumed_at}")
+            });
         }
         let packing = packing.with_detail(snapshots.is_some());
         let outcome = packing.run(Some(&interrupt), &mut |view| {
@@ -602,9 +612,12 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
             }
             let d = &view.record.data;
             if args.log_iterations && !args.quiet {
-                eprintln!(
+                polyrsa::tell!(
                     "{label}seed {seed}: iteration {} done: shapes {} voxels {} density {:.5}",
-                    view.iteration, d.fig_num, d.voxel_num, d.density
+                    view.iteration,
+                    d.fig_num,
+                    d.voxel_num,
+                    d.density
                 );
             }
             bar.set_message(format!(
@@ -639,7 +652,7 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
             ),
         };
         bar.suspend(|| {
-            eprintln!(
+            polyrsa::tell!(
                 "{label}seed {seed}: {} shapes, density {:.6}, {} iterations, {:.3} s, {status}",
                 s.fig_num,
                 s.density,
@@ -666,7 +679,7 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
     }
     bar.finish_and_clear();
     if interrupted {
-        eprintln!(
+        polyrsa::tell!(
             "interrupted: results so far in {}; continue with: polyrsa run --resume {}",
             plan.out.display(),
             plan.out.display()
@@ -678,7 +691,7 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         .values()
         .any(|r| r.summary.saturated != Some(true))
     {
-        eprintln!(
+        polyrsa::tell!(
             "not every packing is saturated; continue with: polyrsa run --resume {}",
             plan.out.display()
         );
@@ -688,13 +701,13 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         let n = densities.len() as f64;
         let mean = densities.iter().sum::<f64>() / n;
         let variance = densities.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        println!(
+        polyrsa::say!(
             "theta = {mean:.6} +- {:.6} (standard error, {} packings)",
             (variance / n).sqrt(),
             densities.len()
         );
     } else if let Some(density) = densities.first() {
-        println!("theta = {density:.6}");
+        polyrsa::say!("theta = {density:.6}");
     }
     Ok(RunEnd::Done)
 }
@@ -704,7 +717,7 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
     let mut all = true;
     for c in &checks {
         let seed = c.seed.map_or(String::new(), |s| format!("seed {s}: "));
-        println!(
+        polyrsa::say!(
             "{seed}{} shapes, {} overlapping pairs, counts {}, density {}, area {}, probe {}/{} trials fit{}: {}",
             c.figures,
             c.overlapping_pairs,
@@ -738,7 +751,7 @@ fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(error) => {
-            eprintln!("error: {error}");
+            polyrsa::tell!("error: {error}");
             ExitCode::from(error.exit_code() as u8)
         }
     }

@@ -185,3 +185,34 @@ fn bad_input_exits_2_and_names_the_flag() {
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+/// A closed stdout and stderr (`polyrsa ... 2>&1 | head -1`) never panic the program: the
+/// series runs to its end and every file is written whole. (Both pipes are closed before the
+/// program writes a byte.)
+#[test]
+fn closed_output_pipes_never_panic_or_lose_the_packings() {
+    use std::process::{Command, Stdio};
+    let dir = common::scratch("closed-pipes");
+    let run = |args: &[&str]| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("polyrsa starts");
+        drop(child.stdout.take());
+        drop(child.stderr.take());
+        child.wait().expect("polyrsa ends")
+    };
+    let out = dir.to_str().unwrap();
+    let status = run(&[
+        "run", "--backend", "cpu", "--world", "8", "--collectors", "3", "--log-iterations",
+        "--out", out,
+    ]);
+    assert_eq!(status.code(), Some(0), "run: {status:?}");
+    for seed in 0..3 {
+        assert!(dir.join(format!("packing_{seed}.csv")).exists(), "seed {seed}");
+    }
+    let status = run(&["check", out, "--probes", "1000"]);
+    assert_eq!(status.code(), Some(0), "check: {status:?}");
+}

@@ -79,7 +79,7 @@ fn cached_kernels(arch: &'static str) -> Result<Ptx> {
     })?;
     if outcome == CacheOutcome::Uncached {
         if let Some(dir) = dir {
-            eprintln!(
+            crate::tell!(
                 "warning: could not cache the compiled kernels in {} (set POLYRSA_CACHE_DIR to \
                  a writable folder, or to \"\" to stop trying)",
                 dir.display()

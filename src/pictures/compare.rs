@@ -872,9 +872,9 @@ pub fn compare(args: &CompareArgs) -> Result<(String, Vec<Written>)> {
 
 pub fn command(args: &CompareArgs) -> Result<()> {
     let (text, written) = compare(args)?;
-    print!("{text}");
+    crate::say!("{}", text.trim_end_matches('\n'));
     for w in written {
-        println!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
+        crate::say!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
     }
     Ok(())
 }

@@ -874,7 +874,7 @@ fn suffixed(prefix: &Path, name: &str) -> PathBuf {
 /// The command line's `draw`: writes the pictures and names them.
 pub fn command(args: &DrawArgs) -> Result<()> {
     for w in draw(args)? {
-        println!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
+        crate::say!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
     }
     Ok(())
 }

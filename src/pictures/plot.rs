@@ -362,10 +362,10 @@ pub fn plot(args: &PlotArgs) -> Result<(Vec<Written>, Vec<String>)> {
 pub fn command(args: &PlotArgs) -> Result<()> {
     let (written, notes) = plot(args)?;
     for note in notes {
-        eprintln!("note: {note}");
+        crate::tell!("note: {note}");
     }
     for w in written {
-        println!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
+        crate::say!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
     }
     Ok(())
 }
