@@ -6,7 +6,8 @@
 # scan of default packings for stalls. Parts are skipped once the call nears its 10 minutes.
 export LD_LIBRARY_PATH=/usr/local/cuda/lib64:$LD_LIBRARY_PATH
 export POLYRSA_CACHE_DIR=/tmp/polyrsa-cache
-B=.device-bin; R=$OUT; mkdir -p $R/runs; START=$(date +%s)
+B=.device-bin; R=/tmp/session; mkdir -p $R/runs; START=$(date +%s)
+# the device tool brings back at most 8 files: everything goes into one archive at the end
 left() { [ $(( $(date +%s) - START )) -lt $1 ]; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $R/device.txt
 t() { local s=$(date +%s%N); "$@"; local rc=$?; echo "wall $(( ($(date +%s%N) - s) / 1000000 )) ms rc=$rc: $*"; }
@@ -35,4 +36,4 @@ for f in sorted(glob.glob('/tmp/scan-*/results.json')):
     print(f.split('/')[2], 'packings', len(runs), 'saturated', sum(1 for r in runs if r['summary'].get('saturated')), 'median peak', med, 'max peak', max(peaks), 'median s %.4f max s %.4f' % (times[len(times)//2], times[-1]), 'outliers (seed, peak, saturated)', bad[:10])
 PY
 for d in /tmp/w250-1 /tmp/w333 /tmp/w500 /tmp/w1000 /tmp/w2000 /tmp/w3162 /tmp/tc-device /tmp/tc-thesis /tmp/cpu1000; do cp $d/results.json $R/runs/$(basename $d).json 2>/dev/null; done
-rm -f $R/bench-sizes-*/packing*; cd $R && tar czf runs.tgz runs && rm -rf runs; echo "total $(( $(date +%s) - START )) s"
+rm -f $R/bench-sizes-*/packing*; tar czf $OUT/session.tgz -C /tmp session; echo "total $(( $(date +%s) - START )) s"
