@@ -67,7 +67,10 @@ pub fn run_series(
     write_csvs: CsvWriter,
 ) -> Result<Vec<BenchRow>> {
     let mut rows = Vec::new();
-    let mut results = ResultsFile { runs: Vec::new() };
+    let mut results = ResultsFile {
+        runs: Vec::new(),
+        series: None,
+    };
     crate::say!(
         "{:>6} {:>6} {:>5} {:>5} {:>10} {:>8} {:>9} {:>5} {:>9}",
         "world",

@@ -46,6 +46,18 @@ pub struct IterationRecord {
     pub data: IterationData,
 }
 
+impl StopReason {
+    /// Why a packing stopped, for people (results.json keeps the snake_case names).
+    pub fn describe(self) -> &'static str {
+        match self {
+            StopReason::Saturated => "saturated",
+            StopReason::IterationLimit => "stopped at --max-iterations",
+            StopReason::TimeLimit => "stopped at --max-seconds",
+            StopReason::Interrupted => "interrupted",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {

@@ -13,7 +13,7 @@ use polyrsa::backend::{self, Backend, BackendKind};
 use polyrsa::engine::{self, Config, StopReason};
 use polyrsa::pictures::{self, snapshot};
 use polyrsa::pipeline::PipelineKind;
-use polyrsa::results::{self, ResultsFile, RunRecord};
+use polyrsa::results::{self, ResultsFile, RunRecord, SeriesSummary};
 use polyrsa::{check, config, memory, state, Error, Result, Shape};
 
 #[derive(Parser)]
@@ -500,15 +500,19 @@ fn interrupt_flag() -> Arc<AtomicBool> {
     flag
 }
 
-fn write_results_of(plan: &RunPlan) -> Result<()> {
+fn write_results_of(plan: &RunPlan) -> Result<SeriesSummary> {
+    let runs: Vec<RunRecord> = plan
+        .series
+        .seeds()
+        .filter_map(|s| plan.records.get(&s).cloned())
+        .collect();
+    let series = SeriesSummary::of(plan.series.first_seed, plan.series.collectors, &runs);
     let results = ResultsFile {
-        runs: plan
-            .series
-            .seeds()
-            .filter_map(|s| plan.records.get(&s).cloned())
-            .collect(),
+        runs,
+        series: Some(series.clone()),
     };
-    results::write_results(&plan.out.join("results.json"), &results)
+    results::write_results(&plan.out.join("results.json"), &results)?;
+    Ok(series)
 }
 
 fn run_command(args: &RunArgs) -> Result<RunEnd> {
@@ -647,7 +651,8 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         let status = match outcome.stop {
             StopReason::Saturated => "saturated".to_string(),
             stop => format!(
-                "NOT saturated ({stop:?}); state saved in {}",
+                "NOT saturated ({}); state saved in {}",
+                stop.describe(),
                 state_path.display()
             ),
         };
@@ -696,18 +701,28 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
             plan.out.display()
         );
     }
-    let densities: Vec<f64> = plan.records.values().map(|r| r.summary.density).collect();
-    if densities.len() > 1 {
-        let n = densities.len() as f64;
-        let mean = densities.iter().sum::<f64>() / n;
-        let variance = densities.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let series = write_results_of(&plan)?;
+    let theta = match series.theta {
+        Some(t) => match t.se {
+            Some(se) => format!("theta = {:.6} +- {se:.6} (standard error)", t.mean),
+            None => format!("theta = {:.6}", t.mean),
+        },
+        None => "theta: none (no saturated packing)".to_string(),
+    };
+    let plural = |n: u64| if n == 1 { "" } else { "s" };
+    if series.complete() {
+        let n = series.packings;
+        polyrsa::say!("{theta}, {n} packing{}, all saturated", plural(n));
+    } else {
         polyrsa::say!(
-            "theta = {mean:.6} +- {:.6} (standard error, {} packings)",
-            (variance / n).sqrt(),
-            densities.len()
+            "{theta}, from the {} saturated of {} packing{}: NOT FINAL, {} not saturated \
+             (continue with: polyrsa run --resume {})",
+            series.saturated,
+            series.collectors,
+            plural(series.collectors),
+            series.collectors - series.saturated,
+            plan.out.display()
         );
-    } else if let Some(density) = densities.first() {
-        polyrsa::say!("theta = {density:.6}");
     }
     Ok(RunEnd::Done)
 }

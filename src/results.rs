@@ -15,6 +15,70 @@ use crate::shape::Disk;
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ResultsFile {
     pub runs: Vec<RunRecord>,
+    /// `polyrsa run`'s series as a whole (absent from the thesis code's files and benches)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series: Option<SeriesSummary>,
+}
+
+/// Mean, standard deviation and standard error of the mean.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Statistics {
+    pub mean: f64,
+    /// None with fewer than two values
+    pub sd: Option<f64>,
+    pub se: Option<f64>,
+}
+
+impl Statistics {
+    pub fn of(values: &[f64]) -> Option<Statistics> {
+        let n = values.len() as f64;
+        if values.is_empty() {
+            return None;
+        }
+        let mean = values.iter().sum::<f64>() / n;
+        let sd = (values.len() > 1)
+            .then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+        Some(Statistics {
+            mean,
+            sd,
+            se: sd.map(|sd| sd / n.sqrt()),
+        })
+    }
+}
+
+/// A series of packings (`--collectors N --seed S`: seeds S..S+N-1) at a glance, so that a
+/// script can tell a final result from a partial one without reading stderr.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SeriesSummary {
+    pub first_seed: u64,
+    pub collectors: u64,
+    /// packings with a record so far, and how many of them are saturated
+    pub packings: u64,
+    pub saturated: u64,
+    /// the packing fraction over the saturated packings only
+    pub theta: Option<Statistics>,
+}
+
+impl SeriesSummary {
+    pub fn of(first_seed: u64, collectors: u64, runs: &[RunRecord]) -> SeriesSummary {
+        let saturated: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.summary.saturated == Some(true))
+            .map(|r| r.summary.density)
+            .collect();
+        SeriesSummary {
+            first_seed,
+            collectors,
+            packings: runs.len() as u64,
+            saturated: saturated.len() as u64,
+            theta: Statistics::of(&saturated),
+        }
+    }
+
+    /// Every packing of the series is there and saturated.
+    pub fn complete(&self) -> bool {
+        self.packings == self.collectors && self.saturated == self.collectors
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -206,13 +206,84 @@ fn closed_output_pipes_never_panic_or_lose_the_packings() {
     };
     let out = dir.to_str().unwrap();
     let status = run(&[
-        "run", "--backend", "cpu", "--world", "8", "--collectors", "3", "--log-iterations",
-        "--out", out,
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "8",
+        "--collectors",
+        "3",
+        "--log-iterations",
+        "--out",
+        out,
     ]);
     assert_eq!(status.code(), Some(0), "run: {status:?}");
     for seed in 0..3 {
-        assert!(dir.join(format!("packing_{seed}.csv")).exists(), "seed {seed}");
+        assert!(
+            dir.join(format!("packing_{seed}.csv")).exists(),
+            "seed {seed}"
+        );
     }
     let status = run(&["check", out, "--probes", "1000"]);
     assert_eq!(status.code(), Some(0), "check: {status:?}");
+}
+
+/// A series cut short says so on stdout, not only on stderr, and results.json holds a series
+/// summary a script can read (packings, saturated, theta over the saturated ones).
+#[test]
+fn unsaturated_series_say_not_final_on_stdout_and_in_results_json() {
+    let dir = scratch("not-final");
+    let out = dir.to_str().unwrap();
+    let output = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "20",
+        "--collectors",
+        "3",
+        "--max-iterations",
+        "3",
+        "--quiet",
+        "--out",
+        out,
+    ]);
+    assert!(output.status.success());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("NOT FINAL") && stdout.contains("--resume"),
+        "{stdout}"
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("stopped at --max-iterations"), "{stderr}");
+    assert!(!stderr.contains("IterationLimit"), "{stderr}");
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let series = &results["series"];
+    assert_eq!(series["collectors"], 3);
+    assert_eq!(series["packings"], 3);
+    assert_eq!(series["saturated"], 0);
+    assert!(series["theta"].is_null());
+
+    let output = polyrsa(&["run", "--resume", out, "--backend", "cpu", "--quiet"]);
+    assert!(output.status.success());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains("3 packings, all saturated"), "{stdout}");
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let series = &results["series"];
+    assert_eq!(series["saturated"], 3);
+    let densities: Vec<f64> = results["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["summary"]["density"].as_f64().unwrap())
+        .collect();
+    let mean = densities.iter().sum::<f64>() / 3.0;
+    approx::assert_relative_eq!(
+        series["theta"]["mean"].as_f64().unwrap(),
+        mean,
+        max_relative = 1e-12
+    );
+    assert!(series["theta"]["se"].as_f64().unwrap() > 0.0);
 }
