@@ -186,7 +186,7 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
     }
     let mut checks = Vec::new();
     for (index, run) in results.runs.iter().enumerate() {
-        let figures = read_packing(&packing_path(dir, &results.runs, index))?;
+        let figures = read_packing(&packing_path(dir, &results, index))?;
         let c = &run.configuration;
         let disks = c.disks();
         if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {

@@ -437,10 +437,7 @@ fn resume_plan(args: &RunArgs, dir: &Path) -> Result<Option<RunPlan>> {
     }
     let (_, config, series) = first.expect("at least one state file");
     for seed in series.seeds() {
-        let packing = match series.collectors {
-            1 => dir.join("packing.csv"),
-            _ => dir.join(format!("packing_{seed}.csv")),
-        };
+        let packing = results::per_packing(dir, "packing", ".csv", series.collectors, seed);
         if !saved.contains_key(&seed) && !records.contains_key(&seed) && packing.exists() {
             // without its record there is no telling whether it is finished: never overwrite it
             return Err(Error::Input(format!(
@@ -585,7 +582,8 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         let mut snapshots = match args.snapshots {
             true => Some(snapshot::SnapshotWriter::create(&snapshot::snapshot_dir(
                 &plan.out,
-                (collectors > 1).then_some(config.seed),
+                collectors,
+                config.seed,
             ))?),
             false => None,
         };
@@ -641,11 +639,7 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
             writer.finish()?;
         }
         let record = RunRecord::new(&config, &outcome);
-        let packing_path = if collectors > 1 {
-            plan.out.join(format!("packing_{seed}.csv"))
-        } else {
-            plan.out.join("packing.csv")
-        };
+        let packing_path = results::per_packing(&plan.out, "packing", ".csv", collectors, seed);
         results::write_packing(&packing_path, &outcome.figures, &outcome.times)?;
         let s = &record.summary;
         let status = match outcome.stop {

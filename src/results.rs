@@ -280,13 +280,26 @@ pub fn read_packing(path: &Path) -> Result<Vec<Figure>> {
 }
 
 /// The packing file of run `index` in a folder: packing.csv for a single run, else packing_SEED.csv.
-pub fn packing_path(dir: &Path, runs: &[RunRecord], index: usize) -> PathBuf {
-    if runs.len() == 1 {
-        dir.join("packing.csv")
-    } else {
-        dir.join(format!(
-            "packing_{}.csv",
-            runs[index].configuration.seed.unwrap_or(index as u64)
-        ))
+/// The one naming rule of a run's files: a series of several packings (`--collectors` > 1)
+/// names each packing's files by its seed (packing_SEED.csv, state_SEED.bin, snapshots_SEED),
+/// a single packing does not (packing.csv, state.bin, snapshots).
+pub fn per_packing(dir: &Path, stem: &str, extension: &str, collectors: u64, seed: u64) -> PathBuf {
+    match collectors {
+        1 => dir.join(format!("{stem}{extension}")),
+        _ => dir.join(format!("{stem}_{seed}{extension}")),
     }
+}
+
+/// packing.csv or packing_SEED.csv of run `index` in a results.json (its series summary says
+/// how many packings the run was for; older files without one: how many runs it holds).
+pub fn packing_path(dir: &Path, results: &ResultsFile, index: usize) -> PathBuf {
+    let collectors = results
+        .series
+        .as_ref()
+        .map_or(results.runs.len() as u64, |s| s.collectors);
+    let seed = results.runs[index]
+        .configuration
+        .seed
+        .unwrap_or(index as u64);
+    per_packing(dir, "packing", ".csv", collectors, seed)
 }

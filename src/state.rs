@@ -98,11 +98,7 @@ struct Header {
 
 /// The state file of the packing with `seed` in a folder (the packing.csv naming).
 pub fn state_path(dir: &Path, series: &Series, seed: u64) -> PathBuf {
-    if series.collectors > 1 {
-        dir.join(format!("state_{seed}.bin"))
-    } else {
-        dir.join("state.bin")
-    }
+    crate::results::per_packing(dir, "state", ".bin", series.collectors, seed)
 }
 
 /// The state files in a folder (state.bin and state_SEED.bin), sorted by name.

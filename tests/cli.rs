@@ -287,3 +287,41 @@ fn unsaturated_series_say_not_final_on_stdout_and_in_results_json() {
     );
     assert!(series["theta"]["se"].as_f64().unwrap() > 0.0);
 }
+
+/// One naming rule: a 3-packing series interrupted during its first packing holds one run in
+/// results.json, and check and draw still find its file (packing_0.csv, not packing.csv).
+#[test]
+fn readers_find_the_packing_of_an_interrupted_series() {
+    let dir = scratch("interrupted-series");
+    let out = dir.to_str().unwrap();
+    let output = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "20",
+        "--collectors",
+        "3",
+        "--quiet",
+        "--interrupt-after-iterations",
+        "2",
+        "--out",
+        out,
+    ]);
+    assert_eq!(output.status.code(), Some(130));
+    assert!(dir.join("packing_0.csv").exists() && !dir.join("packing.csv").exists());
+    let check = polyrsa(&["check", out, "--probes", "100"]);
+    assert_eq!(
+        check.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let draw = polyrsa(&["draw", out]);
+    assert_eq!(
+        draw.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&draw.stderr)
+    );
+}

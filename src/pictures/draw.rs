@@ -569,12 +569,12 @@ impl Packing {
     }
 
     fn snapshot_dir(&self, dir: &Path) -> PathBuf {
-        let seed = self.results.runs[self.index].configuration.seed;
-        if self.results.runs.len() > 1 {
-            snapshot::snapshot_dir(dir, Some(seed.unwrap_or(self.index as u64)))
-        } else {
-            snapshot::snapshot_dir(dir, None)
-        }
+        // the packing file's rule: its name and its snapshots' folder go together
+        let packing = results::packing_path(dir, &self.results, self.index);
+        let stem = packing
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into());
+        dir.join(stem.replacen("packing", "snapshots", 1))
     }
 
     fn base_scene(&self, args: &DrawArgs) -> Scene {
@@ -633,7 +633,7 @@ fn draw_final(packing: &Packing, args: &DrawArgs, out: &Path) -> Result<Vec<Writ
     let run = &packing.results.runs[packing.index];
     let figures = results::read_packing(&results::packing_path(
         &args.dir,
-        &packing.results.runs,
+        &packing.results,
         packing.index,
     ))?;
     let mut scene = packing.base_scene(args);

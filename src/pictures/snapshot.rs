@@ -100,11 +100,10 @@ pub(crate) fn voxels_from_indices(indices: &[[u32; 3]], side: f64, angle: f64) -
 }
 
 /// The folder the snapshots of one packing go to.
-pub fn snapshot_dir(out: &Path, seed: Option<u64>) -> PathBuf {
-    match seed {
-        Some(seed) => out.join(format!("snapshots_{seed}")),
-        None => out.join("snapshots"),
-    }
+/// The folder the snapshots of packing `seed` of a series of `collectors` go to (the naming
+/// rule of results::per_packing).
+pub fn snapshot_dir(out: &Path, collectors: u64, seed: u64) -> PathBuf {
+    crate::results::per_packing(out, "snapshots", "", collectors, seed)
 }
 
 pub fn snapshot_path(dir: &Path, iteration: u64) -> PathBuf {
