@@ -90,6 +90,10 @@ struct RunArgs {
     /// Output folder for results.json and packing.csv (packing_SEED.csv with --collectors)
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Replace the files of an earlier run in --out (results.json, packings, state files,
+    /// snapshots, pictures), which polyrsa otherwise refuses to touch
+    #[arg(long)]
+    force: bool,
     /// No progress line on stderr
     #[arg(long)]
     quiet: bool,
@@ -102,7 +106,7 @@ struct RunArgs {
     /// --max-iterations counts the iterations before the resume too)
     #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
         "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
-        "voxel_cap", "seed", "collectors", "out", "snapshots",
+        "voxel_cap", "seed", "collectors", "out", "snapshots", "force",
     ])]
     resume: Option<PathBuf>,
     /// One line per finished iteration on stderr instead of the progress line (for logs)
@@ -364,10 +368,32 @@ fn fresh_plan(args: &RunArgs, backend: &dyn Backend) -> Result<RunPlan> {
         return Err(Error::Input("--collectors: must be at least 1".into()));
     }
     prepare_out(&args.out)?;
-    // state files of an earlier run in this folder belong to the results this run replaces
-    for stale in state::state_files(&args.out)? {
-        std::fs::remove_file(&stale)
-            .map_err(|e| Error::Input(format!("--out: cannot remove {}: {e}", stale.display())))?;
+    let earlier = results::run_files(&args.out)?;
+    if !earlier.is_empty() {
+        let names: Vec<String> = earlier
+            .iter()
+            .take(4)
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        let more = if earlier.len() > 4 { ", ..." } else { "" };
+        if !args.force {
+            return Err(Error::Input(format!(
+                "--out {}: holds the files of another run ({}{more}); continue that run with \
+                 --resume {}, or pass --force to remove them and start afresh",
+                args.out.display(),
+                names.join(", "),
+                args.out.display()
+            )));
+        }
+        for path in &earlier {
+            let removed = match path.is_dir() {
+                true => std::fs::remove_dir_all(path),
+                false => std::fs::remove_file(path),
+            };
+            removed.map_err(|e| {
+                Error::Input(format!("--force: cannot remove {}: {e}", path.display()))
+            })?;
+        }
     }
     Ok(RunPlan {
         base,

@@ -290,6 +290,37 @@ pub fn per_packing(dir: &Path, stem: &str, extension: &str, collectors: u64, see
     }
 }
 
+/// The files and folders a run leaves in its output folder (results::per_packing's names, and
+/// the pictures folder), sorted: what `run` refuses to overwrite without --force.
+pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::Input(format!("--out {}: {e}", dir.display()))),
+    };
+    let ours = |name: &str, stem: &str, extension: &str| {
+        name == format!("{stem}{extension}")
+            || name
+                .strip_prefix(&format!("{stem}_"))
+                .and_then(|rest| rest.strip_suffix(extension))
+                .is_some_and(|seed| seed.parse::<u64>().is_ok())
+    };
+    let mut files: Vec<PathBuf> = entries
+        .flatten()
+        .filter(|entry| {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            name == "results.json"
+                || name == "pictures"
+                || ours(&name, "packing", ".csv")
+                || ours(&name, "state", ".bin")
+                || ours(&name, "snapshots", "")
+        })
+        .map(|entry| entry.path())
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
 /// packing.csv or packing_SEED.csv of run `index` in a results.json (its series summary says
 /// how many packings the run was for; older files without one: how many runs it holds).
 pub fn packing_path(dir: &Path, results: &ResultsFile, index: usize) -> PathBuf {

@@ -325,3 +325,79 @@ fn readers_find_the_packing_of_an_interrupted_series() {
         String::from_utf8_lossy(&draw.stderr)
     );
 }
+
+/// A folder holding another run's files is never silently overwritten or mixed: a re-run is
+/// refused (exit 2, naming --resume and --force) and leaves the state file alone; --force
+/// removes that run's files first, so no stale packing outlives its results.json.
+#[test]
+fn a_used_out_folder_is_refused_unless_forced() {
+    let dir = scratch("used-out");
+    let out = dir.to_str().unwrap();
+    let first = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "12",
+        "--collectors",
+        "5",
+        "--seed",
+        "100",
+        "--max-iterations",
+        "2",
+        "--quiet",
+        "--out",
+        out,
+    ]);
+    assert!(first.status.success());
+    assert!(dir.join("state_104.bin").exists());
+    let again = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "12",
+        "--quiet",
+        "--out",
+        out,
+    ]);
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--resume") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert!(
+        dir.join("state_104.bin").exists(),
+        "a refused run must not touch the state"
+    );
+    let forced = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "12",
+        "--collectors",
+        "2",
+        "--seed",
+        "100",
+        "--force",
+        "--quiet",
+        "--out",
+        out,
+    ]);
+    assert!(
+        forced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&forced.stderr)
+    );
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["packing_100.csv", "packing_101.csv", "results.json"]
+    );
+}
