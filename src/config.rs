@@ -114,8 +114,11 @@ impl Config {
         let cells = self.cells_x as u64 * self.cells_y as u64;
         if cells > u32::MAX as u64 / 2 {
             return bad(format!(
-                "--world: {}x{} cells is more than this build can index",
-                self.cells_x, self.cells_y
+                "--world: {}x{} cells is more than this build can index (at most {} cells, \
+                 e.g. 46340x46340)",
+                self.cells_x,
+                self.cells_y,
+                u32::MAX / 2
             ));
         }
         let diameter = 2.0 * self.shape.enclosing_radius();
@@ -164,7 +167,7 @@ impl Config {
         if let Some(seconds) = self.max_seconds {
             if !(seconds.is_finite() && seconds > 0.0) {
                 return bad(format!(
-                    "--max-seconds: {seconds} must be a positive number"
+                    "--max-seconds: {seconds} must be a positive, finite number of seconds"
                 ));
             }
         }

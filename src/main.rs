@@ -753,9 +753,10 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
     for c in &checks {
         let seed = c.seed.map_or(String::new(), |s| format!("seed {s}: "));
         polyrsa::say!(
-            "{seed}{} shapes, {} overlapping pairs, counts {}, density {}, area {}, probe {}/{} trials fit{}: {}",
+            "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}, probe {}/{} trials fit{}: {}",
             c.figures,
             c.overlapping_pairs,
+            if c.overlapping_pairs == 1 { "" } else { "s" },
             if c.count_matches { "match" } else { "DIFFER" },
             if c.density_matches { "matches" } else { "DIFFERS" },
             if c.area_matches { "matches" } else { "DIFFERS" },

@@ -76,6 +76,10 @@ fn without_a_gpu_cuda_exits_3_and_auto_falls_back() {
     let stderr = String::from_utf8_lossy(&cuda.stderr);
     assert_eq!(cuda.status.code(), Some(3), "{stderr}");
     assert!(
+        !dir.exists(),
+        "a failed start must leave no empty --out behind"
+    );
+    assert!(
         [
             "libcuda",
             "libnvrtc",

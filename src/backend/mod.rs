@@ -72,7 +72,8 @@ pub enum BackendKind {
     Auto,
     /// the CPU emulation (all cores, via rayon)
     Cpu,
-    /// an NVIDIA GPU through cudarc and NVRTC
+    /// an NVIDIA GPU through cudarc and NVRTC (`gpu` is taken for it too)
+    #[value(alias = "gpu")]
     Cuda,
 }
 
