@@ -131,11 +131,29 @@ pub fn check_fits(config: &Config, needs: &MemoryNeeds, available: u64) -> Resul
     let cells = config.cells_x as u64 * config.cells_y as u64;
     let diameter = 2.0 * config.shape.enclosing_radius();
     let large_cells = config.cell_size() > diameter * 1.5;
-    let (flag, advice) = if needs.voxels >= needs.grid.max(needs.figures) {
+    // a voxel at the cap costs its two array slots, its keep mask and its count
+    let per_voxel = 2 * VOXEL + 5;
+    let voxel_bytes = needs.voxels.saturating_add(needs.voxel_marks);
+    let rest = needs.host().saturating_sub(voxel_bytes);
+    // figures per cell the shape allows: far-apart disks make a huge, nearly empty shape
+    let per_cell = diameter * diameter / config.shape.area();
+    let (flag, advice) = if per_cell > 1e6 {
+        (
+            "shape",
+            format!(
+                "its enclosing diameter {diameter:.3e} is far larger than its area {:.3e} \
+                 implies (its disks lie far apart), so even a small world holds more figures \
+                 than fit in memory; bring the disks closer together",
+                config.shape.area()
+            ),
+        )
+    } else if voxel_bytes >= rest && rest.saturating_add(cells * per_voxel) <= available {
+        let most = (available - rest) / per_voxel;
         (
             "--voxel-cap",
             format!(
-                "lower --voxel-cap (now {}; it must stay at least the {cells} cells of the world)",
+                "lower --voxel-cap (now {}) to at most {most}; it must stay at least the {cells} \
+                 cells of the world",
                 config.voxel_cap
             ),
         )

@@ -107,6 +107,8 @@ fn every_bad_input_exits_2_naming_where_and_why_without_a_panic() {
         (vec!["--world", "100", "--voxel-cap", "100"], vec!["--voxel-cap", "100", "initial voxel count 10000"]),
         (vec!["--voxel-cap", "2000000000", "--world", "1000"], vec!["--voxel-cap", "memory", "available"]),
         (vec!["--world", "23000"], vec!["--world", "memory", "available"]),
+        // advice that can be followed: a shape of far-apart disks is blamed, not the world
+        (vec!["--polydisk", "2 xy 0 0 1 1e10 0 1"], vec!["shape", "disks lie far apart"]),
         // seed, limits, collectors
         (vec!["--seed", "abc"], vec!["--seed", "abc", "invalid digit"]),
         (vec!["--seed", "-1"], vec!["--seed", "-1"]),
