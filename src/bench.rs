@@ -10,7 +10,6 @@ use crate::engine::{self, Config};
 use crate::error::{Error, Result};
 use crate::pipeline::PipelineKind;
 use crate::results::{write_atomic, write_results, ResultsFile, RunRecord};
-use rand::{Rng, SeedableRng};
 
 /// Writes a bench's CSV files from the rows so far.
 pub type CsvWriter = fn(&Path, &[BenchRow]) -> Result<()>;
@@ -35,25 +34,13 @@ pub struct BenchRow {
     pub stage_seconds: [f64; 5],
 }
 
-/// Overlap check and a saturation probe of `probes` trials, as `polyrsa check` does.
+/// Overlap check and a saturation probe of `probes` trials: `polyrsa check`'s own code.
 fn verify(config: &Config, outcome: &engine::Outcome, probes: u64) -> bool {
     let p = &outcome.params;
-    let verifier = Verifier::new(
-        config.shape.disks(),
-        [p.world_x, p.world_y],
-        &outcome.figures,
-    );
-    if !verifier.overlapping_pairs(1e-12).is_empty() {
-        return false;
-    }
-    let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed ^ 0x5eed);
-    (0..probes).all(|_| {
-        !verifier.fits(&crate::Figure {
-            x: rng.random::<f64>() * p.world_x,
-            y: rng.random::<f64>() * p.world_y,
-            angle: rng.random::<f64>() * p.angle_range,
-        })
-    })
+    let world = [p.world_x, p.world_y];
+    let verifier = Verifier::new(config.shape.disks(), world, &outcome.figures);
+    verifier.overlapping_pairs(1e-12).is_empty()
+        && crate::check::probe(&verifier, world, probes, config.seed ^ 0x5eed) == 0
 }
 
 /// Runs `configs` in order, `trials` each, printing a table line per run and rewriting

@@ -153,6 +153,10 @@ impl Verifier {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct RunCheck {
     pub seed: Option<u64>,
+    /// the packing file checked
+    pub file: String,
+    /// why the packing could not be checked at all (a missing or unreadable file)
+    pub problem: Option<String>,
     pub figures: usize,
     pub overlapping_pairs: usize,
     pub first_overlaps: Vec<(usize, usize)>,
@@ -164,9 +168,52 @@ pub struct RunCheck {
     pub probe_free: u64,
 }
 
+/// Trial insertions uniform over the world and the full circle of angles, on all cores (each
+/// block of trials has its own stream, so the count does not depend on the thread count):
+/// how many fit.
+pub fn probe(verifier: &Verifier, world: [f64; 2], trials: u64, seed: u64) -> u64 {
+    use rayon::prelude::*;
+    const BLOCK: u64 = 4096;
+    (0..trials.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|block| {
+            let mut rng =
+                rand::rngs::StdRng::seed_from_u64(seed ^ block.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let count = BLOCK.min(trials - block * BLOCK);
+            (0..count)
+                .filter(|_| {
+                    verifier.fits(&Figure {
+                        x: rng.random::<f64>() * world[0],
+                        y: rng.random::<f64>() * world[1],
+                        angle: rng.random::<f64>() * std::f64::consts::TAU,
+                    })
+                })
+                .count() as u64
+        })
+        .sum()
+}
+
 impl RunCheck {
+    fn unreadable(seed: Option<u64>, path: &Path, problem: String) -> RunCheck {
+        RunCheck {
+            seed,
+            file: path.display().to_string(),
+            problem: Some(problem),
+            figures: 0,
+            overlapping_pairs: 0,
+            first_overlaps: Vec::new(),
+            count_matches: false,
+            density_matches: false,
+            area_matches: false,
+            claimed_saturated: false,
+            probe_trials: 0,
+            probe_free: 0,
+        }
+    }
+
     pub fn passed(&self) -> bool {
-        self.overlapping_pairs == 0
+        self.problem.is_none()
+            && self.overlapping_pairs == 0
             && self.count_matches
             && self.density_matches
             && self.area_matches
@@ -186,8 +233,16 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
     }
     let mut checks = Vec::new();
     for (index, run) in results.runs.iter().enumerate() {
-        let figures = read_packing(&packing_path(dir, &results, index))?;
+        let path = packing_path(dir, &results, index);
         let c = &run.configuration;
+        let figures = match read_packing(&path) {
+            Ok(figures) => figures,
+            Err(e) => {
+                // every bad file of a series is reported, not only the first
+                checks.push(RunCheck::unreadable(c.seed, &path, e.to_string()));
+                continue;
+            }
+        };
         let disks = c.disks();
         if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {
             return Err(Error::Input(format!(
@@ -203,21 +258,18 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
         let overlaps = verifier.overlapping_pairs(1e-12);
         let area = union_area(&disks);
         let density = figures.len() as f64 * area / (world[0] * world[1]);
-        let angle_range = c.angle_range.unwrap_or(std::f64::consts::TAU);
-        let mut rng = rand::rngs::StdRng::seed_from_u64(seed.wrapping_add(index as u64));
-        let mut free = 0;
-        for _ in 0..probe_trials {
-            let trial = Figure {
-                x: rng.random::<f64>() * world[0],
-                y: rng.random::<f64>() * world[1],
-                angle: rng.random::<f64>() * angle_range,
-            };
-            if verifier.fits(&trial) {
-                free += 1;
-            }
-        }
+        // the full circle, whatever symmetry the run assumed: a wrong symmetry order must not
+        // hide free orientations
+        let free = probe(
+            &verifier,
+            world,
+            probe_trials,
+            seed.wrapping_add(index as u64),
+        );
         checks.push(RunCheck {
             seed: c.seed,
+            file: path.display().to_string(),
+            problem: None,
             figures: figures.len(),
             overlapping_pairs: overlaps.len(),
             first_overlaps: overlaps.into_iter().take(5).collect(),

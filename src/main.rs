@@ -752,6 +752,11 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
     let mut all = true;
     for c in &checks {
         let seed = c.seed.map_or(String::new(), |s| format!("seed {s}: "));
+        if let Some(problem) = &c.problem {
+            polyrsa::say!("{seed}{}: cannot be checked: {problem}: FAILED", c.file);
+            all = false;
+            continue;
+        }
         polyrsa::say!(
             "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}, probe {}/{} trials fit{}: {}",
             c.figures,
@@ -765,6 +770,10 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
             if c.claimed_saturated { " (claimed saturated)" } else { "" },
             if c.passed() { "ok" } else { "FAILED" }
         );
+        for (a, b) in &c.first_overlaps {
+            // data rows numbered from 1 (the header is row 0)
+            polyrsa::say!("  overlapping: rows {} and {} of {}", a + 1, b + 1, c.file);
+        }
         all &= c.passed();
     }
     Ok(all)

@@ -160,6 +160,30 @@ fn check_passes_a_real_packing_and_catches_a_planted_overlap() {
             && stdout.contains("FAILED"),
         "{stdout}"
     );
+    // the planted row (the last) and the first are named
+    let rows = text.lines().count() - 1;
+    assert!(
+        stdout.contains(&format!("overlapping: rows 1 and {}", rows + 1)),
+        "{stdout}"
+    );
+}
+
+/// check reports every bad packing file of a series, not only the first, and goes on with the
+/// others.
+#[test]
+fn check_reports_every_missing_packing_of_a_series() {
+    let dir = scratch("check-series");
+    run_into(&dir, &["--world", "10", "--collectors", "4"]);
+    std::fs::remove_file(dir.join("packing_1.csv")).unwrap();
+    std::fs::write(dir.join("packing_3.csv"), "x,y,angle,time\n1,2\n").unwrap();
+    let bad = polyrsa(&["check", dir.to_str().unwrap(), "--probes", "1000"]);
+    assert_eq!(bad.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&bad.stdout);
+    assert!(
+        stdout.contains("packing_1.csv") && stdout.contains("packing_3.csv"),
+        "{stdout}"
+    );
+    assert_eq!(stdout.matches(": ok").count(), 2, "{stdout}");
 }
 
 #[test]
