@@ -124,7 +124,11 @@ typedef struct VoxelBox {
     real side, angle_width;
 } VoxelBox;
 
-/* Voxel `index` of the array: the first p->fine_voxels have the fine size, the rest twice it. */
+/* Children of a split: 8 (halved x, y and angle), or 4 when the angle is never split. */
+RSA_HOSTDEVICE uint32_t rsa_children(const Params *p) { return p->split_angle ? 8u : 4u; }
+
+/* Voxel `index` of the array: the first p->fine_voxels have the fine size, the rest twice it
+ * (in the angle too when splits halve it). */
 RSA_HOSTDEVICE VoxelBox rsa_voxel_box(const Params *p, const Voxel *voxels, uint32_t index)
 {
     VoxelBox box;
@@ -133,18 +137,19 @@ RSA_HOSTDEVICE VoxelBox rsa_voxel_box(const Params *p, const Voxel *voxels, uint
     box.y = voxels[index].y;
     box.angle = voxels[index].angle;
     box.side = scale * p->voxel_side;
-    box.angle_width = scale * p->voxel_angle;
+    box.angle_width = (p->split_angle ? scale : 1.0) * p->voxel_angle;
     return box;
 }
 
-/* Child k (0..7) of a split: halved in x (bit 0), y (bit 1) and angle (bit 2). Children keep
- * their parent's place in the order, so the order (and the random stream) is the same whether
- * a pipeline splits and squashes in two passes or tests the children before writing them. */
-RSA_HOSTDEVICE VoxelBox rsa_voxel_child(VoxelBox parent, uint32_t k)
+/* Child k (0 .. rsa_children - 1) of a split: halved in x (bit 0), y (bit 1) and, when splits
+ * halve it, angle (bit 2). Children keep their parent's place in the order, so the order (and
+ * the random stream) is the same whether a pipeline splits and squashes in two passes or tests
+ * the children before writing them. */
+RSA_HOSTDEVICE VoxelBox rsa_voxel_child(const Params *p, VoxelBox parent, uint32_t k)
 {
     VoxelBox child;
     child.side = 0.5 * parent.side;
-    child.angle_width = 0.5 * parent.angle_width;
+    child.angle_width = p->split_angle ? 0.5 * parent.angle_width : parent.angle_width;
     child.x = parent.x + ((k & 1u) ? child.side : 0.0);
     child.y = parent.y + ((k & 2u) ? child.side : 0.0);
     child.angle = parent.angle + ((k & 4u) ? child.angle_width : 0.0);

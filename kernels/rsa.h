@@ -42,8 +42,8 @@ typedef struct Figure {
 
 /* A voxel: the lower corner of a box in (x, y, angle). Voxels come in at most two sizes, held in
  * Params: the first `fine_voxels` of the array have the fine size (voxel_side, voxel_angle), the
- * rest twice that in every dimension (they are left from a split the voxel cap cut short). So
- * the box needs no size of its own. */
+ * rest twice that in every split dimension (they are left from a split the voxel cap cut
+ * short). So the box needs no size of its own. */
 typedef struct Voxel {
     real x;
     real y;
@@ -66,7 +66,9 @@ typedef struct Params {
     /* stage E also removes a voxel whose sub-voxels, this many levels down, are each blocked by
      * one figure (0: the thesis's single-figure test only); see rsa_voxel_covered */
     uint32_t cover_depth;
-    uint32_t reserved;
+    /* 1: a split halves the angle too (8 children); 0: the shape looks the same at every angle
+     * (a centred disk, concentric disks), so the angle is never split (4 children) */
+    uint32_t split_angle;
     real disk_x[RSA_MAX_DISKS];
     real disk_y[RSA_MAX_DISKS];
     real disk_r[RSA_MAX_DISKS];

@@ -22,7 +22,7 @@
 #endif
 
 /* Stage A: candidate `item` of `iteration`: a voxel drawn in proportion to its volume (a coarse
- * voxel weighs as much as the eight fine ones it would split into), then (x, y, angle) uniformly
+ * voxel weighs as much as the fine ones it would split into), then (x, y, angle) uniformly
  * inside it. So the candidates are uniform over the voxels' union. */
 RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
                                            uint32_t voxel_count, uint64_t iteration,
@@ -31,10 +31,11 @@ RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
     PhiloxBlock first = rsa_random_block(p->seed, iteration, item, 0);
     PhiloxBlock second = rsa_random_block(p->seed, iteration, item, 1);
     uint64_t fine = p->fine_voxels < voxel_count ? p->fine_voxels : voxel_count;
-    uint64_t weight = fine + 8u * (voxel_count - fine);
+    uint64_t children = rsa_children(p);
+    uint64_t weight = fine + children * (voxel_count - fine);
     uint64_t drawn = (uint64_t)(rsa_uniform(first.v[0], first.v[1]) * (real)weight);
     if (drawn >= weight) drawn = weight - 1;
-    uint32_t index = (uint32_t)(drawn < fine ? drawn : fine + (drawn - fine) / 8u);
+    uint32_t index = (uint32_t)(drawn < fine ? drawn : fine + (drawn - fine) / children);
     VoxelBox box = rsa_voxel_box(p, voxels, index);
     real x = box.x + rsa_uniform(first.v[2], first.v[3]) * box.side;
     real y = box.y + rsa_uniform(second.v[0], second.v[1]) * box.side;
@@ -162,22 +163,23 @@ RSA_HOSTDEVICE void rsa_count_placed(const Params *p, const Figure *candidates,
     RSA_ATOMIC_ADD(&cell_counts[rsa_cell_of(p, candidates[item].x, candidates[item].y)], 1u);
 }
 
-/* Stage D of the thesis pipeline: the voxels [split_begin, split_end) become eight each (halved
- * in x, y and angle); the others keep their place. Output position of voxel `index`: itself
- * before the range, split_begin + 8 (index - split_begin) + k inside it, index + 7 (split_end -
- * split_begin) after it. p describes the voxels before the split. */
+/* Stage D of the thesis pipeline: the voxels [split_begin, split_end) become C = rsa_children
+ * each; the others keep their place. Output position of voxel `index`: itself before the range,
+ * split_begin + C (index - split_begin) + k inside it, index + (C - 1) (split_end - split_begin)
+ * after it. p describes the voxels before the split. */
 RSA_HOSTDEVICE void rsa_split_voxel(const Params *p, const Voxel *in, uint32_t index,
                                     uint32_t split_begin, uint32_t split_end, Voxel *out)
 {
+    uint32_t children = rsa_children(p);
     if (index < split_begin) {
         out[index] = in[index];
     } else if (index >= split_end) {
-        out[(uint64_t)index + 7u * (uint64_t)(split_end - split_begin)] = in[index];
+        out[(uint64_t)index + (children - 1u) * (uint64_t)(split_end - split_begin)] = in[index];
     } else {
         VoxelBox parent = rsa_voxel_box(p, in, index);
-        uint64_t first = split_begin + 8u * (uint64_t)(index - split_begin);
-        for (uint32_t k = 0; k < 8; ++k) {
-            VoxelBox child = rsa_voxel_child(parent, k);
+        uint64_t first = split_begin + children * (uint64_t)(index - split_begin);
+        for (uint32_t k = 0; k < children; ++k) {
+            VoxelBox child = rsa_voxel_child(p, parent, k);
             out[first + k].x = child.x;
             out[first + k].y = child.y;
             out[first + k].angle = child.angle;
@@ -240,12 +242,12 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
     parents[0] = *box;
     next[0] = 0;
     for (;;) {
-        if (next[level] == 8) {
+        if (next[level] == rsa_children(p)) {
             if (level == 0) return 1;
             --level;
             continue;
         }
-        VoxelBox child = rsa_voxel_child(parents[level], next[level]++);
+        VoxelBox child = rsa_voxel_child(p, parents[level], next[level]++);
         if (rsa_voxel_rejected(p, &child, figures, cell_counts, cell_entries, 0)) continue;
         if (level + 1 == depth) return 0;
         ++level;
@@ -269,8 +271,8 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
     if (index < split_begin || index >= split_end)
         return rsa_voxel_covered(p, &box, figures, cell_counts, cell_entries, p->first_figure) ? 0u : 1u;
     uint32_t keep = 0;
-    for (uint32_t k = 0; k < 8; ++k) {
-        VoxelBox child = rsa_voxel_child(box, k);
+    for (uint32_t k = 0; k < rsa_children(p); ++k) {
+        VoxelBox child = rsa_voxel_child(p, box, k);
         if (!rsa_voxel_covered(p, &child, figures, cell_counts, cell_entries, 0)) keep |= 1u << k;
     }
     return keep;
@@ -295,9 +297,9 @@ RSA_HOSTDEVICE void rsa_write_voxels(const Params *p, const Voxel *voxels, uint3
         return;
     }
     VoxelBox parent = rsa_voxel_box(p, voxels, index);
-    for (uint32_t k = 0; k < 8; ++k) {
+    for (uint32_t k = 0; k < rsa_children(p); ++k) {
         if (!(keep & (1u << k))) continue;
-        VoxelBox child = rsa_voxel_child(parent, k);
+        VoxelBox child = rsa_voxel_child(p, parent, k);
         out[offset].x = child.x;
         out[offset].y = child.y;
         out[offset].angle = child.angle;

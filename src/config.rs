@@ -198,6 +198,8 @@ impl Config {
         p.voxel_side = c;
         p.voxel_angle = p.angle_range;
         p.fine_voxels = self.cells_x * self.cells_y;
+        // a shape that looks the same at every angle gains nothing from splitting the angle
+        p.split_angle = (self.shape.rotational_symmetry() != 0) as u32;
         p.seed = self.seed;
         p
     }

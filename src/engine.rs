@@ -253,8 +253,9 @@ impl<'a> Packing<'a> {
         let halvings = saved.iterations.len() as i32;
         let sizes_match = (0..=halvings.min(1100)).any(|k| {
             let factor = 0.5f64.powi(k);
+            let angle_factor = if params.split_angle != 0 { factor } else { 1.0 };
             saved.params.voxel_side == params.voxel_side * factor
-                && saved.params.voxel_angle == params.voxel_angle * factor
+                && saved.params.voxel_angle == params.voxel_angle * angle_factor
         });
         if !sizes_match {
             return bad(format!(
@@ -370,10 +371,10 @@ impl<'a> Packing<'a> {
         let iteration_start = Instant::now();
         let p = *self.pipeline.params();
         // Each attempt in the voxels stands for world/voxel-measure attempts over the world;
-        // a coarse voxel measures eight fine ones.
+        // a coarse voxel measures as much as the fine ones it splits into.
         let count = self.pipeline.voxel_count();
         let fine = (p.fine_voxels as u64).min(count);
-        let voxel_measure = (fine + 8 * (count - fine)) as f64
+        let voxel_measure = (fine + crate::kernel::children(&p) * (count - fine)) as f64
             * p.voxel_side
             * p.voxel_side
             * (p.voxel_angle / p.angle_range);

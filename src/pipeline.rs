@@ -52,13 +52,17 @@ pub struct Split {
     pub end: u32,
     /// the split starts a finer level: the fine size halves, the unsplit voxels become coarse
     pub new_level: bool,
+    /// voxels each splits into: 8, or 4 when the angle is never split (kernel::children)
+    pub children: u32,
 }
 
 impl Split {
-    /// The split of `count` voxels (the first `fine` fine) under `cap`; None when not one more
-    /// voxel fits.
-    pub fn plan(count: u64, fine: u64, cap: u64) -> Option<Split> {
-        let room = cap.saturating_sub(count) / 7;
+    /// The split of `count` voxels (the first `params.fine_voxels` fine) under `cap`; None when
+    /// not one more voxel fits.
+    pub fn plan(params: &Params, count: u64, cap: u64) -> Option<Split> {
+        let children = kernel::children(params);
+        let fine = params.fine_voxels as u64;
+        let room = cap.saturating_sub(count) / (children - 1);
         let coarse = count - fine.min(count);
         let (begin, candidates, new_level) = match coarse {
             0 => (0, count, true),
@@ -69,24 +73,27 @@ impl Split {
             begin: begin as u32,
             end: (begin + split) as u32,
             new_level,
+            children: children as u32,
         })
     }
 
     /// After the split (before stage E removes any), voxels [0, fine_end) have the fine size.
     pub fn fine_end(&self) -> u64 {
-        self.begin as u64 + 8 * (self.end - self.begin) as u64
+        self.begin as u64 + self.children as u64 * (self.end - self.begin) as u64
     }
 
     /// Voxels after the split of `count`.
     pub fn count_after(&self, count: u64) -> u64 {
-        count + 7 * (self.end - self.begin) as u64
+        count + (self.children as u64 - 1) * (self.end - self.begin) as u64
     }
 
     /// The sizes after the split.
     pub fn resize(&self, params: &mut Params) {
         if self.new_level {
             params.voxel_side *= 0.5;
-            params.voxel_angle *= 0.5;
+            if params.split_angle != 0 {
+                params.voxel_angle *= 0.5;
+            }
         }
     }
 }
@@ -239,7 +246,7 @@ impl Pipeline for ThesisPipeline<'_> {
         let mut fine_end = state.params.fine_voxels as u64;
         let split = match split_asked(plan, accepted) {
             false => SplitOutcome::NotAsked,
-            true => match Split::plan(count, fine_end, plan.voxel_cap) {
+            true => match Split::plan(&state.params, count, plan.voxel_cap) {
                 Some(split) => {
                     backend.split_voxels(state, split)?;
                     split.resize(&mut state.params);

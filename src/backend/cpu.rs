@@ -647,7 +647,7 @@ impl Pipeline for CpuDevicePipeline {
         let count = self.voxels.len() as u64;
         let (split, outcome) = match split_asked(plan, accepted) {
             false => (None, SplitOutcome::NotAsked),
-            true => match Split::plan(count, self.params.fine_voxels as u64, plan.voxel_cap) {
+            true => match Split::plan(&self.params, count, plan.voxel_cap) {
                 Some(split) => (Some(split), SplitOutcome::Done),
                 None => (None, SplitOutcome::Refused),
             },

@@ -841,11 +841,7 @@ impl Pipeline for CudaDevicePipeline<'_> {
         self.params.first_figure = first_new as u32;
         let (split, outcome) = match split_asked(plan, accepted) {
             false => (None, SplitOutcome::NotAsked),
-            true => match Split::plan(
-                self.voxel_count as u64,
-                self.params.fine_voxels as u64,
-                plan.voxel_cap,
-            ) {
+            true => match Split::plan(&self.params, self.voxel_count as u64, plan.voxel_cap) {
                 Some(split) => (Some(split), SplitOutcome::Done),
                 None => (None, SplitOutcome::Refused),
             },

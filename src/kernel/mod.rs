@@ -133,6 +133,16 @@ pub fn philox(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     out
 }
 
+/// Voxels one split makes of one: 8 (halved x, y and angle), or 4 for a shape that looks the
+/// same at every angle, whose angle is never split (kernels' rsa_children).
+pub fn children(params: &Params) -> u64 {
+    if params.split_angle != 0 {
+        8
+    } else {
+        4
+    }
+}
+
 /// The k-th (0..8) cell of the periodic 3x3 neighbourhood of `cell` (the kernels' rule).
 pub fn neighbour_cell(params: &Params, cell: u32, k: usize) -> u32 {
     // SAFETY: plain read of a valid struct.

@@ -52,7 +52,7 @@ pub struct Params {
     pub first_figure: u32,
     pub fine_voxels: u32,
     pub cover_depth: u32,
-    pub reserved: u32,
+    pub split_angle: u32,
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
@@ -80,7 +80,7 @@ const _: () = {
         [::std::mem::offset_of!(Params, first_figure) - 16usize];
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
-    ["Offset of field: Params::reserved"][::std::mem::offset_of!(Params, reserved) - 28usize];
+    ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
     ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 32usize];
     ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 544usize];
     ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1056usize];

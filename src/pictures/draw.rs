@@ -693,11 +693,12 @@ fn read_snapshots(dir: &Path, iteration: u64, results_path: &Path) -> Result<Vec
 }
 
 /// Splits each voxel into eight (stage D, the kernels' own split): halved sides.
-fn split(voxels: &[Voxel], side: f64, angle: f64) -> Vec<Voxel> {
+fn split(voxels: &[Voxel], side: f64, angle: f64, angle_splits: bool) -> Vec<Voxel> {
     let params = crate::kernel::Params {
         voxel_side: side,
         voxel_angle: angle,
         fine_voxels: voxels.len() as u32,
+        split_angle: angle_splits as u32,
         ..Default::default()
     };
     crate::kernel::split_voxels(&params, voxels, 0, voxels.len() as u32)
@@ -748,10 +749,16 @@ fn draw_iteration(
     let survivors = of(&|fate| fate != Fate::RejectedExisting);
     let new = of(&|fate| fate == Fate::Placed);
     let (after_split, side_split, angle_split) = if now.split {
+        // shapes that look the same at every angle never have their angle split
+        let angle_splits = now.voxel_angle < angle_before;
         (
-            split(&voxels_before, side_before, angle_before),
+            split(&voxels_before, side_before, angle_before, angle_splits),
             side_before / 2.0,
-            angle_before / 2.0,
+            if angle_splits {
+                angle_before / 2.0
+            } else {
+                angle_before
+            },
         )
     } else {
         (voxels_before.clone(), side_before, angle_before)
