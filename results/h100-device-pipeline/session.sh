@@ -12,19 +12,19 @@ left() { [ $(( $(date +%s) - START )) -lt $1 ]; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $R/device.txt
 t() { local s=$(date +%s%N); "$@"; local rc=$?; echo "wall $(( ($(date +%s%N) - s) / 1000000 )) ms rc=$rc: $*"; }
 tt() { grep -o '"total_time": [0-9.e-]*\|"fig_num": [0-9]*\|"saturated": [a-z]*\|"iterations": [0-9]*\|"added_fig_num": [0-9]*\|"voxel_removal_treshold": [0-9.]*' $1/results.json | sort -u | tr '\n' ' '; echo; }
-timeout 90 $B/test-gpu --ignored --nocapture gpu_pipelines_equal > $R/gpu-equivalence.log 2>&1; echo "equivalence rc=$?"; tail -3 $R/gpu-equivalence.log
+timeout 75 $B/test-gpu --ignored --nocapture gpu_pipelines_equal > $R/gpu-equivalence.log 2>&1; echo "equivalence rc=$?"; tail -3 $R/gpu-equivalence.log
 for i in 1 2; do t $B/polyrsa run --backend cuda --world 250 --quiet --out /tmp/w250-$i; tt /tmp/w250-$i; done 2>&1 | tee $R/startup.log
 for p in thesis device thesis device; do t $B/polyrsa run --backend cuda --pipeline $p --force --quiet --out /tmp/tc-$p; tt /tmp/tc-$p; done 2>&1 | tee $R/thesis-case.log
 cmp /tmp/tc-thesis/packing.csv /tmp/tc-device/packing.csv && echo "thesis case: same packing" | tee -a $R/thesis-case.log
-for wt in 250:15 333:15 1000:30 500:20 3162:45 2000:30; do w=${wt%:*}; left 200 || break
+for wt in 250:10 333:10 1000:20 500:15 3162:40 2000:25; do w=${wt%:*}; left 150 || break
   timeout ${wt#*:} $B/polyrsa run --backend cuda --world $w --quiet --out /tmp/w$w >/dev/null 2>&1; echo "world $w rc=$? $(tt /tmp/w$w)"; done 2>&1 | tee $R/worlds.log
-if left 220; then cap=$(grep -o '"voxel_num_treshold": [0-9.]*' /tmp/w1000/results.json | grep -o '[0-9]*' | head -1)
-  timeout 45 $B/polyrsa run --backend cpu --world 1000 --voxel-cap $cap --quiet --out /tmp/cpu1000 >/dev/null 2>&1; echo "cpu 1000 rc=$? $(tt /tmp/cpu1000)" | tee -a $R/worlds.log
+if left 170; then cap=$(grep -o '"voxel_num_treshold": [0-9.]*' /tmp/w1000/results.json | grep -o '[0-9]*' | head -1)
+  timeout 40 $B/polyrsa run --backend cpu --world 1000 --voxel-cap $cap --quiet --out /tmp/cpu1000 >/dev/null 2>&1; echo "cpu 1000 rc=$? $(tt /tmp/cpu1000)" | tee -a $R/worlds.log
   cmp /tmp/cpu1000/packing.csv /tmp/w1000/packing.csv && echo "1000^2: cpu == gpu" | tee -a $R/worlds.log; fi
-left 260 && timeout 20 $B/polyrsa check /tmp/w1000 --probes 100000 2>&1 | tee $R/check-1000.log
-for p in device thesis; do left 280 || break; timeout 15 $B/polyrsa bench sizes --backend cuda --pipeline $p --trials 1 --out $R/bench-sizes-$p > $R/bench-sizes-$p.log 2>&1; echo "sizes $p rc=$?"; tail -3 $R/bench-sizes-$p.log; done
+left 205 && timeout 15 $B/polyrsa check /tmp/w1000 --probes 100000 2>&1 | tee $R/check-1000.log
+for p in device thesis; do left 225 || break; timeout 12 $B/polyrsa bench sizes --backend cuda --pipeline $p --trials 1 --out $R/bench-sizes-$p > $R/bench-sizes-$p.log 2>&1; echo "sizes $p rc=$?"; tail -3 $R/bench-sizes-$p.log; done
 scan() { timeout $4 $B/polyrsa run --backend cuda --shape $1 --world $2 --collectors $3 --max-seconds 20 --quiet --out /tmp/scan-$1 > /dev/null 2>&1; echo "$1 rc=$?"; }
-for s in dimer_x05:100 disk:100 dimer_x09:100 fibrinogen:30; do left 310 || break; scan ${s%:*} ${s#*:} 200 10; done
+for s in dimer_x05:100 disk:100 dimer_x09:100 fibrinogen:30; do left 250 || break; scan ${s%:*} ${s#*:} 200 8; done
 python3 - <<'PY' | tee $R/scan.txt
 import json, glob, statistics
 for f in sorted(glob.glob('/tmp/scan-*/results.json')):
