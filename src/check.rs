@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use crate::backend::Figure;
 use crate::error::{Error, Result};
 use crate::results::{packing_path, read_packing, read_results};
-use crate::shape::{union_area, Disk};
+use crate::shape::Disk;
 
 /// A periodic world holding placed polydisks, with a bucket grid for neighbour queries.
 pub struct Verifier {
@@ -168,6 +168,61 @@ pub struct RunCheck {
     pub probe_free: u64,
 }
 
+/// The area of a union of disks by its own method, independent of the engine's (Green's
+/// theorem, shape/area.rs): integrate over y the exact length of the union of the chords cut
+/// by each horizontal line, with the midpoint rule on `lines` lines. Returns the estimate and
+/// a bound on its error.
+///
+/// Error bound: the chord-length function L(y) is smooth except at disk tops and bottoms,
+/// where it behaves like A sqrt(|y - y0|) with A = 2 sqrt(2 r), and at circle intersections,
+/// where L' jumps. The midpoint rule errs by at most about A h^1.5 near each sqrt point (2n of
+/// them) and by O(h^2) at kinks, so |error| <= 2 n A h^1.5 + O(n^2 h^2).
+pub fn scanline_area(disks: &[Disk], lines: usize) -> (f64, f64) {
+    let bottom = disks
+        .iter()
+        .map(|d| d.y - d.r)
+        .fold(f64::INFINITY, f64::min);
+    let top = disks
+        .iter()
+        .map(|d| d.y + d.r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let h = (top - bottom) / lines as f64;
+    let mut intervals: Vec<(f64, f64)> = Vec::with_capacity(disks.len());
+    let mut total = 0.0;
+    for k in 0..lines {
+        let y = bottom + (k as f64 + 0.5) * h;
+        intervals.clear();
+        for d in disks {
+            let t = y - d.y;
+            if t.abs() < d.r {
+                let half = (d.r * d.r - t * t).sqrt();
+                intervals.push((d.x - half, d.x + half));
+            }
+        }
+        intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut length = 0.0;
+        let mut current: Option<(f64, f64)> = None;
+        for &(a, b) in &intervals {
+            current = match current {
+                Some((s, e)) if a <= e => Some((s, e.max(b))),
+                Some((s, e)) => {
+                    length += e - s;
+                    Some((a, b))
+                }
+                None => Some((a, b)),
+            };
+        }
+        if let Some((s, e)) = current {
+            length += e - s;
+        }
+        total += length;
+    }
+    let n = disks.len() as f64;
+    let r_max = disks.iter().map(|d| d.r).fold(0.0, f64::max);
+    let bound = 4.0 * (2.0 * r_max).sqrt() * n * h.powf(1.5) + 10.0 * n * n * h * h;
+    (total * h, bound)
+}
+
 /// Trial insertions uniform over the world and the full circle of angles, on all cores (each
 /// block of trials has its own stream, so the count does not depend on the thread count):
 /// how many fit.
@@ -256,8 +311,10 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
         ];
         let verifier = Verifier::new(&disks, world, &figures);
         let overlaps = verifier.overlapping_pairs(1e-12);
-        let area = union_area(&disks);
-        let density = figures.len() as f64 * area / (world[0] * world[1]);
+        // the area by check's own method; the density from the recorded area, so that it checks
+        // the count and the world against the recorded density
+        let (area, area_bound) = scanline_area(&disks, 200_000);
+        let density = figures.len() as f64 * c.fig_area / (world[0] * world[1]);
         // the full circle, whatever symmetry the run assumed: a wrong symmetry order must not
         // hide free orientations
         let free = probe(
@@ -275,7 +332,7 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
             first_overlaps: overlaps.into_iter().take(5).collect(),
             count_matches: run.summary.fig_num == figures.len() as u64,
             density_matches: (run.summary.density - density).abs() <= 1e-9 * density.max(1e-300),
-            area_matches: (c.fig_area - area).abs() <= 1e-9 * area,
+            area_matches: (c.fig_area - area).abs() <= area_bound,
             claimed_saturated: run.summary.saturated.unwrap_or(false),
             probe_trials,
             probe_free: free,

@@ -13,8 +13,10 @@ use polyrsa::pictures::plot::{self, PlotArgs};
 use polyrsa::pictures::snapshot;
 use polyrsa::pictures::{Format, PixelBox, Written};
 
+/// A results.json written by hand in the thesis code's schema (only its keys, its spellings:
+/// no `added`/`time` per iteration, no `saturated`); not output of the thesis code itself.
 fn fixture() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/thesis_results.json")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/thesis_schema_handmade.json")
 }
 
 struct Image {
@@ -309,7 +311,7 @@ fn plot_draws_the_iteration_chart_and_the_kinetics() {
 }
 
 #[test]
-fn the_thesis_codes_results_json_is_valid_input() {
+fn a_results_json_in_the_thesis_schema_is_valid_input() {
     let inputs = compare::load_inputs(&[fixture()]).expect("the thesis schema reads");
     let runs = &inputs[0].runs;
     assert_eq!(runs.len(), 2);

@@ -513,17 +513,44 @@ fn memory_is_estimated_up_front_and_a_run_that_cannot_fit_says_so() {
     );
     assert_eq!(memory::parse_meminfo("MemTotal: 100 kB\n"), None);
     assert!(memory::available_host_memory().is_some_and(|b| b > 0));
-    // some 107 GB (voxels 96, marks 10): refused before anything runs
-    let dir = scratch("memory");
-    let output = run_in(&dir, &["--voxel-cap", "2000000000", "--world", "1000"]);
-    assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
-    assert!(
-        stderr(&output).contains("--voxel-cap"),
-        "{}",
-        stderr(&output)
-    );
-    assert!(stderr(&output).contains("memory"), "{}", stderr(&output));
-    assert!(!dir.join("results.json").exists());
+    // sized from this host's free memory, so that it cannot fit wherever the test runs: a
+    // voxel cap that alone needs more than is free, then a world whose grid and figures do
+    // (some 130 bytes a cell for dimers), each refused before anything runs
+    let available = memory::available_host_memory().unwrap();
+    let cap = (available / 53 + available / 200).min(polyrsa::config::MAX_VOXEL_CAP);
+    let side = ((available as f64 / 60.0).sqrt().ceil() as u64).min(46_340);
+    for (flag, args) in [
+        (
+            "--voxel-cap",
+            vec![
+                "--voxel-cap".to_string(),
+                cap.to_string(),
+                "--world".into(),
+                "100".into(),
+            ],
+        ),
+        ("--world", vec!["--world".to_string(), side.to_string()]),
+    ] {
+        if flag == "--voxel-cap" && cap * 53 <= available {
+            continue; // more memory than the largest cap needs
+        }
+        let dir = scratch("memory");
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let output = run_in(&dir, &args);
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+        assert!(
+            stderr(&output).contains(flag),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+        assert!(stderr(&output).contains("memory"), "{}", stderr(&output));
+        assert!(!dir.join("results.json").exists());
+    }
 }
 
 #[test]

@@ -33,60 +33,6 @@ fn enclosing_radius_at(disks: &[Disk], x: f64, y: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Independent area estimate: integrate over y the exact length of the union of the chords
-/// cut by each horizontal line, with the midpoint rule on `lines` lines.
-///
-/// Error bound: the chord-length function L(y) is smooth except at disk tops and bottoms,
-/// where it behaves like A sqrt(|y - y0|) with A = 2 sqrt(2 r) <= 2 for r <= 0.5, and at
-/// circle intersections, where L' jumps. The midpoint rule errs by at most about A h^1.5
-/// near each sqrt point (within the cell holding it, plus the h^2 |L''| tail, which sums to
-/// a fraction of the same), and by O(h^2) at kinks. With n disks there are at most 2n sqrt
-/// points, so |error| <= 4 n h^1.5 + O(n^2 h^2).
-fn scanline_area(disks: &[Disk], lines: usize) -> (f64, f64) {
-    let bottom = disks
-        .iter()
-        .map(|d| d.y - d.r)
-        .fold(f64::INFINITY, f64::min);
-    let top = disks
-        .iter()
-        .map(|d| d.y + d.r)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let h = (top - bottom) / lines as f64;
-    let mut intervals: Vec<(f64, f64)> = Vec::with_capacity(disks.len());
-    let mut total = 0.0;
-    for k in 0..lines {
-        let y = bottom + (k as f64 + 0.5) * h;
-        intervals.clear();
-        for d in disks {
-            let t = y - d.y;
-            if t.abs() < d.r {
-                let half = (d.r * d.r - t * t).sqrt();
-                intervals.push((d.x - half, d.x + half));
-            }
-        }
-        intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut length = 0.0;
-        let mut current: Option<(f64, f64)> = None;
-        for &(a, b) in &intervals {
-            current = match current {
-                Some((s, e)) if a <= e => Some((s, e.max(b))),
-                Some((s, e)) => {
-                    length += e - s;
-                    Some((a, b))
-                }
-                None => Some((a, b)),
-            };
-        }
-        if let Some((s, e)) = current {
-            length += e - s;
-        }
-        total += length;
-    }
-    let n = disks.len() as f64;
-    let bound = 4.0 * n * h.powf(1.5) + 10.0 * n * n * h * h;
-    (total * h, bound)
-}
-
 fn random_disks(rng: &mut StdRng, count: usize) -> Vec<Disk> {
     (0..count)
         .map(|_| {
@@ -248,7 +194,7 @@ fn three_mutually_overlapping_disks_match_inclusion_exclusion_with_the_triple_re
         let disks = triangle(r, s);
         assert_relative_eq!(union_area(&disks), expected, max_relative = 1e-12);
         // The closed form itself, checked independently.
-        let (estimate, bound) = scanline_area(&disks, 200_000);
+        let (estimate, bound) = polyrsa::check::scanline_area(&disks, 200_000);
         assert!(
             (estimate - expected).abs() < bound,
             "{estimate} vs {expected}"
@@ -329,7 +275,7 @@ fn area_matches_scanline_integration_for_random_shapes() {
             disks.push(disk(d.x + 0.3 * d.r, d.y, 0.5 * d.r));
         }
         let exact = union_area(&disks);
-        let (estimate, bound) = scanline_area(&disks, 400_000);
+        let (estimate, bound) = polyrsa::check::scanline_area(&disks, 400_000);
         assert!(
             (exact - estimate).abs() < bound,
             "trial {trial}: exact {exact}, scanline {estimate}, bound {bound}"
