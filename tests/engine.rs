@@ -260,21 +260,9 @@ fn a_voxel_cap_bounds_memory_but_never_progress() {
         let peak = outcome.iterations.iter().map(|r| r.data.voxel_num).max();
         assert!(peak <= Some(c.voxel_cap), "{what}: {peak:?} voxels");
         assert!(brute_force_overlaps(&c.shape, world(&outcome), &outcome.figures).is_empty());
-        let verifier = Verifier::new(
-            c.shape.disks(),
-            [outcome.params.world_x, outcome.params.world_y],
-            &outcome.figures,
-        );
-        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-        let free = (0..100_000)
-            .filter(|_| {
-                verifier.fits(&Figure {
-                    x: rng.random::<f64>() * outcome.params.world_x,
-                    y: rng.random::<f64>() * outcome.params.world_y,
-                    angle: rng.random::<f64>() * std::f64::consts::TAU,
-                })
-            })
-            .count();
+        let world = [outcome.params.world_x, outcome.params.world_y];
+        let verifier = Verifier::new(c.shape.disks(), world, &outcome.figures);
+        let free = polyrsa::check::probe(&verifier, world, 100_000, seed);
         assert_eq!(free, 0, "{what}: {free} probe insertions fit");
     }
 }

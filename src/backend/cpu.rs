@@ -42,15 +42,6 @@ mod ffi {
             count: u32,
             status: *mut u32,
         );
-        pub fn rsa_cpu_split_voxels(
-            p: *const Params,
-            voxels: *const Voxel,
-            split_begin: u32,
-            split_end: u32,
-            first: u32,
-            count: u32,
-            split: *mut Voxel,
-        );
         pub fn rsa_cpu_reject_voxels(
             p: *const Params,
             voxels: *const Voxel,
@@ -298,7 +289,7 @@ impl Backend for CpuBackend {
         launch(count, |first, n| {
             // SAFETY: each voxel writes its own output positions (rsa_split_voxel), all in range.
             unsafe {
-                ffi::rsa_cpu_split_voxels(
+                crate::kernel::ffi::rsa_cpu_split_voxels(
                     params,
                     voxels.as_ptr(),
                     split.begin,

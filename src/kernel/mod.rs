@@ -73,7 +73,8 @@ pub fn kernel_source() -> String {
     out
 }
 
-mod ffi {
+/// The C entry points (kernels/cpu.c); backend/cpu.rs adds the range functions it launches.
+pub(crate) mod ffi {
     use super::{Figure, Params, Voxel};
     extern "C" {
         pub fn rsa_cpu_figures_overlap(p: *const Params, a: *const Figure, b: *const Figure)
