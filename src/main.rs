@@ -72,9 +72,9 @@ struct RunArgs {
     /// Seed of the counter-based random stream: the same seed gives the same packing
     #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     seed: u64,
-    /// Where the kernels run
-    #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
-    backend: BackendKind,
+    /// Where the kernels run [default: auto; with --resume: the backend the run started on]
+    #[arg(long, value_enum)]
+    backend: Option<BackendKind>,
     /// Which pipeline: both make the same packing, bit for bit
     #[arg(long, value_enum, default_value_t = PipelineKind::Device)]
     pipeline: PipelineKind,
@@ -547,9 +547,10 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
         },
         None => {
             // the `auto` voxel cap depends on the memory of the device in use
-            let backend = backend::select(args.backend, &mut |warning| {
-                polyrsa::tell!("warning: {warning}")
-            })?;
+            let backend =
+                backend::select(args.backend.unwrap_or(BackendKind::Auto), &mut |warning| {
+                    polyrsa::tell!("warning: {warning}")
+                })?;
             let plan = fresh_plan(args, backend.as_ref())?;
             selected = Some(backend);
             plan
@@ -570,9 +571,16 @@ fn run_command(args: &RunArgs) -> Result<RunEnd> {
     memory::check_host(&plan.base)?;
     let mut backend = match selected {
         Some(backend) => backend,
-        None => backend::select(args.backend, &mut |warning| {
-            polyrsa::tell!("warning: {warning}")
-        })?,
+        None => {
+            // a resume keeps the backend the packings ran on unless --backend says otherwise
+            let started_on = plan.saved.values().next().map(|s| s.backend.as_str());
+            let kind = args.backend.unwrap_or(match started_on {
+                Some("cpu") => BackendKind::Cpu,
+                Some("cuda") => BackendKind::Cuda,
+                _ => BackendKind::Auto,
+            });
+            backend::select(kind, &mut |warning| polyrsa::tell!("warning: {warning}"))?
+        }
     };
     let interrupt = interrupt_flag();
     if args.interrupt_after_iterations == Some(0) {

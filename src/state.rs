@@ -54,6 +54,8 @@ pub struct SavedPacking {
     pub series: Series,
     /// as the run returned it; `backend` reads "saved" (the resumed run reports its own)
     pub outcome: Outcome,
+    /// the backend the packing ran on ("cpu" or "cuda"), which a resume keeps by default
+    pub backend: String,
 }
 
 #[derive(Serialize, Deserialize, PartialEq, Debug)]
@@ -402,5 +404,6 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         config,
         series: header.series,
         outcome,
+        backend: header.backend,
     })
 }

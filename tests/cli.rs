@@ -425,3 +425,30 @@ fn a_used_out_folder_is_refused_unless_forced() {
         ["packing_100.csv", "packing_101.csv", "results.json"]
     );
 }
+
+/// `--resume` keeps the backend the run started on unless --backend is given: no GPU probe
+/// (and no fall-back warning) for a run that started on the CPU.
+#[test]
+fn resume_keeps_the_backend_the_run_started_on() {
+    let dir = scratch("resume-backend");
+    let out = dir.to_str().unwrap();
+    let first = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "20",
+        "--max-iterations",
+        "2",
+        "--quiet",
+        "--out",
+        out,
+    ]);
+    assert!(first.status.success());
+    let resumed = polyrsa(&["run", "--resume", out, "--quiet"]);
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let results = std::fs::read_to_string(dir.join("results.json")).unwrap();
+    assert!(results.contains("\"backend\": \"cpu\""), "{results}");
+}
