@@ -157,10 +157,13 @@ struct BenchArgs {
 enum BenchExperiment {
     /// Thesis Fig 4.2: world 25/50/75/100 x K 512*{1,2,4,8,16} x T {0.1,0.3,0.5,0.7,0.9}
     Sweep {
+        /// World sides in cells
         #[arg(long, value_delimiter = ',', default_value = "25,50,75,100")]
         worlds: Vec<u32>,
+        /// K values (candidates per iteration)
         #[arg(long, value_delimiter = ',', default_value = "512,1024,2048,4096,8192")]
         added: Vec<u32>,
+        /// T values (split thresholds)
         #[arg(long, value_delimiter = ',', default_value = "0.1,0.3,0.5,0.7,0.9")]
         thresholds: Vec<f64>,
     },
