@@ -260,20 +260,15 @@ pub fn scale_configs(
 ) -> Vec<Config> {
     let mut configs = Vec::new();
     for &s in worlds {
-        let cells = s as u64 * s as u64;
-        let added = crate::config::auto_added(cells);
         for &pipeline in pipelines {
-            configs.push(Config {
+            let config = Config {
                 cells_x: s,
                 cells_y: s,
-                added,
-                threshold: crate::config::auto_threshold(added),
-                voxel_cap: crate::config::auto_voxel_cap(cells, memory),
                 pipeline,
-                auto: vec!["added".into(), "threshold".into(), "voxel_cap".into()],
                 max_seconds: (pipeline == PipelineKind::Thesis).then_some(thesis_seconds),
                 ..base.clone()
-            });
+            };
+            configs.push(config.with_choices(None, None, None, memory));
         }
     }
     configs

@@ -83,6 +83,31 @@ impl Default for Config {
 pub const MAX_ADDED: u32 = 1 << 26;
 
 impl Config {
+    /// Fills in K, T and the voxel cap, each from the value given or, where none is (`auto`),
+    /// from the world and `memory` (free bytes of the device in use); `auto` lists which.
+    pub fn with_choices(
+        mut self,
+        added: Option<u32>,
+        threshold: Option<f64>,
+        voxel_cap: Option<u64>,
+        memory: u64,
+    ) -> Config {
+        let cells = self.cells_x as u64 * self.cells_y as u64;
+        self.added = added.unwrap_or_else(|| auto_added(cells));
+        self.threshold = threshold.unwrap_or_else(|| auto_threshold(self.added));
+        self.voxel_cap = voxel_cap.unwrap_or_else(|| auto_voxel_cap(cells, memory));
+        self.auto = [
+            ("added", added.is_none()),
+            ("threshold", threshold.is_none()),
+            ("voxel_cap", voxel_cap.is_none()),
+        ]
+        .into_iter()
+        .filter(|(_, chosen)| *chosen)
+        .map(|(name, _)| name.to_string())
+        .collect();
+        self
+    }
+
     pub fn cell_size(&self) -> f64 {
         self.cell_size
             .unwrap_or(2.0 * self.shape.enclosing_radius())

@@ -45,16 +45,20 @@ impl NeighbourGrid {
         &self.entries[start..start + self.counts[cell as usize] as usize]
     }
 
+    /// The error of a full cell (here or in a device pipeline's grid insertion).
+    pub fn full(capacity: u32) -> Error {
+        Error::Runtime(format!(
+            "a neighbour-grid cell is full ({capacity} figures): the capacity bound was exceeded; \
+             this is a bug, please report it (a larger --cell-size avoids it)"
+        ))
+    }
+
     /// Adds figure `index` to `cell`. A full cell is an error, never a dropped figure: it means
     /// the geometric bound is wrong, which would be a bug worth hearing about.
     pub fn insert(&mut self, cell: u32, index: u32) -> Result<()> {
         let count = &mut self.counts[cell as usize];
         if *count >= self.capacity {
-            return Err(Error::Runtime(format!(
-                "neighbour-grid cell {cell} is full ({} figures): the capacity bound was exceeded; \
-                 this is a bug, please report it (a larger --cell-size avoids it)",
-                self.capacity
-            )));
+            return Err(Self::full(self.capacity));
         }
         self.entries[cell as usize * self.capacity as usize + *count as usize] = index;
         *count += 1;

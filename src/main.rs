@@ -14,7 +14,7 @@ use polyrsa::engine::{self, Config, StopReason};
 use polyrsa::pictures::{self, snapshot};
 use polyrsa::pipeline::PipelineKind;
 use polyrsa::results::{self, ResultsFile, RunRecord, SeriesSummary};
-use polyrsa::{check, config, memory, state, Error, Result, Shape};
+use polyrsa::{check, memory, state, Error, Result, Shape};
 
 #[derive(Parser)]
 #[command(name = "polyrsa", version, about = "Saturated random sequential adsorption (RSA) packings of polydisks", long_about = None)]
@@ -335,37 +335,19 @@ struct RunPlan {
 
 fn fresh_plan(args: &RunArgs, backend: &dyn Backend) -> Result<RunPlan> {
     let (cells_x, cells_y) = args.world;
-    let cells = cells_x as u64 * cells_y as u64;
-    let added = args.added.unwrap_or_else(|| config::auto_added(cells));
     let memory = backend.free_memory().unwrap_or(1 << 30);
-    let mut auto = Vec::new();
-    for (name, is_auto) in [
-        ("added", args.added.is_none()),
-        ("threshold", args.threshold.is_none()),
-        ("voxel_cap", args.voxel_cap.is_none()),
-    ] {
-        if is_auto {
-            auto.push(name.to_string());
-        }
-    }
     let base = Config {
         shape: shape_of(args)?,
         cells_x,
         cells_y,
         cell_size: args.cell_size,
-        added,
-        threshold: args
-            .threshold
-            .unwrap_or_else(|| config::auto_threshold(added)),
-        voxel_cap: args
-            .voxel_cap
-            .unwrap_or_else(|| config::auto_voxel_cap(cells, memory)),
         seed: args.seed,
         pipeline: args.pipeline,
-        auto,
         max_iterations: args.max_iterations,
         max_seconds: args.max_seconds,
-    };
+        ..Config::default()
+    }
+    .with_choices(args.added, args.threshold, args.voxel_cap, memory);
     base.validate()?;
     if args.collectors == 0 {
         return Err(Error::Input("--collectors: must be at least 1".into()));

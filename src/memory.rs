@@ -131,8 +131,7 @@ pub fn check_fits(config: &Config, needs: &MemoryNeeds, available: u64) -> Resul
     let cells = config.cells_x as u64 * config.cells_y as u64;
     let diameter = 2.0 * config.shape.enclosing_radius();
     let large_cells = config.cell_size() > diameter * 1.5;
-    // a voxel at the cap costs its two array slots, its keep mask and its count
-    let per_voxel = 2 * VOXEL + 5;
+    let per_voxel = crate::config::BYTES_PER_VOXEL;
     let voxel_bytes = needs.voxels.saturating_add(needs.voxel_marks);
     let rest = needs.host().saturating_sub(voxel_bytes);
     // figures per cell the shape allows: far-apart disks make a huge, nearly empty shape

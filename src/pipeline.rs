@@ -244,21 +244,14 @@ impl Pipeline for ThesisPipeline<'_> {
         state.params.first_figure = first_new as u32;
         let count = state.voxels.len() as u64;
         let mut fine_end = state.params.fine_voxels as u64;
-        let split = match split_asked(plan, accepted) {
-            false => SplitOutcome::NotAsked,
-            true => match Split::plan(&state.params, count, plan.voxel_cap) {
-                Some(split) => {
-                    backend.split_voxels(state, split)?;
-                    split.resize(&mut state.params);
-                    fine_end = split.fine_end();
-                    state.params.fine_voxels = fine_end as u32;
-                    state.params.first_figure = 0;
-                    SplitOutcome::Done
-                }
-                None => SplitOutcome::Refused,
-            },
-        };
-        state.params.cover_depth = cover_depth(state.params.cover_depth, split, accepted);
+        let (split, outcome) = decide_split(plan, &mut state.params, count, accepted);
+        if let Some(split) = split {
+            backend.split_voxels(state, split)?;
+            split.resize(&mut state.params);
+            fine_end = split.fine_end();
+            state.params.fine_voxels = fine_end as u32;
+            state.params.first_figure = 0;
+        }
         timers.split_voxels = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -266,7 +259,10 @@ impl Pipeline for ThesisPipeline<'_> {
         squash_voxels(state, fine_end as usize);
         backend.voxels_squashed(state)?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
-        Ok(StepReport { accepted, split })
+        Ok(StepReport {
+            accepted,
+            split: outcome,
+        })
     }
 
     fn download(&mut self) -> Result<Resident> {
@@ -285,10 +281,25 @@ impl Pipeline for ThesisPipeline<'_> {
     }
 }
 
-/// The thesis's split trigger: the rejected fraction of the iteration exceeds T.
-pub fn split_asked(plan: &IterationPlan, accepted: u64) -> bool {
+/// The split decision of every pipeline, after stage C placed `accepted` figures: the thesis's
+/// trigger (the rejected fraction exceeds T), the cap rule ([`Split::plan`] on the `count`
+/// voxels), and the cover depth of this iteration's stage E, written into `params`.
+pub fn decide_split(
+    plan: &IterationPlan,
+    params: &mut Params,
+    count: u64,
+    accepted: u64,
+) -> (Option<Split>, SplitOutcome) {
     let rejected_fraction = (plan.added as u64 - accepted) as f64 / plan.added as f64;
-    rejected_fraction > plan.threshold
+    let decision = match rejected_fraction > plan.threshold {
+        false => (None, SplitOutcome::NotAsked),
+        true => match Split::plan(params, count, plan.voxel_cap) {
+            Some(split) => (Some(split), SplitOutcome::Done),
+            None => (None, SplitOutcome::Refused),
+        },
+    };
+    params.cover_depth = cover_depth(params.cover_depth, decision.1, accepted);
+    decision
 }
 
 /// Host stage C: the survivors of B, in index order, are accepted unless they overlap a figure

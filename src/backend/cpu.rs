@@ -8,12 +8,11 @@ use std::time::Instant;
 
 use super::{Backend, Figure, PackingState, Params, Voxel, RSA_ERROR_CELL_FULL};
 use crate::engine::StageTimes;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::grid::NeighbourGrid;
 pub use crate::kernel::{cell_of, figures_overlap, philox, sincos, voxel_blocked_by};
 use crate::pipeline::{
-    cover_depth, grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split,
-    SplitOutcome, StepReport,
+    decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split, StepReport,
 };
 use rayon::prelude::*;
 
@@ -507,7 +506,7 @@ impl CpuDevicePipeline {
             }
         });
         if error & RSA_ERROR_CELL_FULL != 0 {
-            return Err(cell_full(p.cell_capacity));
+            return Err(NeighbourGrid::full(p.cell_capacity));
         }
         let cell_counts = Shared::of(&mut self.grid.counts);
         launch(k, |first, count| {
@@ -585,13 +584,6 @@ impl CpuDevicePipeline {
     }
 }
 
-pub(crate) fn cell_full(capacity: u32) -> Error {
-    Error::Runtime(format!(
-        "a neighbour-grid cell is full ({capacity} figures): the capacity bound was exceeded; \
-         this is a bug, please report it (a larger --cell-size avoids it)"
-    ))
-}
-
 impl Pipeline for CpuDevicePipeline {
     fn params(&self) -> &Params {
         &self.params
@@ -636,14 +628,7 @@ impl Pipeline for CpuDevicePipeline {
         let clock = Instant::now();
         self.params.first_figure = first_new as u32;
         let count = self.voxels.len() as u64;
-        let (split, outcome) = match split_asked(plan, accepted) {
-            false => (None, SplitOutcome::NotAsked),
-            true => match Split::plan(&self.params, count, plan.voxel_cap) {
-                Some(split) => (Some(split), SplitOutcome::Done),
-                None => (None, SplitOutcome::Refused),
-            },
-        };
-        self.params.cover_depth = cover_depth(self.params.cover_depth, outcome, accepted);
+        let (split, outcome) = decide_split(plan, &mut self.params, count, accepted);
         self.split_and_reject_voxels(split);
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {

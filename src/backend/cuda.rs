@@ -22,8 +22,7 @@ use super::{
 use crate::engine::StageTimes;
 use crate::error::{Error, Result};
 use crate::pipeline::{
-    cover_depth, grid_of, split_asked, CandidateFates, IterationPlan, Pipeline, Resident, Split,
-    SplitOutcome, StepReport,
+    decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split, StepReport,
 };
 
 // SAFETY: plain #[repr(C)] structs of numbers (bindgen mirror of kernels/rsa.h).
@@ -302,52 +301,61 @@ impl CudaBackend {
             .map_err(driver_error("synchronize"))
     }
 
-    /// Exclusive scan in place of `data[..count]`; `levels` holds the tile totals of each level
-    /// (grown here as needed).
+    /// Exclusive scan in place of `data[..count]`; `levels` holds the tile totals of each level,
+    /// grown here before any launch, so that the recursion allocates nothing.
     fn scan(
         &self,
         data: &mut CudaSlice<u32>,
         count: usize,
         levels: &mut Vec<CudaSlice<u32>>,
-        level: usize,
+    ) -> Result<()> {
+        let mut tiles = count;
+        for level in 0.. {
+            tiles = tiles.div_ceil(SCAN_TILE).max(1);
+            if levels.len() <= level {
+                levels.push(
+                    self.stream
+                        .alloc_zeros::<u32>(tiles)
+                        .map_err(driver_error("allocation"))?,
+                );
+            } else if levels[level].len() < tiles {
+                levels[level] = self
+                    .stream
+                    .alloc_zeros::<u32>(tiles + tiles / 2)
+                    .map_err(driver_error("allocation"))?;
+            }
+            if tiles == 1 {
+                break;
+            }
+        }
+        self.scan_levels(data, count, levels)
+    }
+
+    fn scan_levels(
+        &self,
+        data: &mut CudaSlice<u32>,
+        count: usize,
+        levels: &mut [CudaSlice<u32>],
     ) -> Result<()> {
         let tiles = count.div_ceil(SCAN_TILE).max(1);
-        if levels.len() <= level {
-            levels.push(
-                self.stream
-                    .alloc_zeros::<u32>(tiles)
-                    .map_err(driver_error("allocation"))?,
-            );
-        }
-        if levels[level].len() < tiles {
-            levels[level] = self
-                .stream
-                .alloc_zeros::<u32>(tiles + tiles / 2)
-                .map_err(driver_error("allocation"))?;
-        }
+        let (totals, deeper) = levels
+            .split_first_mut()
+            .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
         let count32 = count as u32;
         let k = &self.kernels;
         launch!(
             self.stream,
             k.scan_tiles,
             tiles * RSA_BLOCK_SIZE as usize,
-            [&mut *data, &count32, &mut levels[level]]
+            [&mut *data, &count32, &mut *totals]
         )?;
         if tiles > 1 {
-            let mut totals = std::mem::replace(
-                &mut levels[level],
-                self.stream
-                    .alloc_zeros::<u32>(1)
-                    .map_err(driver_error("allocation"))?,
-            );
-            let scanned = self.scan(&mut totals, tiles, levels, level + 1);
-            levels[level] = totals;
-            scanned?;
+            self.scan_levels(totals, tiles, deeper)?;
             launch!(
                 self.stream,
                 k.scan_add,
                 count,
-                [&mut *data, &count32, &levels[level]]
+                [&mut *data, &count32, &*totals]
             )?;
         }
         Ok(())
@@ -613,7 +621,7 @@ impl<'a> CudaDevicePipeline<'a> {
             count,
             [p, candidates, &*status, &count32, &bits, &mut *start]
         )?;
-        b.scan(start, buckets + 1, &mut self.scan_levels, 0)?;
+        b.scan(start, buckets + 1, &mut self.scan_levels)?;
         let fill = buffer_mut(&mut self.bucket_fill)?;
         stream
             .memset_zeros(&mut fill.slice_mut(..buckets))
@@ -664,7 +672,7 @@ impl<'a> CudaDevicePipeline<'a> {
             count + 1,
             [&*status, &count32, &mut *rank]
         )?;
-        b.scan(rank, count + 1, &mut self.scan_levels, 0)?;
+        b.scan(rank, count + 1, &mut self.scan_levels)?;
         let accepted = b.read(rank, count)? as usize;
         let total = self.figure_count + accepted;
         grow(stream, &mut self.figures, total, self.figure_count)?;
@@ -701,7 +709,7 @@ impl<'a> CudaDevicePipeline<'a> {
             [p, candidates, &*status, &count32, &mut self.cell_counts]
         )?;
         if b.read(&self.counters, 1)? & RSA_ERROR_CELL_FULL != 0 {
-            return Err(cpu::cell_full(p.cell_capacity));
+            return Err(crate::grid::NeighbourGrid::full(p.cell_capacity));
         }
         self.figure_count = total;
         Ok(accepted as u64)
@@ -738,7 +746,7 @@ impl<'a> CudaDevicePipeline<'a> {
                 &mut *kept,
             ]
         )?;
-        b.scan(kept, count + 1, &mut self.scan_levels, 0)?;
+        b.scan(kept, count + 1, &mut self.scan_levels)?;
         let fine_end = match split {
             Some(split) => split.end as usize,
             None => (p.fine_voxels as usize).min(count),
@@ -839,14 +847,8 @@ impl Pipeline for CudaDevicePipeline<'_> {
 
         let clock = Instant::now();
         self.params.first_figure = first_new as u32;
-        let (split, outcome) = match split_asked(plan, accepted) {
-            false => (None, SplitOutcome::NotAsked),
-            true => match Split::plan(&self.params, self.voxel_count as u64, plan.voxel_cap) {
-                Some(split) => (Some(split), SplitOutcome::Done),
-                None => (None, SplitOutcome::Refused),
-            },
-        };
-        self.params.cover_depth = cover_depth(self.params.cover_depth, outcome, accepted);
+        let count = self.voxel_count as u64;
+        let (split, outcome) = decide_split(plan, &mut self.params, count, accepted);
         self.split_and_reject_voxels(split)?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {
