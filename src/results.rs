@@ -290,6 +290,15 @@ pub fn per_packing(dir: &Path, stem: &str, extension: &str, collectors: u64, see
     }
 }
 
+/// Is `name` one of per_packing's names for `stem` and `extension` (any seed)?
+pub fn is_per_packing(name: &str, stem: &str, extension: &str) -> bool {
+    name == format!("{stem}{extension}")
+        || name
+            .strip_prefix(&format!("{stem}_"))
+            .and_then(|rest| rest.strip_suffix(extension))
+            .is_some_and(|seed| seed.parse::<u64>().is_ok())
+}
+
 /// The files and folders a run leaves in its output folder (results::per_packing's names, and
 /// the pictures folder), sorted: what `run` refuses to overwrite without --force.
 pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -298,22 +307,15 @@ pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(Error::Input(format!("--out {}: {e}", dir.display()))),
     };
-    let ours = |name: &str, stem: &str, extension: &str| {
-        name == format!("{stem}{extension}")
-            || name
-                .strip_prefix(&format!("{stem}_"))
-                .and_then(|rest| rest.strip_suffix(extension))
-                .is_some_and(|seed| seed.parse::<u64>().is_ok())
-    };
     let mut files: Vec<PathBuf> = entries
         .flatten()
         .filter(|entry| {
             let name = entry.file_name().to_string_lossy().into_owned();
             name == "results.json"
                 || name == "pictures"
-                || ours(&name, "packing", ".csv")
-                || ours(&name, "state", ".bin")
-                || ours(&name, "snapshots", "")
+                || is_per_packing(&name, "packing", ".csv")
+                || is_per_packing(&name, "state", ".bin")
+                || is_per_packing(&name, "snapshots", "")
         })
         .map(|entry| entry.path())
         .collect();

@@ -111,12 +111,9 @@ pub fn state_files(dir: &Path) -> Result<Vec<PathBuf>> {
         .flatten()
         .map(|entry| entry.path())
         .filter(|path| {
-            path.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
-                n == "state.bin"
-                    || n.strip_prefix("state_")
-                        .and_then(|rest| rest.strip_suffix(".bin"))
-                        .is_some_and(|seed| seed.parse::<u64>().is_ok())
-            })
+            path.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| crate::results::is_per_packing(n, "state", ".bin"))
         })
         .collect();
     files.sort();
