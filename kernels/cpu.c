@@ -7,15 +7,30 @@
 
 #define RSA_RANGE for (uint32_t item = first; item < first + count; ++item)
 
+/* build.rs compiles this file once per precision: rsa_cpu_* (double) and rsa_cpu32_* (single,
+ * RSA_SINGLE), so both live in one binary */
+#ifdef RSA_SINGLE
+#define RSA_CPU(name) rsa_cpu32_##name
+#else
+#define RSA_CPU(name) rsa_cpu_##name
+#endif
+
+/* ---- both pipelines ---- */
+
+void RSA_CPU(initial_voxels)(const Params *p, uint32_t first, uint32_t count, Voxel *voxels)
+{
+    RSA_RANGE voxels[item] = rsa_initial_voxel(p, item);
+}
+
 /* ---- the thesis pipeline ---- */
 
-void rsa_cpu_generate(const Params *p, const Voxel *voxels, uint32_t voxel_count,
+void RSA_CPU(generate)(const Params *p, const Voxel *voxels, uint32_t voxel_count,
                       uint64_t iteration, uint32_t first, uint32_t count, Figure *candidates)
 {
     RSA_RANGE rsa_generate_candidate(p, voxels, voxel_count, iteration, item, &candidates[item]);
 }
 
-void rsa_cpu_reject_against_existing(const Params *p, const Figure *figures,
+void RSA_CPU(reject_against_existing)(const Params *p, const Figure *figures,
                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
                                      const Figure *candidates, uint32_t first, uint32_t count,
                                      uint32_t *status)
@@ -23,13 +38,13 @@ void rsa_cpu_reject_against_existing(const Params *p, const Figure *figures,
     RSA_RANGE status[item] = rsa_reject_candidate(p, figures, cell_counts, cell_entries, &candidates[item]);
 }
 
-void rsa_cpu_split_voxels(const Params *p, const Voxel *voxels, uint32_t split_begin,
+void RSA_CPU(split_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,
                           uint32_t split_end, uint32_t first, uint32_t count, Voxel *split)
 {
     RSA_RANGE rsa_split_voxel(p, voxels, item, split_begin, split_end, split);
 }
 
-void rsa_cpu_reject_voxels(const Params *p, const Voxel *voxels, const Figure *figures,
+void RSA_CPU(reject_voxels)(const Params *p, const Voxel *voxels, const Figure *figures,
                            const uint32_t *cell_counts, const uint32_t *cell_entries,
                            uint32_t first, uint32_t count, uint8_t *rejected)
 {
@@ -41,7 +56,7 @@ void rsa_cpu_reject_voxels(const Params *p, const Voxel *voxels, const Figure *f
 
 /* ---- the device pipeline ---- */
 
-void rsa_cpu_count_buckets(const Params *p, const Figure *candidates, const uint32_t *status,
+void RSA_CPU(count_buckets)(const Params *p, const Figure *candidates, const uint32_t *status,
                            uint32_t bucket_bits, uint32_t first, uint32_t count,
                            uint32_t *bucket_counts)
 {
@@ -49,7 +64,7 @@ void rsa_cpu_count_buckets(const Params *p, const Figure *candidates, const uint
         RSA_ATOMIC_ADD(&bucket_counts[rsa_candidate_bucket(p, &candidates[item], bucket_bits)], 1u);
 }
 
-void rsa_cpu_fill_buckets(const Params *p, const Figure *candidates, const uint32_t *status,
+void RSA_CPU(fill_buckets)(const Params *p, const Figure *candidates, const uint32_t *status,
                           uint32_t bucket_bits, const uint32_t *bucket_start,
                           uint32_t first, uint32_t count, uint32_t *bucket_fill,
                           uint32_t *bucket_entries)
@@ -61,7 +76,7 @@ void rsa_cpu_fill_buckets(const Params *p, const Figure *candidates, const uint3
 }
 
 /* returns how many of the range stay undecided */
-uint32_t rsa_cpu_resolve_candidates(const Params *p, const Figure *candidates, uint32_t *status,
+uint32_t RSA_CPU(resolve_candidates)(const Params *p, const Figure *candidates, uint32_t *status,
                                     const uint32_t *bucket_start, const uint32_t *bucket_entries,
                                     uint32_t bucket_bits, uint32_t first, uint32_t count)
 {
@@ -71,25 +86,25 @@ uint32_t rsa_cpu_resolve_candidates(const Params *p, const Figure *candidates, u
     return undecided;
 }
 
-void rsa_cpu_place_candidates(const Params *p, const Figure *candidates, const uint32_t *status,
+void RSA_CPU(place_candidates)(const Params *p, const Figure *candidates, const uint32_t *status,
                               const uint32_t *rank, const uint32_t *bucket_start,
                               const uint32_t *bucket_entries, uint32_t bucket_bits,
-                              uint32_t figure_count, real time, real time_step, uint32_t first,
-                              uint32_t count, Figure *figures, real *times,
-                              const uint32_t *cell_counts, uint32_t *cell_entries, uint32_t *error)
+                              uint32_t figure_count, uint32_t first, uint32_t count,
+                              Figure *figures, uint32_t *attempts, const uint32_t *cell_counts,
+                              uint32_t *cell_entries, uint32_t *error)
 {
     RSA_RANGE rsa_place_candidate(p, candidates, status, rank, bucket_start, bucket_entries,
-                                  bucket_bits, figure_count, time, time_step, item, figures, times,
-                                  cell_counts, cell_entries, error);
+                                  bucket_bits, figure_count, item, figures, attempts, cell_counts,
+                                  cell_entries, error);
 }
 
-void rsa_cpu_count_placed(const Params *p, const Figure *candidates, const uint32_t *status,
+void RSA_CPU(count_placed)(const Params *p, const Figure *candidates, const uint32_t *status,
                           uint32_t first, uint32_t count, uint32_t *cell_counts)
 {
     RSA_RANGE rsa_count_placed(p, candidates, status, item, cell_counts);
 }
 
-void rsa_cpu_split_and_reject_voxels(const Params *p, const Voxel *voxels, uint32_t split_begin,
+void RSA_CPU(split_and_reject_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,
                                      uint32_t split_end, const Figure *figures,
                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
                                      uint32_t first, uint32_t count, uint8_t *keep, uint32_t *kept)
@@ -102,7 +117,7 @@ void rsa_cpu_split_and_reject_voxels(const Params *p, const Voxel *voxels, uint3
     }
 }
 
-void rsa_cpu_write_kept_voxels(const Params *p, const Voxel *voxels, uint32_t split_begin,
+void RSA_CPU(write_kept_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,
                                uint32_t split_end, const uint8_t *keep, const uint32_t *offsets,
                                uint32_t first, uint32_t count, Voxel *out)
 {
@@ -111,20 +126,20 @@ void rsa_cpu_write_kept_voxels(const Params *p, const Voxel *voxels, uint32_t sp
 
 /* ---- single items, for host stage C, the grid, pictures and tests ---- */
 
-int rsa_cpu_figures_overlap(const Params *p, const Figure *a, const Figure *b)
+int RSA_CPU(figures_overlap)(const Params *p, const Figure *a, const Figure *b)
 {
     return rsa_figures_overlap(p, a, b);
 }
 
-uint32_t rsa_cpu_cell_of(const Params *p, real x, real y) { return rsa_cell_of(p, x, y); }
+uint32_t RSA_CPU(figure_cell)(const Params *p, const Figure *f) { return rsa_figure_cell(p, f); }
 
-uint32_t rsa_cpu_neighbour_cell(const Params *p, uint32_t cell, int k)
+uint32_t RSA_CPU(neighbour_cell)(const Params *p, uint32_t cell, int k)
 {
     return rsa_neighbour_cell(p, cell, k);
 }
 
 /* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
-int rsa_cpu_voxel_blocked_by(const Params *p, const Voxel *voxel, const Figure *figure)
+int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure *figure)
 {
     DiskRange ranges[RSA_MAX_DISKS];
     uint32_t usable[RSA_MAX_DISKS];
@@ -135,13 +150,13 @@ int rsa_cpu_voxel_blocked_by(const Params *p, const Voxel *voxel, const Figure *
     uint32_t usable_count = rsa_usable_disks(p, ranges, usable);
     real fx, fy;
     return rsa_figure_near_voxel(p, &box, figure, &fx, &fy) &&
-           rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure->angle);
+           rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure);
 }
 
-void rsa_cpu_sincos(real angle, real *sine, real *cosine) { rsa_sincos(angle, sine, cosine); }
+void RSA_CPU(sincos)(real angle, real *sine, real *cosine) { rsa_sincos(angle, sine, cosine); }
 
 /* Philox4x32-10 of one counter block, for the known-answer test. */
-void rsa_cpu_philox(const uint32_t counter[4], const uint32_t key[2], uint32_t out[4])
+void RSA_CPU(philox)(const uint32_t counter[4], const uint32_t key[2], uint32_t out[4])
 {
     PhiloxBlock block;
     for (int i = 0; i < 4; ++i) block.v[i] = counter[i];

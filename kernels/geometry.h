@@ -1,44 +1,62 @@
 /* Polydisk geometry shared by every stage and by both backends. Everything here uses only
  * IEEE-exact operations (+ - * /, comparisons, floor) with FMA contraction off on both
  * compilers, so the GPU and the host produce bit-identical results; that is why sine and cosine
- * are our own polynomials instead of the (differently rounded) CUDA and libm ones. */
+ * are our own polynomials instead of the (differently rounded) CUDA and libm ones. Both
+ * precisions (rsa.h, real) compile from this one source; where the cell-relative positions of
+ * the single build need other arithmetic, the difference stays inside the few position helpers
+ * below (rsa_delta_*, rsa_*_cell, rsa_length, rsa_radians). */
 #ifndef POLYRSA_GEOMETRY_H
 #define POLYRSA_GEOMETRY_H
 
 #include "rsa.h"
 
-#define RSA_PI 3.14159265358979323846
-#define RSA_TWO_PI 6.28318530717958647693
+#define RSA_PI RSA_R(3.14159265358979323846)
+#define RSA_TWO_PI RSA_R(6.28318530717958647693)
 
-/* sin and cos of `angle` (|angle| < 1e6): Cody-Waite reduction by pi/2 into [-pi/4, pi/4], then
- * Taylor series whose truncation error there is below 1e-19. */
+#if RSA_CELL_RELATIVE
+#define RSA_FLOOR floorf
+#define RSA_CEIL ceilf
+#else
+#define RSA_FLOOR floor
+#define RSA_CEIL ceil
+#endif
+
+/* sin and cos of `angle` (double: |angle| < 1e6; single: |angle| < 100): Cody-Waite reduction
+ * by pi/2 into [-pi/4, pi/4], then Taylor series whose truncation error there is below 1e-19
+ * (the single build rounds each coefficient; its error stays within a few float ulps). */
 RSA_HOSTDEVICE void rsa_sincos(real angle, real *sine, real *cosine)
 {
-    const real two_over_pi = 0.63661977236758134308;
+    const real two_over_pi = RSA_R(0.63661977236758134308);
+#if RSA_CELL_RELATIVE
+    /* pi/2 split so that quadrant * pio2_high is exact in float for |quadrant| < 2^7 */
+    const real pio2_high = RSA_R(1.5707855224609375);
+    const real pio2_low = RSA_R(1.0804333959057999e-05);
+#else
     /* pi/2 split so that quadrant * pio2_high is exact for |quadrant| < 2^20 */
     const real pio2_high = 1.57079632673412561417e+00;
     const real pio2_low = 6.07710050650619224932e-11;
-    real quadrant_real = floor(angle * two_over_pi + 0.5);
+#endif
+    real quadrant_real = RSA_FLOOR(angle * two_over_pi + RSA_R(0.5));
     real r = (angle - quadrant_real * pio2_high) - quadrant_real * pio2_low;
     real r2 = r * r;
-    real s = 1.0 / 355687428096000.0;
-    s = s * r2 - 1.0 / 1307674368000.0;
-    s = s * r2 + 1.0 / 6227020800.0;
-    s = s * r2 - 1.0 / 39916800.0;
-    s = s * r2 + 1.0 / 362880.0;
-    s = s * r2 - 1.0 / 5040.0;
-    s = s * r2 + 1.0 / 120.0;
-    s = s * r2 - 1.0 / 6.0;
+    real s = RSA_R(1.0 / 355687428096000.0);
+    s = s * r2 - RSA_R(1.0 / 1307674368000.0);
+    s = s * r2 + RSA_R(1.0 / 6227020800.0);
+    s = s * r2 - RSA_R(1.0 / 39916800.0);
+    s = s * r2 + RSA_R(1.0 / 362880.0);
+    s = s * r2 - RSA_R(1.0 / 5040.0);
+    s = s * r2 + RSA_R(1.0 / 120.0);
+    s = s * r2 - RSA_R(1.0 / 6.0);
     s = r + r * r2 * s;
-    real c = -1.0 / 6402373705728000.0;
-    c = c * r2 + 1.0 / 20922789888000.0;
-    c = c * r2 - 1.0 / 87178291200.0;
-    c = c * r2 + 1.0 / 479001600.0;
-    c = c * r2 - 1.0 / 3628800.0;
-    c = c * r2 + 1.0 / 40320.0;
-    c = c * r2 - 1.0 / 720.0;
-    c = c * r2 + 1.0 / 24.0;
-    c = 1.0 - 0.5 * r2 + r2 * r2 * c;
+    real c = RSA_R(-1.0 / 6402373705728000.0);
+    c = c * r2 + RSA_R(1.0 / 20922789888000.0);
+    c = c * r2 - RSA_R(1.0 / 87178291200.0);
+    c = c * r2 + RSA_R(1.0 / 479001600.0);
+    c = c * r2 - RSA_R(1.0 / 3628800.0);
+    c = c * r2 + RSA_R(1.0 / 40320.0);
+    c = c * r2 - RSA_R(1.0 / 720.0);
+    c = c * r2 + RSA_R(1.0 / 24.0);
+    c = RSA_R(1.0) - RSA_R(0.5) * r2 + r2 * r2 * c;
     long long quadrant = (long long)quadrant_real;
     switch (((quadrant % 4) + 4) % 4) {
     case 0: *sine = s; *cosine = c; break;
@@ -51,16 +69,17 @@ RSA_HOSTDEVICE void rsa_sincos(real angle, real *sine, real *cosine)
 /* Minimum-image difference along one periodic axis of length `length`, for |delta| < length. */
 RSA_HOSTDEVICE real rsa_periodic_delta(real delta, real length)
 {
-    if (delta > 0.5 * length) return delta - length;
-    if (delta < -0.5 * length) return delta + length;
+    if (delta > RSA_R(0.5) * length) return delta - length;
+    if (delta < RSA_R(-0.5) * length) return delta + length;
     return delta;
 }
 
-/* The neighbour-grid cell holding point (x, y), with 0 <= x < world_x (clamped against rounding). */
+/* The neighbour-grid cell holding point (x, y), with 0 <= x < world_x (clamped against rounding):
+ * world coordinates, as the double build keeps them. */
 RSA_HOSTDEVICE uint32_t rsa_cell_of(const Params *p, real x, real y)
 {
-    long long cx = (long long)floor(x / p->cell_size);
-    long long cy = (long long)floor(y / p->cell_size);
+    long long cx = (long long)RSA_FLOOR(x / p->cell_size);
+    long long cy = (long long)RSA_FLOOR(y / p->cell_size);
     if (cx < 0) cx = 0;
     if (cy < 0) cy = 0;
     if (cx >= (long long)p->cells_x) cx = p->cells_x - 1;
@@ -79,12 +98,77 @@ RSA_HOSTDEVICE uint32_t rsa_neighbour_cell(const Params *p, uint32_t cell, int k
     return ny * p->cells_x + nx;
 }
 
+/* ---- positions: world coordinates (double build) or cell + fractions (single build) ---- */
+
+/* The neighbour-grid cell a figure lies in. */
+RSA_HOSTDEVICE uint32_t rsa_figure_cell(const Params *p, const Figure *f)
+{
+#if RSA_CELL_RELATIVE
+    (void)p;
+    return f->cell;
+#else
+    return rsa_cell_of(p, f->x, f->y);
+#endif
+}
+
+/* A stored spatial coordinate or size in length units, and a stored angle in radians (the
+ * single build stores fractions of cell_size and of angle_range). */
+RSA_HOSTDEVICE real rsa_length(const Params *p, real stored)
+{
+#if RSA_CELL_RELATIVE
+    return stored * p->cell_size;
+#else
+    (void)p;
+    return stored;
+#endif
+}
+
+RSA_HOSTDEVICE real rsa_radians(const Params *p, real stored)
+{
+#if RSA_CELL_RELATIVE
+    return stored * p->angle_range;
+#else
+    (void)p;
+    return stored;
+#endif
+}
+
+#if RSA_CELL_RELATIVE
+/* How many cells `to` lies from `from` along one axis, minimum image: |steps| <= cells / 2. */
+RSA_HOSTDEVICE int rsa_cell_steps(uint32_t from, uint32_t to, uint32_t cells)
+{
+    int steps = (int)to - (int)from;
+    if (2 * steps > (int)cells) steps -= (int)cells;
+    if (2 * steps < -(int)cells) steps += (int)cells;
+    return steps;
+}
+#endif
+
+/* The minimum-image displacement (dx, dy), in length units, from the point (x, y) to figure f,
+ * where (x, y) is in the frame of cell `frame` (the double build: world coordinates, and `frame`
+ * is ignored; the single build: lengths from that cell's lower corner). */
+RSA_HOSTDEVICE void rsa_delta_to(const Params *p, uint32_t frame, real x, real y, const Figure *f,
+                                 real *dx, real *dy)
+{
+#if RSA_CELL_RELATIVE
+    int steps_x = rsa_cell_steps(frame % p->cells_x, f->cell % p->cells_x, p->cells_x);
+    int steps_y = rsa_cell_steps(frame / p->cells_x, f->cell / p->cells_x, p->cells_y);
+    *dx = ((real)steps_x + f->x) * p->cell_size - x;
+    *dy = ((real)steps_y + f->y) * p->cell_size - y;
+#else
+    (void)frame;
+    *dx = rsa_periodic_delta(f->x - x, p->world_x);
+    *dy = rsa_periodic_delta(f->y - y, p->world_y);
+#endif
+}
+
 /* Does figure b, displaced by (dx, dy) from figure a (minimum image already applied), overlap a?
  * Two polydisks overlap when some disk of one and some disk of the other have centre distance
- * strictly below the sum of their radii. */
+ * strictly below the sum of their radii (plus p->overlap_margin, the single build's cover for
+ * rounding, rsa.h). */
 RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real dy, real angle_b)
 {
-    real reach = 2.0 * p->enclosing_radius;
+    real reach = RSA_R(2.0) * p->enclosing_radius + p->overlap_margin;
     if (dx * dx + dy * dy >= reach * reach) return 0;
     real sa, ca, sb, cb;
     rsa_sincos(angle_a, &sa, &ca);
@@ -97,7 +181,7 @@ RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real d
             real by = dy + p->disk_x[j] * sb + p->disk_y[j] * cb;
             real ex = bx - ax;
             real ey = by - ay;
-            real contact = p->disk_r[i] + p->disk_r[j];
+            real contact = p->disk_r[i] + p->disk_r[j] + p->overlap_margin;
             if (ex * ex + ey * ey < contact * contact) return 1;
         }
     }
@@ -106,23 +190,76 @@ RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real d
 
 RSA_HOSTDEVICE int rsa_figures_overlap(const Params *p, const Figure *a, const Figure *b)
 {
-    real dx = rsa_periodic_delta(b->x - a->x, p->world_x);
-    real dy = rsa_periodic_delta(b->y - a->y, p->world_y);
-    return rsa_overlap_at(p, a->angle, dx, dy, b->angle);
+    real dx, dy;
+#if RSA_CELL_RELATIVE
+    /* in a's cell frame, b relative to a: ((steps + b.x) - a.x) keeps the fractions' bits */
+    int steps_x = rsa_cell_steps(a->cell % p->cells_x, b->cell % p->cells_x, p->cells_x);
+    int steps_y = rsa_cell_steps(a->cell / p->cells_x, b->cell / p->cells_x, p->cells_y);
+    dx = ((b->x - a->x) + (real)steps_x) * p->cell_size;
+    dy = ((b->y - a->y) + (real)steps_y) * p->cell_size;
+#else
+    rsa_delta_to(p, 0, a->x, a->y, b, &dx, &dy);
+#endif
+    return rsa_overlap_at(p, rsa_radians(p, a->angle), dx, dy, rsa_radians(p, b->angle));
 }
 
 /* Is some angle t0 + 2 pi k inside [low, high]? */
 RSA_HOSTDEVICE int rsa_interval_contains(real low, real high, real t0)
 {
-    real k = ceil((low - t0) / RSA_TWO_PI);
+    real k = RSA_CEIL((low - t0) / RSA_TWO_PI);
     return t0 + k * RSA_TWO_PI <= high;
 }
 
-/* A voxel with its size: the lower corner and the sides in x, y (one side) and angle. */
+/* A voxel with its size: the lower corner and the sides in x, y (one side) and angle, stored
+ * units (rsa.h: the single build's are fractions of its cell and of angle_range). */
 typedef struct VoxelBox {
+#if RSA_CELL_RELATIVE
+    uint32_t cell;
+#endif
     real x, y, angle;
     real side, angle_width;
 } VoxelBox;
+
+/* The neighbour-grid cell of a voxel (voxels never straddle cells: each starts as one cell). */
+RSA_HOSTDEVICE uint32_t rsa_box_cell(const Params *p, const VoxelBox *box)
+{
+#if RSA_CELL_RELATIVE
+    (void)p;
+    return box->cell;
+#else
+    return rsa_cell_of(p, box->x + RSA_R(0.5) * box->side, box->y + RSA_R(0.5) * box->side);
+#endif
+}
+
+/* The voxel that a box's corner describes (its size is implied, see Voxel). */
+RSA_HOSTDEVICE Voxel rsa_voxel_of(const VoxelBox *box)
+{
+    Voxel v;
+#if RSA_CELL_RELATIVE
+    v.cell = box->cell;
+#endif
+    v.x = box->x;
+    v.y = box->y;
+    v.angle = box->angle;
+    return v;
+}
+
+/* Voxel `index` of the initial state: one per cell, cell-sized, covering the whole angle range. */
+RSA_HOSTDEVICE Voxel rsa_initial_voxel(const Params *p, uint32_t index)
+{
+    Voxel v;
+#if RSA_CELL_RELATIVE
+    (void)p;
+    v.cell = index;
+    v.x = RSA_R(0.0);
+    v.y = RSA_R(0.0);
+#else
+    v.x = (real)(index % p->cells_x) * p->cell_size;
+    v.y = (real)(index / p->cells_x) * p->cell_size;
+#endif
+    v.angle = RSA_R(0.0);
+    return v;
+}
 
 /* Children of a split: 8 (halved x, y and angle), or 4 when the angle is never split. */
 RSA_HOSTDEVICE uint32_t rsa_children(const Params *p) { return p->split_angle ? 8u : 4u; }
@@ -132,12 +269,15 @@ RSA_HOSTDEVICE uint32_t rsa_children(const Params *p) { return p->split_angle ? 
 RSA_HOSTDEVICE VoxelBox rsa_voxel_box(const Params *p, const Voxel *voxels, uint32_t index)
 {
     VoxelBox box;
-    real scale = index < p->fine_voxels ? 1.0 : 2.0;
+    real scale = index < p->fine_voxels ? RSA_R(1.0) : RSA_R(2.0);
+#if RSA_CELL_RELATIVE
+    box.cell = voxels[index].cell;
+#endif
     box.x = voxels[index].x;
     box.y = voxels[index].y;
     box.angle = voxels[index].angle;
     box.side = scale * p->voxel_side;
-    box.angle_width = (p->split_angle ? scale : 1.0) * p->voxel_angle;
+    box.angle_width = (p->split_angle ? scale : RSA_R(1.0)) * p->voxel_angle;
     return box;
 }
 
@@ -148,38 +288,44 @@ RSA_HOSTDEVICE VoxelBox rsa_voxel_box(const Params *p, const Voxel *voxels, uint
 RSA_HOSTDEVICE VoxelBox rsa_voxel_child(const Params *p, VoxelBox parent, uint32_t k)
 {
     VoxelBox child;
-    child.side = 0.5 * parent.side;
-    child.angle_width = p->split_angle ? 0.5 * parent.angle_width : parent.angle_width;
-    child.x = parent.x + ((k & 1u) ? child.side : 0.0);
-    child.y = parent.y + ((k & 2u) ? child.side : 0.0);
-    child.angle = parent.angle + ((k & 4u) ? child.angle_width : 0.0);
+#if RSA_CELL_RELATIVE
+    child.cell = parent.cell;
+#endif
+    child.side = RSA_R(0.5) * parent.side;
+    child.angle_width = p->split_angle ? RSA_R(0.5) * parent.angle_width : parent.angle_width;
+    child.x = parent.x + ((k & 1u) ? child.side : RSA_R(0.0));
+    child.y = parent.y + ((k & 2u) ? child.side : RSA_R(0.0));
+    child.angle = parent.angle + ((k & 4u) ? child.angle_width : RSA_R(0.0));
     return child;
 }
 
 /* For every disk of a shape whose centre lies anywhere in `box` (all x, y, angle inside it),
  * the axis-aligned box that holds that disk's centre: the exact interval bounds of cos and sin
- * over the voxel's angle interval (thesis 2.2.4, with its y-term typo corrected). */
+ * over the voxel's angle interval (thesis 2.2.4, with its y-term typo corrected). In length units,
+ * in the voxel's frame (rsa_delta_to). */
 typedef struct DiskRange {
     real x_low, x_high, y_low, y_high;
 } DiskRange;
 
 RSA_HOSTDEVICE DiskRange rsa_disk_range(const Params *p, const VoxelBox *box, uint32_t disk)
 {
-    real low = box->angle + p->disk_direction[disk];
-    real high = low + box->angle_width;
+    real low = rsa_radians(p, box->angle) + p->disk_direction[disk];
+    real high = low + rsa_radians(p, box->angle_width);
     real s_low, c_low, s_high, c_high;
     rsa_sincos(low, &s_low, &c_low);
     rsa_sincos(high, &s_high, &c_high);
-    real cos_max = rsa_interval_contains(low, high, 0.0) ? 1.0 : (c_low > c_high ? c_low : c_high);
-    real cos_min = rsa_interval_contains(low, high, RSA_PI) ? -1.0 : (c_low < c_high ? c_low : c_high);
-    real sin_max = rsa_interval_contains(low, high, 0.5 * RSA_PI) ? 1.0 : (s_low > s_high ? s_low : s_high);
-    real sin_min = rsa_interval_contains(low, high, -0.5 * RSA_PI) ? -1.0 : (s_low < s_high ? s_low : s_high);
+    const real one = RSA_R(1.0), half_pi = RSA_R(0.5) * RSA_PI;
+    real cos_max = rsa_interval_contains(low, high, RSA_R(0.0)) ? one : (c_low > c_high ? c_low : c_high);
+    real cos_min = rsa_interval_contains(low, high, RSA_PI) ? -one : (c_low < c_high ? c_low : c_high);
+    real sin_max = rsa_interval_contains(low, high, half_pi) ? one : (s_low > s_high ? s_low : s_high);
+    real sin_min = rsa_interval_contains(low, high, -half_pi) ? -one : (s_low < s_high ? s_low : s_high);
     real d = p->disk_distance[disk];
+    real x = rsa_length(p, box->x), y = rsa_length(p, box->y), side = rsa_length(p, box->side);
     DiskRange range;
-    range.x_low = box->x + d * cos_min;
-    range.x_high = box->x + box->side + d * cos_max;
-    range.y_low = box->y + d * sin_min;
-    range.y_high = box->y + box->side + d * sin_max;
+    range.x_low = x + d * cos_min;
+    range.x_high = x + side + d * cos_max;
+    range.y_low = y + d * sin_min;
+    range.y_high = y + side + d * sin_max;
     return range;
 }
 
@@ -188,13 +334,13 @@ RSA_HOSTDEVICE DiskRange rsa_disk_range(const Params *p, const VoxelBox *box, ui
  * r_i + r_max can block nothing. Early, large voxels have none, and skip the neighbour scan. */
 RSA_HOSTDEVICE uint32_t rsa_usable_disks(const Params *p, const DiskRange *ranges, uint32_t *usable)
 {
-    real r_max = 0.0;
+    real r_max = RSA_R(0.0);
     for (uint32_t j = 0; j < p->disk_count; ++j) r_max = p->disk_r[j] > r_max ? p->disk_r[j] : r_max;
     uint32_t count = 0;
     for (uint32_t i = 0; i < p->disk_count; ++i) {
-        real half_x = 0.5 * (ranges[i].x_high - ranges[i].x_low);
-        real half_y = 0.5 * (ranges[i].y_high - ranges[i].y_low);
-        real reach = p->disk_r[i] + r_max;
+        real half_x = RSA_R(0.5) * (ranges[i].x_high - ranges[i].x_low);
+        real half_y = RSA_R(0.5) * (ranges[i].y_high - ranges[i].y_low);
+        real reach = p->disk_r[i] + r_max + p->voxel_margin;
         if (half_x * half_x + half_y * half_y < reach * reach) usable[count++] = i;
     }
     return count;
@@ -203,11 +349,12 @@ RSA_HOSTDEVICE uint32_t rsa_usable_disks(const Params *p, const DiskRange *range
 /* Does the placed figure, at (fx, fy) relative to the voxel's own frame (minimum image applied,
  * voxel corner at its true coordinates), overlap every shape that could be placed in the voxel?
  * True when, for some disk i of the virtual shape and disk j of the figure, the largest distance
- * between their centres over the whole voxel is below r_i + r_j. Only the `usable` virtual disks
- * (rsa_usable_disks) are tried. */
+ * between their centres over the whole voxel is below r_i + r_j (+ p->voxel_margin, rsa.h). Only
+ * the `usable` virtual disks (rsa_usable_disks) are tried. (fx, fy) is where the figure sits in
+ * the voxel's frame (rsa_figure_near_voxel). */
 RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges,
                                         const uint32_t *usable, uint32_t usable_count, real fx,
-                                        real fy, real fangle)
+                                        real fy, const Figure *figure)
 {
     /* A pair (i, j) can only block when disk j's centre is within r_i + r_j of the centre of
      * disk i's range box; disk j lies within R - r_j of the figure's centre, so only virtual
@@ -216,14 +363,14 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges
     uint32_t near_count = 0;
     for (uint32_t u = 0; u < usable_count; ++u) {
         uint32_t i = usable[u];
-        real cx = 0.5 * (ranges[i].x_low + ranges[i].x_high) - fx;
-        real cy = 0.5 * (ranges[i].y_low + ranges[i].y_high) - fy;
-        real reach = p->enclosing_radius + p->disk_r[i];
+        real cx = RSA_R(0.5) * (ranges[i].x_low + ranges[i].x_high) - fx;
+        real cy = RSA_R(0.5) * (ranges[i].y_low + ranges[i].y_high) - fy;
+        real reach = p->enclosing_radius + p->disk_r[i] + p->voxel_margin;
         if (cx * cx + cy * cy < reach * reach) near[near_count++] = i;
     }
     if (near_count == 0) return 0;
     real sf, cf;
-    rsa_sincos(fangle, &sf, &cf);
+    rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
     for (uint32_t j = 0; j < p->disk_count; ++j) {
         real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;
         real py = fy + p->disk_x[j] * sf + p->disk_y[j] * cf;
@@ -235,7 +382,7 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges
             real by = ranges[i].y_high - py;
             real far_x = ax > bx ? ax : bx;
             real far_y = ay > by ? ay : by;
-            real contact = p->disk_r[i] + p->disk_r[j];
+            real contact = p->disk_r[i] + p->disk_r[j] + p->voxel_margin;
             if (far_x * far_x + far_y * far_y < contact * contact) return 1;
         }
     }
@@ -243,17 +390,17 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges
 }
 
 /* Where a figure sits in the voxel's frame: the minimum image of its centre relative to the
- * voxel's centre, shifted back to absolute coordinates around the voxel. Returns 0 when the
- * figure is too far to block the voxel (the virtual shape at the voxel's centre must overlap it,
- * so the centres are closer than 2R). */
+ * voxel's centre, shifted back to the voxel's frame (world coordinates around the voxel, or
+ * lengths from its cell's corner). Returns 0 when the figure is too far to block the voxel (the
+ * virtual shape at the voxel's centre must overlap it, so the centres are closer than 2R). */
 RSA_HOSTDEVICE int rsa_figure_near_voxel(const Params *p, const VoxelBox *box, const Figure *figure,
                                          real *fx, real *fy)
 {
-    real centre_x = box->x + 0.5 * box->side;
-    real centre_y = box->y + 0.5 * box->side;
-    real dx = rsa_periodic_delta(figure->x - centre_x, p->world_x);
-    real dy = rsa_periodic_delta(figure->y - centre_y, p->world_y);
-    real reach = 2.0 * p->enclosing_radius;
+    real centre_x = rsa_length(p, box->x) + RSA_R(0.5) * rsa_length(p, box->side);
+    real centre_y = rsa_length(p, box->y) + RSA_R(0.5) * rsa_length(p, box->side);
+    real dx, dy;
+    rsa_delta_to(p, rsa_box_cell(p, box), centre_x, centre_y, figure, &dx, &dy);
+    real reach = RSA_R(2.0) * p->enclosing_radius + p->voxel_margin;
     if (dx * dx + dy * dy >= reach * reach) return 0;
     *fx = centre_x + dx;
     *fy = centre_y + dy;

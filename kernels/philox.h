@@ -45,10 +45,34 @@ RSA_HOSTDEVICE PhiloxBlock rsa_random_block(uint64_t seed, uint64_t iteration, u
     return rsa_philox4x32_10(counter, (uint32_t)seed, (uint32_t)(seed >> 32));
 }
 
-/* A double uniform in [0, 1) from two words: 27 + 26 = 53 random bits, exact in binary. */
+/* A uniform in [0, 1) in the build's precision, exact in binary: from two words, 27 + 26 = 53
+ * random bits (double), or 24 bits of the first (float). */
 RSA_HOSTDEVICE real rsa_uniform(uint32_t high, uint32_t low)
 {
+#if RSA_CELL_RELATIVE
+    (void)low;
+    return (real)(high >> 8) * RSA_R(1.0 / 16777216.0);
+#else
     return ((real)(high >> 5) * 67108864.0 + (real)(low >> 6)) * (1.0 / 9007199254740992.0);
+#endif
+}
+
+/* A uniform integer in [0, n) from two words. The double build scales its uniform (as it always
+ * has); the single build multiplies in integers (the high half of 64 x 64 bits), since 24 bits
+ * of a float cannot tell apart more than 2^24 voxels. */
+RSA_HOSTDEVICE uint64_t rsa_uniform_below(uint32_t high, uint32_t low, uint64_t n)
+{
+#if RSA_CELL_RELATIVE
+    uint64_t r = ((uint64_t)high << 32) | low;
+#if defined(__CUDACC__) || defined(__CUDACC_RTC__)
+    return __umul64hi(r, n);
+#else
+    return (uint64_t)(((unsigned __int128)r * n) >> 64);
+#endif
+#else
+    uint64_t drawn = (uint64_t)(rsa_uniform(high, low) * (real)n);
+    return drawn < n ? drawn : n - 1;
+#endif
 }
 
 #endif

@@ -13,9 +13,24 @@ typedef unsigned char uint8_t;
 #include <stdint.h>
 #endif
 
-/* Coordinates are double: voxels shrink to ~1e-4 of a cell in worlds of 10^3 cells, which float
- * cannot resolve. The typedef keeps a float build possible later. */
+/* The precision of every coordinate, size and test (--precision). The double build keeps
+ * world coordinates; the single build (RSA_SINGLE, for GPUs with slow FP64) cannot: float
+ * resolves 2^-24 of a number, so an absolute x in a world of 10^3 cells would blur at 10^-4 of a
+ * cell, far above the voxel sizes saturation needs. So there every position is cell-relative
+ * (RSA_CELL_RELATIVE): the neighbour-grid cell it lies in, and x, y as fractions of that cell
+ * ([0, 1]), the angle as a fraction of angle_range. Voxel corners and sides are then dyadic
+ * fractions, exact in float down to 2^-24 of a cell, so the children of a split tile their
+ * parent exactly. Lengths (the geometry's frame) are fractions times cell_size, near the
+ * cell, so they keep float's full relative precision. RSA_R(x) writes a constant in the
+ * build's precision, so the single build has no double arithmetic at all. */
+#ifdef RSA_SINGLE
+typedef float real;
+#define RSA_CELL_RELATIVE 1
+#else
 typedef double real;
+#define RSA_CELL_RELATIVE 0
+#endif
+#define RSA_R(x) ((real)(x))
 
 /* Per-item stage functions compile for the GPU (NVRTC) and for the host (cpu.c, gcc) alike. */
 #if defined(__CUDACC__) || defined(__CUDACC_RTC__)
@@ -35,6 +50,10 @@ typedef double real;
  * of a candidate is kept beside it, in a status array (RSA_CANDIDATE_*), so the candidate itself
  * stays intact for stage C and for pictures. */
 typedef struct Figure {
+#if RSA_CELL_RELATIVE
+    /* the neighbour-grid cell (cy * cells_x + cx); x, y, angle are fractions (rsa.h, real) */
+    uint32_t cell;
+#endif
     real x;
     real y;
     real angle;
@@ -45,6 +64,9 @@ typedef struct Figure {
  * rest twice that in every split dimension (they are left from a split the voxel cap cut
  * short). So the box needs no size of its own. */
 typedef struct Voxel {
+#if RSA_CELL_RELATIVE
+    uint32_t cell;
+#endif
     real x;
     real y;
     real angle;
@@ -82,9 +104,19 @@ typedef struct Params {
     real world_y;
     /* angles are drawn in [0, angle_range): 2 pi over the shape's rotational symmetry */
     real angle_range;
-    /* current fine voxel size: spatial side and angular side */
+    /* current fine voxel size: spatial side and angular side (cell-relative build: as fractions
+     * of cell_size and of angle_range) */
     real voxel_side;
     real voxel_angle;
+    /* What covers rounding (both 0 in the double build). Overlap tests reject two disks whose
+     * centres are closer than r_i + r_j + overlap_margin: the single build's packings are its
+     * shapes widened by that much, so they are overlap-free when checked in double. Stage E
+     * removes a voxel when every shape in it comes closer than r_i + r_j + voxel_margin to a
+     * figure; voxel_margin is below overlap_margin by more than the two tests' rounding, so no
+     * voxel that holds a position the overlap test would accept is ever removed, and close
+     * enough to it that the voxels a single-precision run cannot fill still go. */
+    real overlap_margin;
+    real voxel_margin;
     uint64_t seed;
 } Params;
 

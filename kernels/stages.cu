@@ -93,16 +93,14 @@ extern "C" __global__ void rsa_place_candidates(Params p, const Figure *candidat
                                                 const uint32_t *status, uint32_t count,
                                                 const uint32_t *rank, const uint32_t *bucket_start,
                                                 const uint32_t *bucket_entries, uint32_t bucket_bits,
-                                                uint32_t figure_count, real time, real time_step,
-                                                Figure *figures, real *times,
-                                                const uint32_t *cell_counts, uint32_t *cell_entries,
-                                                uint32_t *error)
+                                                uint32_t figure_count, Figure *figures,
+                                                uint32_t *attempts, const uint32_t *cell_counts,
+                                                uint32_t *cell_entries, uint32_t *error)
 {
     uint32_t item = RSA_ITEM;
     if (item < count)
         rsa_place_candidate(&p, candidates, status, rank, bucket_start, bucket_entries, bucket_bits,
-                            figure_count, time, time_step, item, figures, times, cell_counts,
-                            cell_entries, error);
+                            figure_count, item, figures, attempts, cell_counts, cell_entries, error);
 }
 
 extern "C" __global__ void rsa_count_placed_figures(Params p, const Figure *candidates,

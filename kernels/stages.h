@@ -33,17 +33,22 @@ RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
     uint64_t fine = p->fine_voxels < voxel_count ? p->fine_voxels : voxel_count;
     uint64_t children = rsa_children(p);
     uint64_t weight = fine + children * (voxel_count - fine);
-    uint64_t drawn = (uint64_t)(rsa_uniform(first.v[0], first.v[1]) * (real)weight);
-    if (drawn >= weight) drawn = weight - 1;
+    uint64_t drawn = rsa_uniform_below(first.v[0], first.v[1], weight);
     uint32_t index = (uint32_t)(drawn < fine ? drawn : fine + (drawn - fine) / children);
     VoxelBox box = rsa_voxel_box(p, voxels, index);
     real x = box.x + rsa_uniform(first.v[2], first.v[3]) * box.side;
     real y = box.y + rsa_uniform(second.v[0], second.v[1]) * box.side;
     real angle = box.angle + rsa_uniform(second.v[2], second.v[3]) * box.angle_width;
+#if RSA_CELL_RELATIVE
+    /* fractions of the voxel's cell: x = 1 (rounding) is still that cell's edge */
+    candidate->cell = box.cell;
+    if (angle >= RSA_R(1.0)) angle -= RSA_R(1.0);
+#else
     /* rounding can land a coordinate exactly on the far edge of the world */
     if (x >= p->world_x) x -= p->world_x;
     if (y >= p->world_y) y -= p->world_y;
     if (angle >= p->angle_range) angle -= p->angle_range;
+#endif
     candidate->x = x;
     candidate->y = y;
     candidate->angle = angle;
@@ -55,7 +60,7 @@ RSA_HOSTDEVICE uint32_t rsa_reject_candidate(const Params *p, const Figure *figu
                                              const uint32_t *cell_counts,
                                              const uint32_t *cell_entries, const Figure *candidate)
 {
-    uint32_t home = rsa_cell_of(p, candidate->x, candidate->y);
+    uint32_t home = rsa_figure_cell(p, candidate);
     for (int k = 0; k < 9; ++k) {
         uint32_t cell = rsa_neighbour_cell(p, home, k);
         uint32_t count = cell_counts[cell];
@@ -86,7 +91,7 @@ RSA_HOSTDEVICE uint32_t rsa_cell_bucket(uint32_t cell, uint32_t bucket_bits)
 RSA_HOSTDEVICE uint32_t rsa_candidate_bucket(const Params *p, const Figure *candidate,
                                              uint32_t bucket_bits)
 {
-    return rsa_cell_bucket(rsa_cell_of(p, candidate->x, candidate->y), bucket_bits);
+    return rsa_cell_bucket(rsa_figure_cell(p, candidate), bucket_bits);
 }
 
 /* One round for candidate `item`: returns 1 while it stays undecided. Reads of other items'
@@ -99,7 +104,7 @@ RSA_HOSTDEVICE uint32_t rsa_resolve_candidate(const Params *p, const Figure *can
 {
     if (RSA_LOAD(&status[item]) != RSA_CANDIDATE_UNDECIDED) return 0;
     const Figure *candidate = &candidates[item];
-    uint32_t home = rsa_cell_of(p, candidate->x, candidate->y);
+    uint32_t home = rsa_figure_cell(p, candidate);
     uint32_t pending = 0;
     for (int k = 0; k < 9; ++k) {
         uint32_t bucket = rsa_cell_bucket(rsa_neighbour_cell(p, home, k), bucket_bits);
@@ -121,7 +126,9 @@ RSA_HOSTDEVICE uint32_t rsa_resolve_candidate(const Params *p, const Figure *can
 }
 
 /* An accepted candidate joins the figures at figure_count + rank (rank: the number of accepted
- * candidates before it, from a scan), with its placement time, and takes the grid slot after
+ * candidates before it, from a scan), with its attempt number in the batch (1-based; the host
+ * turns it into the dimensionless placement time, in double whatever the kernels' precision),
+ * and takes the grid slot after
  * the cell's old figures and the earlier new ones in the same cell: every cell list is in index
  * order, as host stage C builds it. The cell counts are raised afterwards (rsa_count_placed).
  * A full cell raises RSA_ERROR_CELL_FULL instead of dropping the figure. */
@@ -129,8 +136,8 @@ RSA_HOSTDEVICE void rsa_place_candidate(const Params *p, const Figure *candidate
                                         const uint32_t *status, const uint32_t *rank,
                                         const uint32_t *bucket_start,
                                         const uint32_t *bucket_entries, uint32_t bucket_bits,
-                                        uint32_t figure_count, real time, real time_step,
-                                        uint32_t item, Figure *figures, real *times,
+                                        uint32_t figure_count, uint32_t item, Figure *figures,
+                                        uint32_t *attempts,
                                         const uint32_t *cell_counts, uint32_t *cell_entries,
                                         uint32_t *error)
 {
@@ -138,14 +145,14 @@ RSA_HOSTDEVICE void rsa_place_candidate(const Params *p, const Figure *candidate
     const Figure *candidate = &candidates[item];
     uint32_t index = figure_count + rank[item];
     figures[index] = *candidate;
-    times[index] = time + (real)(item + 1u) * time_step;
-    uint32_t cell = rsa_cell_of(p, candidate->x, candidate->y);
+    attempts[index] = item + 1u;
+    uint32_t cell = rsa_figure_cell(p, candidate);
     uint32_t bucket = rsa_cell_bucket(cell, bucket_bits);
     uint32_t before = 0;
     for (uint32_t e = bucket_start[bucket]; e < bucket_start[bucket + 1]; ++e) {
         uint32_t other = bucket_entries[e];
         if (other < item && status[other] == RSA_CANDIDATE_ACCEPTED &&
-            rsa_cell_of(p, candidates[other].x, candidates[other].y) == cell)
+            rsa_figure_cell(p, &candidates[other]) == cell)
             ++before;
     }
     uint32_t slot = cell_counts[cell] + before;
@@ -160,7 +167,7 @@ RSA_HOSTDEVICE void rsa_count_placed(const Params *p, const Figure *candidates,
                                      const uint32_t *status, uint32_t item, uint32_t *cell_counts)
 {
     if (status[item] != RSA_CANDIDATE_ACCEPTED) return;
-    RSA_ATOMIC_ADD(&cell_counts[rsa_cell_of(p, candidates[item].x, candidates[item].y)], 1u);
+    RSA_ATOMIC_ADD(&cell_counts[rsa_figure_cell(p, &candidates[item])], 1u);
 }
 
 /* Stage D of the thesis pipeline: the voxels [split_begin, split_end) become C = rsa_children
@@ -180,9 +187,7 @@ RSA_HOSTDEVICE void rsa_split_voxel(const Params *p, const Voxel *in, uint32_t i
         uint64_t first = split_begin + children * (uint64_t)(index - split_begin);
         for (uint32_t k = 0; k < children; ++k) {
             VoxelBox child = rsa_voxel_child(p, parent, k);
-            out[first + k].x = child.x;
-            out[first + k].y = child.y;
-            out[first + k].angle = child.angle;
+            out[first + k] = rsa_voxel_of(&child);
         }
     }
 }
@@ -199,7 +204,7 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     uint32_t usable[RSA_MAX_DISKS];
     uint32_t usable_count = 0;
     int ranges_ready = 0;
-    uint32_t home = rsa_cell_of(p, box->x + 0.5 * box->side, box->y + 0.5 * box->side);
+    uint32_t home = rsa_box_cell(p, box);
     for (int k = 0; k < 9; ++k) {
         uint32_t cell = rsa_neighbour_cell(p, home, k);
         uint32_t count = cell_counts[cell];
@@ -216,7 +221,7 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
                 ranges_ready = 1;
             }
             if (usable_count == 0) return 0;
-            if (rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure->angle)) return 1;
+            if (rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure)) return 1;
         }
     }
     return 0;
@@ -300,10 +305,7 @@ RSA_HOSTDEVICE void rsa_write_voxels(const Params *p, const Voxel *voxels, uint3
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         if (!(keep & (1u << k))) continue;
         VoxelBox child = rsa_voxel_child(p, parent, k);
-        out[offset].x = child.x;
-        out[offset].y = child.y;
-        out[offset].angle = child.angle;
-        ++offset;
+        out[offset++] = rsa_voxel_of(&child);
     }
 }
 

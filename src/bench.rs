@@ -129,8 +129,12 @@ pub struct BenchRow {
 fn verify(config: &Config, outcome: &engine::Outcome, probes: u64) -> bool {
     let p = &outcome.params;
     let world = [p.world_x, p.world_y];
-    let verifier = Verifier::new(config.shape.disks(), world, &outcome.figures);
-    verifier.overlapping_pairs(1e-12).is_empty()
+    let clearance = crate::check::probe_clearance(config.precision.name(), config.overlap_margin());
+    let verifier =
+        Verifier::new(config.shape.disks(), world, &outcome.figures).with_clearance(clearance);
+    verifier
+        .overlapping_pairs(crate::check::OVERLAP_TOLERANCE)
+        .is_empty()
         && crate::check::probe(&verifier, world, probes, config.seed ^ 0x5eed) == 0
 }
 

@@ -22,6 +22,8 @@ pub struct Verifier {
     /// absolute disk centres of each figure
     placed: Vec<Vec<[f64; 2]>>,
     centres: Vec<[f64; 2]>,
+    /// how far a trial must clear every placed disk to fit ([`Verifier::with_clearance`])
+    clearance: f64,
 }
 
 impl Verifier {
@@ -41,6 +43,7 @@ impl Verifier {
             bucket_of: vec![Vec::new(); buckets[0] * buckets[1]],
             placed: Vec::with_capacity(figures.len()),
             centres: Vec::with_capacity(figures.len()),
+            clearance: 0.0,
         };
         for f in figures {
             let index = verifier.placed.len();
@@ -50,6 +53,14 @@ impl Verifier {
             verifier.bucket_of[b].push(index);
         }
         verifier
+    }
+
+    /// A trial fits only when every disk of it is this much (a length) beyond touching: an f32
+    /// run's shapes are wider by its overlap margin, so space narrower than that is not space
+    /// it could fill (kernels/rsa.h).
+    pub fn with_clearance(mut self, clearance: f64) -> Verifier {
+        self.clearance = clearance;
+        self
     }
 
     fn disk_centres(&self, f: &Figure) -> Vec<[f64; 2]> {
@@ -101,12 +112,14 @@ impl Verifier {
         d - w * (d / w).round()
     }
 
-    /// The deepest relative overlap between the disk centres `a` and placed figure `j`:
-    /// max over disk pairs of 1 - distance / (r_i + r_k); <= 0 means no overlap.
-    fn overlap_depth(&self, a: &[[f64; 2]], centre: [f64; 2], j: usize) -> f64 {
+    /// The deepest relative overlap between the disk centres `a` and placed figure `j`, their
+    /// disks widened by `extra` (a length): max over disk pairs of 1 - distance / (r_i + r_k +
+    /// extra); <= 0 means no overlap.
+    fn overlap_depth(&self, a: &[[f64; 2]], centre: [f64; 2], j: usize, extra: f64) -> f64 {
         let dx = self.periodic(self.centres[j][0] - centre[0], 0);
         let dy = self.periodic(self.centres[j][1] - centre[1], 1);
-        if dx * dx + dy * dy >= self.reach * self.reach {
+        let reach = self.reach + extra;
+        if dx * dx + dy * dy >= reach * reach {
             return f64::NEG_INFINITY;
         }
         // shift figure j's disks to the minimum image next to `centre`
@@ -119,7 +132,7 @@ impl Verifier {
             for (k, q) in self.placed[j].iter().enumerate() {
                 let ex = q[0] + shift[0] - p[0];
                 let ey = q[1] + shift[1] - p[1];
-                let contact = self.disks[i].r + self.disks[k].r;
+                let contact = self.disks[i].r + self.disks[k].r + extra;
                 depth = depth.max(1.0 - (ex * ex + ey * ey).sqrt() / contact);
             }
         }
@@ -133,7 +146,8 @@ impl Verifier {
         for i in 0..self.placed.len() {
             let [x, y] = self.centres[i];
             for j in self.near(x, y) {
-                if j > i && self.overlap_depth(&self.placed[i], self.centres[i], j) > tolerance {
+                if j > i && self.overlap_depth(&self.placed[i], self.centres[i], j, 0.0) > tolerance
+                {
                     pairs.push((i, j));
                 }
             }
@@ -146,7 +160,7 @@ impl Verifier {
         let disks = self.disk_centres(trial);
         self.near(trial.x, trial.y)
             .into_iter()
-            .all(|j| self.overlap_depth(&disks, [trial.x, trial.y], j) <= 0.0)
+            .all(|j| self.overlap_depth(&disks, [trial.x, trial.y], j, self.clearance) <= 0.0)
     }
 }
 
@@ -166,6 +180,26 @@ pub struct RunCheck {
     pub claimed_saturated: bool,
     pub probe_trials: u64,
     pub probe_free: u64,
+    /// the kernels' precision the run recorded ("f64" for files without one)
+    pub precision: String,
+    /// how far a probe trial had to clear every figure to count as free ([`probe_clearance`])
+    pub probe_clearance: f64,
+}
+
+/// The relative overlap depth below which two figures count as touching, not overlapping: the
+/// check's own sin and cos differ from the kernels' in the last bits (both precisions: an f32
+/// run's shapes keep their overlap margin apart, far above this).
+pub const OVERLAP_TOLERANCE: f64 = 1e-12;
+
+/// The clearance the saturation probe asks of a trial for a run of `precision` with the given
+/// overlap margin: none for f64; for f32 twice the margin (its shapes are wider by the margin,
+/// and its rounding by less again), so a trial counted free is one the f32 kernels would
+/// certainly have accepted.
+pub fn probe_clearance(precision: &str, overlap_margin: Option<f64>) -> f64 {
+    match precision {
+        "f32" => 2.0 * overlap_margin.unwrap_or(0.0),
+        _ => 0.0,
+    }
 }
 
 /// The area of a union of disks by its own method, independent of the engine's (Green's
@@ -263,6 +297,8 @@ impl RunCheck {
             claimed_saturated: false,
             probe_trials: 0,
             probe_free: 0,
+            precision: String::new(),
+            probe_clearance: 0.0,
         }
     }
 
@@ -291,6 +327,14 @@ impl RunCheck {
             word(self.claimed_saturated, " (claimed saturated)", ""),
             word(self.passed(), "ok", "FAILED")
         )];
+        if self.probe_clearance > 0.0 {
+            lines.push(format!(
+                "  {} run: overlaps checked in f64 (relative tolerance {OVERLAP_TOLERANCE:e}); \
+                 a probe trial counted free only when it cleared every figure by {:.3e} (twice \
+                 the run's overlap margin)",
+                self.precision, self.probe_clearance
+            ));
+        }
         for (a, b) in &self.first_overlaps {
             lines.push(format!(
                 "  overlapping: rows {} and {} of {}",
@@ -345,8 +389,10 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
             c.cell_num_world_size[0] as f64 * c.cell_size,
             c.cell_num_world_size[1] as f64 * c.cell_size,
         ];
-        let verifier = Verifier::new(&disks, world, &figures);
-        let overlaps = verifier.overlapping_pairs(1e-12);
+        let precision = c.precision.clone().unwrap_or_else(|| "f64".to_string());
+        let clearance = probe_clearance(&precision, c.overlap_margin);
+        let verifier = Verifier::new(&disks, world, &figures).with_clearance(clearance);
+        let overlaps = verifier.overlapping_pairs(OVERLAP_TOLERANCE);
         // the area by check's own method; the density from the recorded area, so that it checks
         // the count and the world against the recorded density
         let (area, area_bound) = scanline_area(&disks, 200_000);
@@ -372,6 +418,8 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
             claimed_saturated: run.summary.saturated.unwrap_or(false),
             probe_trials,
             probe_free: free,
+            precision,
+            probe_clearance: clearance,
         });
     }
     Ok(checks)

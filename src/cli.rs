@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 use crate::backend::BackendKind;
+use crate::kernel::PrecisionKind;
 use crate::pictures::Format;
 use crate::pipeline::PipelineKind;
 
@@ -87,6 +88,12 @@ pub struct RunArgs {
     /// Which pipeline: both make the same packing, bit for bit
     #[arg(long, value_enum, default_value_t = PipelineKind::Device)]
     pub pipeline: PipelineKind,
+    /// The kernels' arithmetic: f64 (world coordinates), or f32 (cell-relative positions, the
+    /// shapes widened by a few 1e-6 of their size to cover rounding) for GPUs whose FP64 is
+    /// slow [default: auto: f64 on the CPU and on GPUs of compute capability 6.0, 7.0, 8.0,
+    /// 9.0; f32 on the others]
+    #[arg(long, value_enum)]
+    pub precision: Option<PrecisionKind>,
     /// Independent packings with seeds seed..seed+N-1; prints theta mean +- standard error
     #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
     pub collectors: u64,

@@ -5,6 +5,7 @@ use crate::backend::{Params, RSA_MAX_DISKS};
 use crate::error::short_number;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
+use crate::kernel::PrecisionKind;
 use crate::pipeline::PipelineKind;
 use crate::shape::Shape;
 
@@ -12,7 +13,8 @@ use crate::shape::Shape;
 pub const MAX_VOXEL_CAP: u64 = (u32::MAX / 2) as u64;
 
 /// Bytes one voxel can take at the cap in either pipeline: the voxel array and the next one
-/// (split output or compaction target), its keep mask and its scanned count.
+/// (split output or compaction target), its keep mask and its scanned count. (A double-build
+/// voxel; the single build's is smaller, so this bounds both.)
 pub const BYTES_PER_VOXEL: u64 = 2 * std::mem::size_of::<crate::backend::Voxel>() as u64 + 1 + 4;
 
 /// `auto` K: about one candidate per cell in multiples of 4096, at least the thesis's 4096 (so
@@ -58,6 +60,8 @@ pub struct Config {
     pub seed: u64,
     /// the device-resident pipeline or the thesis's (same packing, bit for bit)
     pub pipeline: PipelineKind,
+    /// the kernels' arithmetic (kernels/rsa.h)
+    pub precision: PrecisionKind,
     /// which of added, threshold, voxel_cap were chosen by polyrsa (`auto`), for results.json
     pub auto: Vec<String>,
     pub max_iterations: Option<u64>,
@@ -76,6 +80,7 @@ impl Default for Config {
             voxel_cap: 1 << 22,
             seed: 0,
             pipeline: PipelineKind::Device,
+            precision: PrecisionKind::F64,
             auto: Vec::new(),
             max_iterations: None,
             max_seconds: None,
@@ -210,7 +215,15 @@ impl Config {
         Ok(())
     }
 
-    /// The kernels' view of this configuration, with voxels one cell large.
+    /// The overlap margin of the f32 kernels (their shapes are this much wider, kernels/rsa.h);
+    /// None for f64.
+    pub fn overlap_margin(&self) -> Option<f64> {
+        (self.precision == PrecisionKind::F32)
+            .then(|| crate::kernel::single_margins(&self.params()).0)
+    }
+
+    /// The kernels' view of this configuration (the host's, double and in world units), with
+    /// voxels one cell large.
     pub fn params(&self) -> Params {
         let mut p = Params::default();
         let disks = self.shape.disks();

@@ -9,9 +9,8 @@ use std::time::Instant;
 use crate::backend::{Backend, Figure, Params, Voxel};
 pub use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::pipeline::{
-    IterationPlan, Pipeline, PipelineKind, Resident, SplitOutcome, ThesisPipeline,
-};
+use crate::kernel::{HostArrays, SingleArrays};
+use crate::pipeline::{IterationPlan, Pipeline, Resident, SplitOutcome};
 
 /// Seconds spent in each stage of one iteration (results.json "timers").
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -100,6 +99,9 @@ pub struct Outcome {
     /// iterations that asked for a split the voxel cap refused
     pub splits_refused: u64,
     pub remaining_voxels: Vec<Voxel>,
+    /// an f32 run's own arrays (cell-relative, exact), which a state file keeps to resume it;
+    /// `figures` and `remaining_voxels` are these in world coordinates
+    pub single: Option<SingleArrays>,
     pub backend: &'static str,
     pub device: String,
 }
@@ -108,21 +110,6 @@ impl Outcome {
     pub fn saturated(&self) -> bool {
         self.stop == StopReason::Saturated
     }
-}
-
-/// One voxel per cell, cell-sized, covering the whole angle range.
-pub fn initial_voxels(p: &Params) -> Vec<Voxel> {
-    let mut voxels = Vec::with_capacity(p.cells_x as usize * p.cells_y as usize);
-    for cy in 0..p.cells_y {
-        for cx in 0..p.cells_x {
-            voxels.push(Voxel {
-                x: cx as f64 * p.cell_size,
-                y: cy as f64 * p.cell_size,
-                angle: 0.0,
-            });
-        }
-    }
-    voxels
 }
 
 /// Runs one packing to saturation or to a limit. `observe` sees every iteration as it ends.
@@ -149,19 +136,6 @@ pub fn resume(
     observe: &mut dyn FnMut(&IterationView),
 ) -> Result<Outcome> {
     Packing::from_outcome(config, saved, backend)?.run(interrupt, observe)
-}
-
-/// The pipeline `config` asks for, on `backend`, starting from `start`.
-fn pipeline<'a>(
-    config: &Config,
-    backend: &'a mut dyn Backend,
-    params: Params,
-    start: Resident,
-) -> Result<Box<dyn Pipeline + 'a>> {
-    match config.pipeline {
-        PipelineKind::Device => backend.device_pipeline(params, start),
-        PipelineKind::Thesis => Ok(Box::new(ThesisPipeline::new(backend, params, start)?)),
-    }
 }
 
 /// Where and how often [`Packing::run_with_checkpoints`] saves the packing in progress.
@@ -196,19 +170,14 @@ impl<'a> Packing<'a> {
     pub fn new(config: &Config, backend: &'a mut dyn Backend) -> Result<Packing<'a>> {
         config.validate()?;
         crate::memory::check_host(config)?;
-        let params = config.params();
-        let start = Resident {
-            voxels: initial_voxels(&params),
-            ..Resident::default()
-        };
-        Packing::start(config, backend, params, start, Vec::new(), 0, 0.0)
+        Packing::start(config, backend, config.params(), None, Vec::new(), 0, 0.0)
     }
 
     fn start(
         config: &Config,
         backend: &'a mut dyn Backend,
         params: Params,
-        start: Resident,
+        start: Option<Resident>,
         iterations: Vec<IterationRecord>,
         splits_refused: u64,
         earlier_seconds: f64,
@@ -216,7 +185,7 @@ impl<'a> Packing<'a> {
         let (name, device) = (backend.name(), backend.device());
         Ok(Packing {
             config: config.clone(),
-            pipeline: pipeline(config, backend, params, start)?,
+            pipeline: backend.pipeline(config.pipeline, config.precision, params, start)?,
             backend: name,
             device,
             area: config.shape.area(),
@@ -311,15 +280,18 @@ impl<'a> Packing<'a> {
             .cover_depth
             .min(crate::backend::RSA_MAX_COVER_DEPTH);
         let start = Resident {
-            figures: saved.figures,
+            arrays: HostArrays {
+                figures: saved.figures,
+                voxels: saved.remaining_voxels,
+                single: saved.single,
+            },
             times: saved.times,
-            voxels: saved.remaining_voxels,
         };
         Packing::start(
             config,
             backend,
             params,
-            start,
+            Some(start),
             saved.iterations,
             saved.splits_refused,
             saved.total_seconds,
@@ -443,10 +415,10 @@ impl<'a> Packing<'a> {
             record: &record,
             params: &params,
             first_new,
-            figures: &resident.figures,
+            figures: &resident.arrays.figures,
             candidates: &fates.candidates,
             candidate_status: &fates.status,
-            voxels: &resident.voxels,
+            voxels: &resident.arrays.voxels,
         });
         self.iterations.push(record);
         Ok(())
@@ -458,13 +430,14 @@ impl<'a> Packing<'a> {
         let resident = self.pipeline.download()?;
         Ok(Outcome {
             params: *self.pipeline.params(),
-            figures: resident.figures,
+            figures: resident.arrays.figures,
             times: resident.times,
             iterations: self.iterations.clone(),
             stop,
             total_seconds: self.earlier_seconds + self.started.elapsed().as_secs_f64(),
             splits_refused: self.splits_refused,
-            remaining_voxels: resident.voxels,
+            remaining_voxels: resident.arrays.voxels,
+            single: resident.arrays.single,
             backend: self.backend,
             device: self.device.clone(),
         })

@@ -66,22 +66,28 @@ fn shape_of(args: &RunArgs) -> Result<Shape> {
     Ok(Shape::builtin(&args.shape)?)
 }
 
-/// The configuration `run`'s flags ask for; `memory` (free bytes of the device in use) sizes
-/// the `auto` voxel cap. series::Plan::fresh validates it.
-fn run_config(args: &RunArgs, memory: u64) -> Result<Config> {
+/// The configuration `run`'s flags ask for, on `backend`: its free memory sizes the `auto`
+/// voxel cap, and it knows the `auto` precision. series::Plan::fresh validates it.
+fn run_config(args: &RunArgs, backend: &dyn Backend) -> Result<Config> {
     let (cells_x, cells_y) = args.world;
-    Ok(Config {
+    let memory = backend.free_memory().unwrap_or(1 << 30);
+    let mut config = Config {
         shape: shape_of(args)?,
         cells_x,
         cells_y,
         cell_size: args.cell_size,
         seed: args.seed,
         pipeline: args.pipeline,
+        precision: args.precision.unwrap_or(backend.auto_precision()),
         max_iterations: args.max_iterations,
         max_seconds: args.max_seconds,
         ..Config::default()
     }
-    .with_choices(args.added, args.threshold, args.voxel_cap, memory))
+    .with_choices(args.added, args.threshold, args.voxel_cap, memory);
+    if args.precision.is_none() {
+        config.auto.push("precision".to_string());
+    }
+    Ok(config)
 }
 
 fn select_backend(kind: BackendKind) -> Result<Box<dyn Backend>> {
@@ -137,8 +143,7 @@ fn run_command(args: &RunArgs) -> Result<bool> {
         None => {
             // the `auto` voxel cap depends on the memory of the device in use
             let backend = select_backend(args.backend.unwrap_or(BackendKind::Auto))?;
-            let memory = backend.free_memory().unwrap_or(1 << 30);
-            let config = run_config(args, memory)?;
+            let config = run_config(args, backend.as_ref())?;
             let (config, collectors) = match args.shard {
                 Some((index, count)) => {
                     let (offset, share) =

@@ -11,13 +11,13 @@
 use std::time::Instant;
 
 use crate::backend::{
-    Backend, Figure, PackingState, Params, Voxel, RSA_CANDIDATE_ACCEPTED,
-    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_MAX_COVER_DEPTH,
+    Figure, PackingState, Params, ThesisStages, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_NEW,
+    RSA_CANDIDATE_UNDECIDED, RSA_MAX_COVER_DEPTH,
 };
 use crate::engine::StageTimes;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
-use crate::kernel;
+use crate::kernel::{self, Arrays, HostArrays, Precision};
 
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -146,17 +146,55 @@ pub struct StepReport {
 /// A packing's arrays on the host: what a pipeline starts from and what it downloads.
 #[derive(Clone, Debug, Default)]
 pub struct Resident {
-    pub figures: Vec<Figure>,
+    /// figures and voxels (world coordinates, and the single build's own arrays beside them)
+    pub arrays: HostArrays,
     /// dimensionless time of each figure's placement
     pub times: Vec<f64>,
-    pub voxels: Vec<Voxel>,
 }
 
-/// The last iteration's candidates and what became of them (RSA_CANDIDATE_*), for pictures.
+/// A pipeline's arrays and placement times at its start, in its build's types: those of
+/// `start`, or (None) a fresh packing's: no figure, one voxel per cell.
+pub fn start_arrays<P: Precision>(
+    params: &Params,
+    start: Option<Resident>,
+) -> Result<(Arrays<P>, Vec<f64>)> {
+    match start {
+        None => {
+            let cells = params.cells_x as usize * params.cells_y as usize;
+            let voxels = kernel::initial_voxels::<P>(&P::kernel_params(params), cells);
+            let figures = Vec::new();
+            Ok((Arrays { figures, voxels }, Vec::new()))
+        }
+        Some(start) => {
+            let arrays = P::own_arrays(start.arrays).ok_or_else(|| {
+                Error::Input(format!(
+                    "resume: the saved packing is not in {} precision",
+                    P::KIND.name()
+                ))
+            })?;
+            Ok((arrays, start.times))
+        }
+    }
+}
+
+/// The last iteration's candidates (world coordinates) and what became of them
+/// (RSA_CANDIDATE_*), for pictures.
 #[derive(Clone, Debug, Default)]
 pub struct CandidateFates {
     pub candidates: Vec<Figure>,
     pub status: Vec<u32>,
+}
+
+impl CandidateFates {
+    pub fn of<P: Precision>(params: &Params, candidates: &[P::Figure], status: Vec<u32>) -> Self {
+        CandidateFates {
+            candidates: candidates
+                .iter()
+                .map(|c| P::figure_in_world(params, c))
+                .collect(),
+            status,
+        }
+    }
 }
 
 pub trait Pipeline {
@@ -173,43 +211,49 @@ pub trait Pipeline {
 }
 
 /// The neighbour grid of `figures`, built by inserting them in index order, as the stages do.
-pub fn grid_of(params: &Params, figures: &[Figure]) -> Result<NeighbourGrid> {
+pub fn grid_of<P: Precision>(params: &Params, figures: &[P::Figure]) -> Result<NeighbourGrid> {
+    let kernel_params = P::kernel_params(params);
     let mut grid = NeighbourGrid::new(params.cells_x, params.cells_y, params.cell_capacity);
     for (index, f) in figures.iter().enumerate() {
-        grid.insert(kernel::cell_of(params, f.x, f.y), index as u32)?;
+        grid.insert(kernel::figure_cell::<P>(&kernel_params, f), index as u32)?;
     }
     Ok(grid)
 }
 
-/// The thesis pipeline over a backend's parallel stages.
-pub struct ThesisPipeline<'a> {
-    backend: &'a mut dyn Backend,
-    state: PackingState,
+/// The thesis pipeline over a backend's parallel stages, in one precision.
+pub struct ThesisPipeline<'a, P: Precision> {
+    stages: Box<dyn ThesisStages<P> + 'a>,
+    state: PackingState<P>,
     times: Vec<f64>,
 }
 
-impl<'a> ThesisPipeline<'a> {
-    pub fn new(backend: &'a mut dyn Backend, params: Params, start: Resident) -> Result<Self> {
+impl<'a, P: Precision> ThesisPipeline<'a, P> {
+    pub fn new(
+        mut stages: Box<dyn ThesisStages<P> + 'a>,
+        params: Params,
+        start: Option<Resident>,
+    ) -> Result<Self> {
+        let (Arrays { figures, voxels }, times) = start_arrays::<P>(&params, start)?;
         let state = PackingState {
             params,
-            grid: grid_of(&params, &start.figures)?,
-            figures: start.figures,
-            voxels: start.voxels,
+            grid: grid_of::<P>(&params, &figures)?,
+            figures,
+            voxels,
             candidates: Vec::new(),
             candidate_status: Vec::new(),
             voxel_rejected: Vec::new(),
         };
-        backend.figures_added(&state, 0)?;
-        backend.voxels_squashed(&state)?;
+        stages.figures_added(&state, 0)?;
+        stages.voxels_squashed(&state)?;
         Ok(ThesisPipeline {
-            backend,
+            stages,
             state,
-            times: start.times,
+            times,
         })
     }
 }
 
-impl Pipeline for ThesisPipeline<'_> {
+impl<P: Precision> Pipeline for ThesisPipeline<'_, P> {
     fn params(&self) -> &Params {
         &self.state.params
     }
@@ -223,7 +267,7 @@ impl Pipeline for ThesisPipeline<'_> {
     }
 
     fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
-        let (backend, state) = (&mut *self.backend, &mut self.state);
+        let (backend, state) = (&mut *self.stages, &mut self.state);
         let clock = Instant::now();
         backend.generate(state, plan.iteration, plan.added as usize)?;
         timers.generation = clock.elapsed().as_secs_f64();
@@ -244,7 +288,7 @@ impl Pipeline for ThesisPipeline<'_> {
         state.params.first_figure = first_new as u32;
         let count = state.voxels.len() as u64;
         let mut fine_end = state.params.fine_voxels as u64;
-        let (split, outcome) = decide_split(plan, &mut state.params, count, accepted);
+        let (split, outcome) = decide_split::<P>(plan, &mut state.params, count, accepted);
         if let Some(split) = split {
             backend.split_voxels(state, split)?;
             split.resize(&mut state.params);
@@ -266,34 +310,41 @@ impl Pipeline for ThesisPipeline<'_> {
     }
 
     fn download(&mut self) -> Result<Resident> {
+        let state = &self.state;
         Ok(Resident {
-            figures: self.state.figures.clone(),
+            arrays: P::host_arrays(&state.params, state.figures.clone(), state.voxels.clone()),
             times: self.times.clone(),
-            voxels: self.state.voxels.clone(),
         })
     }
 
     fn candidate_fates(&mut self) -> Result<CandidateFates> {
-        Ok(CandidateFates {
-            candidates: self.state.candidates.clone(),
-            status: self.state.candidate_status.clone(),
-        })
+        let state = &self.state;
+        Ok(CandidateFates::of::<P>(
+            &state.params,
+            &state.candidates,
+            state.candidate_status.clone(),
+        ))
     }
 }
 
 /// The split decision of every pipeline, after stage C placed `accepted` figures: the thesis's
 /// trigger (the rejected fraction exceeds T), the cap rule ([`Split::plan`] on the `count`
-/// voxels), and the cover depth of this iteration's stage E, written into `params`.
-pub fn decide_split(
+/// voxels), and the cover depth of this iteration's stage E, written into `params`. A new
+/// level finer than build P resolves ([`Precision::FINEST_VOXEL`]) is refused like one the
+/// cap has no room for.
+pub fn decide_split<P: Precision>(
     plan: &IterationPlan,
     params: &mut Params,
     count: u64,
     accepted: u64,
 ) -> (Option<Split>, SplitOutcome) {
     let rejected_fraction = (plan.added as u64 - accepted) as f64 / plan.added as f64;
+    let resolvable = |split: &Split| {
+        !split.new_level || 0.5 * params.voxel_side >= P::FINEST_VOXEL * params.cell_size
+    };
     let decision = match rejected_fraction > plan.threshold {
         false => (None, SplitOutcome::NotAsked),
-        true => match Split::plan(params, count, plan.voxel_cap) {
+        true => match Split::plan(params, count, plan.voxel_cap).filter(resolvable) {
             Some(split) => (Some(split), SplitOutcome::Done),
             None => (None, SplitOutcome::Refused),
         },
@@ -305,20 +356,22 @@ pub fn decide_split(
 /// Host stage C: the survivors of B, in index order, are accepted unless they overlap a figure
 /// accepted earlier in this batch. This is exactly sequential RSA of the K attempts. Only new
 /// figures need checking: B already cleared every survivor against the older ones.
-fn reject_against_new(
-    state: &mut PackingState,
+fn reject_against_new<P: Precision>(
+    state: &mut PackingState<P>,
     time: f64,
     time_step: f64,
     times: &mut Vec<f64>,
 ) -> Result<()> {
     let first_new = state.figures.len() as u32;
+    let params = P::kernel_params(&state.params);
+    let overlap = P::HOST.figures_overlap;
     for (attempt, candidate) in state.candidates.iter().enumerate() {
         if state.candidate_status[attempt] != RSA_CANDIDATE_UNDECIDED {
             continue;
         }
-        let cell = kernel::cell_of(&state.params, candidate.x, candidate.y);
+        let cell = kernel::figure_cell::<P>(&params, candidate);
         let blocked = (0..9).any(|k| {
-            let near = kernel::neighbour_cell(&state.params, cell, k);
+            let near = kernel::neighbour_cell::<P>(&params, cell, k);
             // cells list figures in placement order: the new ones are at the end
             state
                 .grid
@@ -327,11 +380,8 @@ fn reject_against_new(
                 .rev()
                 .take_while(|&&index| index >= first_new)
                 .any(|&index| {
-                    kernel::figures_overlap(
-                        &state.params,
-                        candidate,
-                        &state.figures[index as usize],
-                    )
+                    // SAFETY: plain reads of three valid structs.
+                    unsafe { overlap(&params, candidate, &state.figures[index as usize]) != 0 }
                 })
         });
         state.candidate_status[attempt] = if blocked {
@@ -349,7 +399,7 @@ fn reject_against_new(
 
 /// Host E-squash: drop the marked voxels, keeping the survivors in order; those of the first
 /// `fine_end` that survive are the fine ones.
-fn squash_voxels(state: &mut PackingState, fine_end: usize) {
+fn squash_voxels<P: Precision>(state: &mut PackingState<P>, fine_end: usize) {
     let marks = &state.voxel_rejected;
     let fine = marks[..fine_end.min(marks.len())]
         .iter()

@@ -109,9 +109,16 @@ pub struct Configuration {
     pub device: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pipeline: Option<String>,
+    /// "f64" or "f32" (absent from the thesis code's files and from f64 runs before it existed)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<String>,
+    /// the single build's overlap margin, in lengths (kernels/rsa.h); absent for f64
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overlap_margin: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_range: Option<f64>,
-    /// which of K (`added`), T (`threshold`) and the cap (`voxel_cap`) polyrsa chose (`auto`)
+    /// which of K (`added`), T (`threshold`), the cap (`voxel_cap`) and `precision` polyrsa
+    /// chose (`auto`)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub auto: Vec<String>,
 }
@@ -161,6 +168,8 @@ impl RunRecord {
                 backend: Some(outcome.backend.to_string()),
                 device: Some(outcome.device.clone()),
                 pipeline: Some(config.pipeline.name().to_string()),
+                precision: Some(config.precision.name().to_string()),
+                overlap_margin: config.overlap_margin(),
                 angle_range: Some(p.angle_range),
                 auto: config.auto.clone(),
             },

@@ -19,6 +19,9 @@
 //! checksum                        u64, FNV-1a 64 of every byte before it
 //! ```
 //! The arrays are raw f64 bits (a packing's voxels reach 10^7 and more; text would triple them).
+//! An f32 run (header `precision`) stores its own cell-relative arrays instead, each figure and
+//! voxel as (cell, x, y, angle): the cell index and the f32 fractions, exact as f64, so that it
+//! resumes bit for bit.
 
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
@@ -28,6 +31,7 @@ use serde::{Deserialize, Serialize};
 use crate::backend::{Figure, Params, Voxel};
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
+use crate::kernel::{single, Precision, PrecisionKind, Single, SingleArrays};
 use crate::pipeline::PipelineKind;
 use crate::shape::{Disk, Shape};
 
@@ -70,6 +74,9 @@ struct SavedConfig {
     voxel_cap: u64,
     seed: u64,
     pipeline: PipelineKind,
+    /// absent from files written before f32 existed: those are f64
+    #[serde(default = "f64_precision")]
+    precision: PrecisionKind,
     #[serde(default)]
     auto: Vec<String>,
     max_iterations: Option<u64>,
@@ -151,6 +158,18 @@ impl Write for HashingWriter<'_> {
     }
 }
 
+fn f64_precision() -> PrecisionKind {
+    PrecisionKind::F64
+}
+
+/// Numbers per figure and per voxel in the arrays of a state file of this precision.
+fn values_per_item(precision: PrecisionKind) -> usize {
+    match precision {
+        PrecisionKind::F64 => 3,
+        PrecisionKind::F32 => 4,
+    }
+}
+
 fn put_f64s(out: &mut impl Write, values: impl Iterator<Item = f64>) -> std::io::Result<()> {
     let mut block = Vec::with_capacity(8 * 4096);
     for v in values {
@@ -180,6 +199,7 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
             max_iterations: config.max_iterations,
             max_seconds: config.max_seconds,
             pipeline: config.pipeline,
+            precision: config.precision,
             auto: config.auto.clone(),
         },
         series: *series,
@@ -205,18 +225,36 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
         out.write_all(MAGIC)?;
         out.write_all(&(header.len() as u64).to_le_bytes())?;
         out.write_all(&header)?;
-        put_f64s(
-            &mut out,
-            outcome.figures.iter().flat_map(|f| [f.x, f.y, f.angle]),
-        )?;
+        match &outcome.single {
+            None => put_f64s(
+                &mut out,
+                outcome.figures.iter().flat_map(|f| [f.x, f.y, f.angle]),
+            )?,
+            Some(single) => put_f64s(
+                &mut out,
+                single
+                    .figures
+                    .iter()
+                    .flat_map(|f| [f.cell as f64, f.x as f64, f.y as f64, f.angle as f64]),
+            )?,
+        }
         put_f64s(&mut out, outcome.times.iter().copied())?;
-        put_f64s(
-            &mut out,
-            outcome
-                .remaining_voxels
-                .iter()
-                .flat_map(|v| [v.x, v.y, v.angle]),
-        )?;
+        match &outcome.single {
+            None => put_f64s(
+                &mut out,
+                outcome
+                    .remaining_voxels
+                    .iter()
+                    .flat_map(|v| [v.x, v.y, v.angle]),
+            )?,
+            Some(single) => put_f64s(
+                &mut out,
+                single
+                    .voxels
+                    .iter()
+                    .flat_map(|v| [v.cell as f64, v.x as f64, v.y as f64, v.angle as f64]),
+            )?,
+        }
         let checksum = out.hash.0;
         out.inner.write_all(&checksum.to_le_bytes())
     })
@@ -299,10 +337,16 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
             header.format
         )));
     }
+    let per_item = values_per_item(header.config.precision);
     let expected = header
         .figure_count
-        .checked_mul(32)
-        .and_then(|f| header.voxel_count.checked_mul(24).map(|v| (f, v)))
+        .checked_mul(8 * per_item as u64 + 8)
+        .and_then(|f| {
+            header
+                .voxel_count
+                .checked_mul(8 * per_item as u64)
+                .map(|v| (f, v))
+        })
         .and_then(|(f, v)| f.checked_add(v))
         .and_then(|arrays| arrays.checked_add(fixed + header_length));
     if expected != Some(length) {
@@ -313,13 +357,13 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         )));
     }
     let figure_values = input
-        .f64s(header.figure_count as usize * 3)
+        .f64s(header.figure_count as usize * per_item)
         .map_err(truncated)?;
     let times = input
         .f64s(header.figure_count as usize)
         .map_err(truncated)?;
     let voxel_values = input
-        .f64s(header.voxel_count as usize * 3)
+        .f64s(header.voxel_count as usize * per_item)
         .map_err(truncated)?;
     let computed = input.hash.0;
     let mut stored = [0u8; 8];
@@ -354,6 +398,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         max_iterations: c.max_iterations,
         max_seconds: c.max_seconds,
         pipeline: c.pipeline,
+        precision: c.precision,
         auto: c.auto.clone(),
     };
     config.validate().map_err(|e| bad(e.to_string()))?;
@@ -371,29 +416,54 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     params.voxel_angle = header.voxel_angle;
     params.fine_voxels = header.fine_voxels;
     params.cover_depth = header.cover_depth;
+    let single = match config.precision {
+        PrecisionKind::F64 => None,
+        PrecisionKind::F32 => {
+            Some(single_arrays(&config, &figure_values, &voxel_values).map_err(bad)?)
+        }
+    };
+    let (figures, remaining_voxels) = match &single {
+        None => (
+            figure_values
+                .chunks_exact(3)
+                .map(|v| Figure {
+                    x: v[0],
+                    y: v[1],
+                    angle: v[2],
+                })
+                .collect(),
+            voxel_values
+                .chunks_exact(3)
+                .map(|v| Voxel {
+                    x: v[0],
+                    y: v[1],
+                    angle: v[2],
+                })
+                .collect(),
+        ),
+        Some(single) => (
+            single
+                .figures
+                .iter()
+                .map(|f| Single::figure_in_world(&params, f))
+                .collect(),
+            single
+                .voxels
+                .iter()
+                .map(|v| Single::voxel_in_world(&params, v))
+                .collect(),
+        ),
+    };
     let outcome = Outcome {
         params,
-        figures: figure_values
-            .chunks_exact(3)
-            .map(|v| Figure {
-                x: v[0],
-                y: v[1],
-                angle: v[2],
-            })
-            .collect(),
+        figures,
         times,
         iterations: header.iterations,
         stop: header.stop,
         total_seconds: header.total_seconds,
         splits_refused: header.splits_refused,
-        remaining_voxels: voxel_values
-            .chunks_exact(3)
-            .map(|v| Voxel {
-                x: v[0],
-                y: v[1],
-                angle: v[2],
-            })
-            .collect(),
+        remaining_voxels,
+        single,
         backend: "saved",
         device: header.device,
     };
@@ -403,4 +473,38 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         outcome,
         backend: header.backend,
     })
+}
+
+/// An f32 run's arrays from a state file's numbers, each (cell, x, y, angle): a cell of the
+/// world and fractions that are f32 values in [0, 1], or the file is not one polyrsa wrote.
+fn single_arrays(
+    config: &Config,
+    figures: &[f64],
+    voxels: &[f64],
+) -> std::result::Result<SingleArrays, String> {
+    let cells = config.cells_x as u64 * config.cells_y as u64;
+    let item = |kind: &str,
+                index: usize,
+                v: &[f64]|
+     -> std::result::Result<(u32, f32, f32, f32), String> {
+        let fraction = |x: f64| (x as f32) as f64 == x && (0.0..=1.0).contains(&x);
+        let cell_ok = v[0].fract() == 0.0 && v[0] >= 0.0 && (v[0] as u64) < cells;
+        match cell_ok && fraction(v[1]) && fraction(v[2]) && fraction(v[3]) {
+            true => Ok((v[0] as u32, v[1] as f32, v[2] as f32, v[3] as f32)),
+            false => Err(format!(
+                "{kind} {}: not a cell of the world and f32 fractions",
+                index + 1
+            )),
+        }
+    };
+    let mut out = SingleArrays::default();
+    for (i, v) in figures.chunks_exact(4).enumerate() {
+        let (cell, x, y, angle) = item("figure", i, v)?;
+        out.figures.push(single::Figure { cell, x, y, angle });
+    }
+    for (i, v) in voxels.chunks_exact(4).enumerate() {
+        let (cell, x, y, angle) = item("voxel", i, v)?;
+        out.voxels.push(single::Voxel { cell, x, y, angle });
+    }
+    Ok(out)
 }

@@ -8,6 +8,7 @@ use common::{
 use polyrsa::backend::cpu::{self, CpuBackend};
 use polyrsa::check::Verifier;
 use polyrsa::engine::{self, Config, StopReason};
+use polyrsa::kernel::Double;
 use polyrsa::{Figure, Shape, Voxel};
 use rand::{Rng, SeedableRng};
 
@@ -132,7 +133,7 @@ fn blocked_voxels_are_blocked_everywhere_inside() {
             y: (voxel.y + rng.random_range(-reach..reach)).rem_euclid(p.world_y),
             angle: rng.random_range(0.0..p.angle_range),
         };
-        if !cpu::voxel_blocked_by(&p, &voxel, &figure) {
+        if !cpu::voxel_blocked_by::<Double>(&p, &voxel, &figure) {
             open_cases += 1;
             continue;
         }
@@ -307,7 +308,7 @@ fn kernel_sine_and_cosine_are_accurate() {
     let mut worst: f64 = 0.0;
     for k in 0..200_000 {
         let angle = -20.0 + 40.0 * k as f64 / 200_000.0;
-        let (s, c) = cpu::sincos(angle);
+        let (s, c) = cpu::sincos::<Double>(angle);
         worst = worst
             .max((s - angle.sin()).abs())
             .max((c - angle.cos()).abs());

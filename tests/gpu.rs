@@ -4,41 +4,62 @@
 
 mod common;
 
-/// Both pipelines on the GPU make the CPU emulation's packing, bit for bit: shapes x seeds,
-/// with a voxel cap that cuts splits short in some (two voxel sizes). Needs a GPU: run it with
-/// `--ignored` there (results/ keeps the log).
+/// Both pipelines on the GPU make the CPU emulation's packing, bit for bit, in both precisions:
+/// shapes x seeds, with a voxel cap that cuts splits short in some (two voxel sizes). Needs a
+/// GPU: run it with `--ignored` there (results/ keeps the log).
 #[cfg(feature = "cuda")]
 #[test]
 #[ignore = "needs a CUDA GPU: run with --ignored on one"]
 fn gpu_pipelines_equal_cpu_packings_bit_for_bit() {
     use common::{assert_same_packing, both_pipelines, config, pack};
     use polyrsa::backend::cuda::CudaBackend;
+    use polyrsa::kernel::PrecisionKind;
 
     let mut gpu = CudaBackend::new().expect("a usable GPU");
     eprintln!("GPU: {}", polyrsa::Backend::device(&gpu));
     let mut compared = 0;
-    for (shape, cells, added, cap) in [
-        ("dimer_x05", 40, 2048, None),
-        ("dimer_x09", 40, 2048, None),
-        ("fibrinogen", 8, 512, None),
-        ("disk", 50, 1024, None),
-        ("dimer_x05", 100, 4096, None),
-        ("dimer_x05", 30, 1024, Some(30 * 30 * 24)),
+    for (shape, cells, added, cap, precision) in [
+        ("dimer_x05", 40, 2048, None, PrecisionKind::F64),
+        ("dimer_x09", 40, 2048, None, PrecisionKind::F64),
+        ("fibrinogen", 8, 512, None, PrecisionKind::F64),
+        ("disk", 50, 1024, None, PrecisionKind::F64),
+        ("dimer_x05", 100, 4096, None, PrecisionKind::F64),
+        (
+            "dimer_x05",
+            30,
+            1024,
+            Some(30 * 30 * 24),
+            PrecisionKind::F64,
+        ),
+        ("dimer_x05", 40, 2048, None, PrecisionKind::F32),
+        ("fibrinogen", 8, 512, None, PrecisionKind::F32),
+        ("disk", 50, 1024, None, PrecisionKind::F32),
+        ("dimer_x05", 100, 4096, None, PrecisionKind::F32),
+        (
+            "dimer_x05",
+            30,
+            1024,
+            Some(30 * 30 * 24),
+            PrecisionKind::F32,
+        ),
     ] {
         for seed in [1u64, 2, 3] {
             let mut c = config(shape, cells, seed);
+            c.precision = precision;
             c.added = added;
             if let Some(cap) = cap {
                 c.voxel_cap = cap;
             }
             let cpu = pack(&c);
             let (device, thesis) = both_pipelines(&c, &mut gpu);
-            assert!(cpu.saturated(), "{shape} seed {seed}");
-            assert_same_packing(&cpu, &device, &format!("{shape} seed {seed}: gpu device"));
-            assert_same_packing(&cpu, &thesis, &format!("{shape} seed {seed}: gpu thesis"));
+            let what = format!("{shape} {} seed {seed}", precision.name());
+            assert!(cpu.saturated(), "{what}");
+            assert_same_packing(&cpu, &device, &format!("{what}: gpu device"));
+            assert_same_packing(&cpu, &thesis, &format!("{what}: gpu thesis"));
             compared += cpu.figures.len();
             eprintln!(
-                "{shape} {cells}^2 seed {seed}: {} figures identical (cpu, gpu device, gpu thesis; {:.3} s / {:.3} s on the GPU)",
+                "{shape} {cells}^2 {} seed {seed}: {} figures identical (cpu, gpu device, gpu thesis; {:.3} s / {:.3} s on the GPU)",
+                precision.name(),
                 cpu.figures.len(),
                 device.total_seconds,
                 thesis.total_seconds
@@ -99,29 +120,51 @@ fn without_a_gpu_cuda_exits_3_and_auto_falls_back() {
     assert!(results.contains("\"backend\": \"cpu\""));
 }
 
-/// NVRTC accepts the kernels as the GPU backend feeds them (needs libnvrtc, not a GPU: CI can
-/// install it from the nvidia-cuda-nvrtc wheel). Skipped, visibly, when libnvrtc is absent.
+/// NVRTC accepts the kernels as the GPU backend feeds them, in both precisions (needs libnvrtc,
+/// not a GPU: CI can install it from the nvidia-cuda-nvrtc wheel), and the f32 build is single
+/// precision through and through: not one f64 register or instruction in its PTX. Skipped,
+/// visibly, when libnvrtc is absent.
 #[cfg(feature = "cuda")]
 #[test]
 fn nvrtc_compiles_the_kernels() {
     use polyrsa::backend::cuda;
+    use polyrsa::kernel::PrecisionKind;
     if !cuda::nvrtc_present() {
         eprintln!("SKIPPED nvrtc_compiles_the_kernels: libnvrtc not found");
         return;
     }
-    for arch in ["compute_80", "compute_90"] {
-        let ptx = cuda::compile_kernels(arch).unwrap_or_else(|e| panic!("{arch}: {e}"));
-        let text = ptx.to_src();
-        for kernel in polyrsa::backend::KERNELS {
+    for arch in ["compute_61", "compute_80", "compute_89", "compute_90"] {
+        for precision in [PrecisionKind::F64, PrecisionKind::F32] {
+            let what = format!("{arch} {}", precision.name());
+            let ptx =
+                cuda::compile_kernels(arch, precision).unwrap_or_else(|e| panic!("{what}: {e}"));
+            let text = ptx.to_src();
+            for kernel in polyrsa::backend::KERNELS {
+                assert!(
+                    text.contains(&format!(".entry {kernel}(")),
+                    "{what}: no entry {kernel}"
+                );
+            }
+            // --fmad=false: no fused multiply-add may appear in either precision
             assert!(
-                text.contains(&format!(".entry {kernel}(")),
-                "{arch}: no entry {kernel}"
+                !text.contains("fma.rn.f64") && !text.contains("fma.rn.f32"),
+                "{what}: FMA contraction is not off"
+            );
+            let f64_lines: Vec<&str> = text.lines().filter(|l| l.contains(".f64")).collect();
+            match precision {
+                PrecisionKind::F32 => assert!(
+                    f64_lines.is_empty(),
+                    "{what}: {} PTX lines use f64, e.g. {:?}",
+                    f64_lines.len(),
+                    &f64_lines[..f64_lines.len().min(5)]
+                ),
+                PrecisionKind::F64 => assert!(!f64_lines.is_empty(), "{what}: no f64 at all"),
+            }
+            eprintln!(
+                "{what}: {} PTX lines, {} of them f64",
+                text.lines().count(),
+                f64_lines.len()
             );
         }
-        // --fmad=false: no fused multiply-add may appear in double precision
-        assert!(
-            !text.contains("fma.rn.f64"),
-            "{arch}: FMA contraction is not off"
-        );
     }
 }

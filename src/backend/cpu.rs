@@ -6,134 +6,20 @@
 
 use std::time::Instant;
 
-use super::{Backend, Figure, PackingState, Params, Voxel, RSA_ERROR_CELL_FULL};
+use super::{Backend, PackingState, Params, ThesisStages, RSA_ERROR_CELL_FULL};
 use crate::engine::StageTimes;
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
-pub use crate::kernel::{cell_of, figures_overlap, philox, sincos, voxel_blocked_by};
+pub use crate::kernel::{figures_overlap, philox, sincos, voxel_blocked_by};
+use crate::kernel::{Arrays, Double, Precision, PrecisionKind, Single};
 use crate::pipeline::{
-    decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split, StepReport,
+    decide_split, grid_of, start_arrays, CandidateFates, IterationPlan, Pipeline, PipelineKind,
+    Resident, Split, StepReport, ThesisPipeline,
 };
 use rayon::prelude::*;
 
 /// Items per rayon task: large enough to amortise scheduling, small enough to balance load.
 const CHUNK: usize = 256;
-
-mod ffi {
-    use super::{Figure, Params, Voxel};
-    extern "C" {
-        pub fn rsa_cpu_generate(
-            p: *const Params,
-            voxels: *const Voxel,
-            voxel_count: u32,
-            iteration: u64,
-            first: u32,
-            count: u32,
-            candidates: *mut Figure,
-        );
-        pub fn rsa_cpu_reject_against_existing(
-            p: *const Params,
-            figures: *const Figure,
-            cell_counts: *const u32,
-            cell_entries: *const u32,
-            candidates: *const Figure,
-            first: u32,
-            count: u32,
-            status: *mut u32,
-        );
-        pub fn rsa_cpu_reject_voxels(
-            p: *const Params,
-            voxels: *const Voxel,
-            figures: *const Figure,
-            cell_counts: *const u32,
-            cell_entries: *const u32,
-            first: u32,
-            count: u32,
-            rejected: *mut u8,
-        );
-        pub fn rsa_cpu_count_buckets(
-            p: *const Params,
-            candidates: *const Figure,
-            status: *const u32,
-            bucket_bits: u32,
-            first: u32,
-            count: u32,
-            bucket_counts: *mut u32,
-        );
-        pub fn rsa_cpu_fill_buckets(
-            p: *const Params,
-            candidates: *const Figure,
-            status: *const u32,
-            bucket_bits: u32,
-            bucket_start: *const u32,
-            first: u32,
-            count: u32,
-            bucket_fill: *mut u32,
-            bucket_entries: *mut u32,
-        );
-        pub fn rsa_cpu_resolve_candidates(
-            p: *const Params,
-            candidates: *const Figure,
-            status: *mut u32,
-            bucket_start: *const u32,
-            bucket_entries: *const u32,
-            bucket_bits: u32,
-            first: u32,
-            count: u32,
-        ) -> u32;
-        pub fn rsa_cpu_place_candidates(
-            p: *const Params,
-            candidates: *const Figure,
-            status: *const u32,
-            rank: *const u32,
-            bucket_start: *const u32,
-            bucket_entries: *const u32,
-            bucket_bits: u32,
-            figure_count: u32,
-            time: f64,
-            time_step: f64,
-            first: u32,
-            count: u32,
-            figures: *mut Figure,
-            times: *mut f64,
-            cell_counts: *const u32,
-            cell_entries: *mut u32,
-            error: *mut u32,
-        );
-        pub fn rsa_cpu_count_placed(
-            p: *const Params,
-            candidates: *const Figure,
-            status: *const u32,
-            first: u32,
-            count: u32,
-            cell_counts: *mut u32,
-        );
-        pub fn rsa_cpu_split_and_reject_voxels(
-            p: *const Params,
-            voxels: *const Voxel,
-            split_begin: u32,
-            split_end: u32,
-            figures: *const Figure,
-            cell_counts: *const u32,
-            cell_entries: *const u32,
-            first: u32,
-            count: u32,
-            keep: *mut u8,
-            kept: *mut u32,
-        );
-        pub fn rsa_cpu_write_kept_voxels(
-            p: *const Params,
-            voxels: *const Voxel,
-            split_begin: u32,
-            split_end: u32,
-            keep: *const u8,
-            offsets: *const u32,
-            first: u32,
-            count: u32,
-            out: *mut Voxel,
-        );
-    }
-}
 
 /// A pointer the range functions share across threads, as a CUDA grid shares device memory:
 /// every item writes only its own elements, or goes through the kernels' atomics.
@@ -197,12 +83,17 @@ impl CpuBackend {
 }
 
 /// Stage A over all candidates (both pipelines).
-fn generate(params: &Params, voxels: &[Voxel], iteration: u64, candidates: &mut [Figure]) {
+fn generate<P: Precision>(
+    params: &P::Params,
+    voxels: &[P::Voxel],
+    iteration: u64,
+    candidates: &mut [P::Figure],
+) {
     let out = Shared::of(candidates);
     launch(candidates.len(), |first, count| {
         // SAFETY: item i writes candidates[i] only; the voxel slice is valid for its length.
         unsafe {
-            ffi::rsa_cpu_generate(
+            (P::HOST.generate)(
                 params,
                 voxels.as_ptr(),
                 voxels.len() as u32,
@@ -216,18 +107,18 @@ fn generate(params: &Params, voxels: &[Voxel], iteration: u64, candidates: &mut 
 }
 
 /// Stage B over all candidates (both pipelines).
-fn reject_against_existing(
-    params: &Params,
-    figures: &[Figure],
+fn reject_against_existing<P: Precision>(
+    params: &P::Params,
+    figures: &[P::Figure],
     grid: &NeighbourGrid,
-    candidates: &[Figure],
+    candidates: &[P::Figure],
     status: &mut [u32],
 ) {
     let out = Shared::of(status);
     launch(candidates.len(), |first, count| {
         // SAFETY: item i writes status[i] only; grid entries index into `figures`.
         unsafe {
-            ffi::rsa_cpu_reject_against_existing(
+            (P::HOST.reject_against_existing)(
                 params,
                 figures.as_ptr(),
                 grid.counts.as_ptr(),
@@ -254,10 +145,52 @@ impl Backend for CpuBackend {
         crate::memory::available_host_memory()
     }
 
-    fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()> {
-        state.candidates.resize(count, Figure::default());
-        generate(
-            &state.params,
+    /// The CPU's FP64 runs at its FP32 rate per element of work that matters here.
+    fn auto_precision(&self) -> PrecisionKind {
+        PrecisionKind::F64
+    }
+
+    fn pipeline(
+        &mut self,
+        kind: PipelineKind,
+        precision: PrecisionKind,
+        params: Params,
+        start: Option<Resident>,
+    ) -> Result<Box<dyn Pipeline + '_>> {
+        Ok(match (kind, precision) {
+            (PipelineKind::Device, PrecisionKind::F64) => {
+                Box::new(CpuDevicePipeline::<Double>::new(params, start)?)
+            }
+            (PipelineKind::Device, PrecisionKind::F32) => {
+                Box::new(CpuDevicePipeline::<Single>::new(params, start)?)
+            }
+            (PipelineKind::Thesis, PrecisionKind::F64) => Box::new(ThesisPipeline::<Double>::new(
+                Box::new(CpuThesisStages),
+                params,
+                start,
+            )?),
+            (PipelineKind::Thesis, PrecisionKind::F32) => Box::new(ThesisPipeline::<Single>::new(
+                Box::new(CpuThesisStages),
+                params,
+                start,
+            )?),
+        })
+    }
+}
+
+/// The thesis pipeline's parallel stages on all cores; the host arrays are the device's.
+pub struct CpuThesisStages;
+
+impl<P: Precision> ThesisStages<P> for CpuThesisStages {
+    fn generate(
+        &mut self,
+        state: &mut PackingState<P>,
+        iteration: u64,
+        count: usize,
+    ) -> Result<()> {
+        state.candidates.resize(count, P::Figure::default());
+        generate::<P>(
+            &P::kernel_params(&state.params),
             &state.voxels,
             iteration,
             &mut state.candidates,
@@ -265,10 +198,10 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()> {
+    fn reject_against_existing(&mut self, state: &mut PackingState<P>) -> Result<()> {
         state.candidate_status.resize(state.candidates.len(), 0);
-        reject_against_existing(
-            &state.params,
+        reject_against_existing::<P>(
+            &P::kernel_params(&state.params),
             &state.figures,
             &state.grid,
             &state.candidates,
@@ -277,18 +210,19 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn figures_added(&mut self, _state: &PackingState, _first_new: usize) -> Result<()> {
+    fn figures_added(&mut self, _state: &PackingState<P>, _first_new: usize) -> Result<()> {
         Ok(())
     }
 
-    fn split_voxels(&mut self, state: &mut PackingState, split: Split) -> Result<()> {
+    fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()> {
         let count = state.voxels.len();
-        let mut out = vec![Voxel::default(); split.count_after(count as u64) as usize];
-        let (params, voxels, target) = (&state.params, &state.voxels, Shared::of(&mut out));
+        let mut out = vec![P::Voxel::default(); split.count_after(count as u64) as usize];
+        let params = P::kernel_params(&state.params);
+        let (params, voxels, target) = (&params, &state.voxels, Shared::of(&mut out));
         launch(count, |first, n| {
             // SAFETY: each voxel writes its own output positions (rsa_split_voxel), all in range.
             unsafe {
-                crate::kernel::ffi::rsa_cpu_split_voxels(
+                (P::HOST.split_voxels)(
                     params,
                     voxels.as_ptr(),
                     split.begin,
@@ -303,15 +237,15 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()> {
+    fn reject_voxels(&mut self, state: &mut PackingState<P>) -> Result<()> {
         state.voxel_rejected.resize(state.voxels.len(), 0);
-        let (params, figures, grid, voxels) =
-            (&state.params, &state.figures, &state.grid, &state.voxels);
+        let params = P::kernel_params(&state.params);
+        let (params, figures, grid, voxels) = (&params, &state.figures, &state.grid, &state.voxels);
         let marks = Shared::of(&mut state.voxel_rejected);
         launch(voxels.len(), |first, count| {
             // SAFETY: one mark per voxel; grid entries index into `figures`.
             unsafe {
-                ffi::rsa_cpu_reject_voxels(
+                (P::HOST.reject_voxels)(
                     params,
                     voxels.as_ptr(),
                     figures.as_ptr(),
@@ -326,16 +260,8 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn voxels_squashed(&mut self, _state: &PackingState) -> Result<()> {
+    fn voxels_squashed(&mut self, _state: &PackingState<P>) -> Result<()> {
         Ok(())
-    }
-
-    fn device_pipeline(
-        &mut self,
-        params: Params,
-        start: Resident,
-    ) -> Result<Box<dyn Pipeline + '_>> {
-        Ok(Box::new(CpuDevicePipeline::new(params, start)?))
     }
 }
 
@@ -349,17 +275,21 @@ pub fn bucket_bits(candidates: usize) -> u32 {
 
 /// The device pipeline with host memory as the device's: the kernels of stages.cu, range by
 /// range, in the order the CUDA pipeline launches them.
-pub struct CpuDevicePipeline {
+pub struct CpuDevicePipeline<P: Precision> {
+    /// the host's parameters (double, world units); `kernel_params` is this build's of them
     params: Params,
-    figures: Vec<Figure>,
+    kernel_params: P::Params,
+    figures: Vec<P::Figure>,
     times: Vec<f64>,
+    /// each new figure's attempt number in its batch (stage C's output; times are made of them)
+    attempts: Vec<u32>,
     grid: NeighbourGrid,
-    voxels: Vec<Voxel>,
+    voxels: Vec<P::Voxel>,
     /// the next voxel array (swapped in after the squash)
-    spare: Vec<Voxel>,
+    spare: Vec<P::Voxel>,
     keep: Vec<u8>,
     kept: Vec<u32>,
-    candidates: Vec<Figure>,
+    candidates: Vec<P::Figure>,
     status: Vec<u32>,
     bucket_start: Vec<u32>,
     bucket_fill: Vec<u32>,
@@ -367,14 +297,17 @@ pub struct CpuDevicePipeline {
     rank: Vec<u32>,
 }
 
-impl CpuDevicePipeline {
-    pub fn new(params: Params, start: Resident) -> Result<Self> {
+impl<P: Precision> CpuDevicePipeline<P> {
+    pub fn new(params: Params, start: Option<Resident>) -> Result<Self> {
+        let (Arrays { figures, voxels }, times) = start_arrays::<P>(&params, start)?;
         Ok(CpuDevicePipeline {
-            grid: grid_of(&params, &start.figures)?,
+            grid: grid_of::<P>(&params, &figures)?,
             params,
-            figures: start.figures,
-            times: start.times,
-            voxels: start.voxels,
+            kernel_params: P::kernel_params(&params),
+            figures,
+            times,
+            attempts: Vec::new(),
+            voxels,
             spare: Vec::new(),
             keep: Vec::new(),
             kept: Vec::new(),
@@ -393,7 +326,7 @@ impl CpuDevicePipeline {
         let k = self.candidates.len();
         let bits = bucket_bits(k);
         let buckets = 1usize << bits;
-        let p = &self.params;
+        let p = &self.kernel_params;
         let (candidates, status) = (&self.candidates, Shared::of(&mut self.status));
         // count per bucket, scan to starts (the extra last entry ends the last bucket)
         self.bucket_start.clear();
@@ -402,7 +335,7 @@ impl CpuDevicePipeline {
         launch(k, |first, count| {
             // SAFETY: atomic increments of bucket counters inside the array.
             unsafe {
-                ffi::rsa_cpu_count_buckets(
+                (P::HOST.count_buckets)(
                     p,
                     candidates.as_ptr(),
                     status.get(),
@@ -425,7 +358,7 @@ impl CpuDevicePipeline {
         launch(k, |first, count| {
             // SAFETY: each survivor takes a distinct slot of its bucket's range (atomic cursor).
             unsafe {
-                ffi::rsa_cpu_fill_buckets(
+                (P::HOST.fill_buckets)(
                     p,
                     candidates.as_ptr(),
                     status.get(),
@@ -446,7 +379,7 @@ impl CpuDevicePipeline {
                     let first = chunk * CHUNK;
                     // SAFETY: statuses are read and written with relaxed atomics.
                     unsafe {
-                        ffi::rsa_cpu_resolve_candidates(
+                        (P::HOST.resolve_candidates)(
                             p,
                             candidates.as_ptr(),
                             status.get(),
@@ -474,17 +407,20 @@ impl CpuDevicePipeline {
         let accepted = exclusive_scan(&mut self.rank) as usize;
         let figure_count = self.figures.len();
         self.figures
-            .resize(figure_count + accepted, Figure::default());
-        self.times.resize(figure_count + accepted, 0.0);
+            .resize(figure_count + accepted, P::Figure::default());
+        self.attempts.resize(figure_count + accepted, 0);
         let mut error = 0u32;
         let (rank, status) = (&self.rank, &self.status);
-        let (figures, times) = (Shared::of(&mut self.figures), Shared::of(&mut self.times));
+        let (figures, attempts) = (
+            Shared::of(&mut self.figures),
+            Shared::of(&mut self.attempts),
+        );
         let (cell_counts, cell_entries) = (&self.grid.counts, Shared::of(&mut self.grid.entries));
         let error_flag = Shared(&mut error as *mut u32);
         launch(k, |first, count| {
             // SAFETY: each accepted candidate writes its own figure, time and grid slot.
             unsafe {
-                ffi::rsa_cpu_place_candidates(
+                (P::HOST.place_candidates)(
                     p,
                     candidates.as_ptr(),
                     status.as_ptr(),
@@ -493,12 +429,10 @@ impl CpuDevicePipeline {
                     entries.as_ptr(),
                     bits,
                     figure_count as u32,
-                    plan.time,
-                    plan.time_step,
                     first,
                     count,
                     figures.get(),
-                    times.get(),
+                    attempts.get(),
                     cell_counts.as_ptr(),
                     cell_entries.get(),
                     error_flag.get(),
@@ -506,13 +440,20 @@ impl CpuDevicePipeline {
             }
         });
         if error & RSA_ERROR_CELL_FULL != 0 {
-            return Err(NeighbourGrid::full(p.cell_capacity));
+            return Err(NeighbourGrid::full(self.params.cell_capacity));
         }
+        // the placement times, in double whatever the kernels' precision (the thesis
+        // pipeline's host stage C computes them the same way)
+        self.times.extend(
+            self.attempts[figure_count..]
+                .iter()
+                .map(|&attempt| plan.time + attempt as f64 * plan.time_step),
+        );
         let cell_counts = Shared::of(&mut self.grid.counts);
         launch(k, |first, count| {
             // SAFETY: atomic increments of the cell counters.
             unsafe {
-                ffi::rsa_cpu_count_placed(
+                (P::HOST.count_placed)(
                     p,
                     candidates.as_ptr(),
                     status.as_ptr(),
@@ -532,12 +473,13 @@ impl CpuDevicePipeline {
         self.keep.resize(count, 0);
         self.kept.resize(count + 1, 0);
         self.kept[count] = 0;
-        let (p, voxels, figures, grid) = (&self.params, &self.voxels, &self.figures, &self.grid);
+        let (p, voxels, figures, grid) =
+            (&self.kernel_params, &self.voxels, &self.figures, &self.grid);
         let (keep, kept) = (Shared::of(&mut self.keep), Shared::of(&mut self.kept));
         launch(count, |first, n| {
             // SAFETY: one keep mask and one count per voxel; grid entries index into `figures`.
             unsafe {
-                ffi::rsa_cpu_split_and_reject_voxels(
+                (P::HOST.split_and_reject_voxels)(
                     p,
                     voxels.as_ptr(),
                     begin,
@@ -558,12 +500,12 @@ impl CpuDevicePipeline {
             None => (self.params.fine_voxels as usize).min(count),
         };
         let fine = self.kept[fine_end];
-        self.spare.resize(total, Voxel::default());
+        self.spare.resize(total, P::Voxel::default());
         let (keep, offsets, out) = (&self.keep, &self.kept, Shared::of(&mut self.spare));
         launch(count, |first, n| {
             // SAFETY: each voxel writes its survivors at its own scanned offsets.
             unsafe {
-                ffi::rsa_cpu_write_kept_voxels(
+                (P::HOST.write_kept_voxels)(
                     p,
                     voxels.as_ptr(),
                     begin,
@@ -581,10 +523,11 @@ impl CpuDevicePipeline {
             split.resize(&mut self.params);
         }
         self.params.fine_voxels = fine;
+        self.kernel_params = P::kernel_params(&self.params);
     }
 }
 
-impl Pipeline for CpuDevicePipeline {
+impl<P: Precision> Pipeline for CpuDevicePipeline<P> {
     fn params(&self) -> &Params {
         &self.params
     }
@@ -600,9 +543,9 @@ impl Pipeline for CpuDevicePipeline {
     fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let clock = Instant::now();
         self.candidates
-            .resize(plan.added as usize, Figure::default());
-        generate(
-            &self.params,
+            .resize(plan.added as usize, P::Figure::default());
+        generate::<P>(
+            &self.kernel_params,
             &self.voxels,
             plan.iteration,
             &mut self.candidates,
@@ -611,8 +554,8 @@ impl Pipeline for CpuDevicePipeline {
 
         let clock = Instant::now();
         self.status.resize(plan.added as usize, 0);
-        reject_against_existing(
-            &self.params,
+        reject_against_existing::<P>(
+            &self.kernel_params,
             &self.figures,
             &self.grid,
             &self.candidates,
@@ -628,7 +571,8 @@ impl Pipeline for CpuDevicePipeline {
         let clock = Instant::now();
         self.params.first_figure = first_new as u32;
         let count = self.voxels.len() as u64;
-        let (split, outcome) = decide_split(plan, &mut self.params, count, accepted);
+        let (split, outcome) = decide_split::<P>(plan, &mut self.params, count, accepted);
+        self.kernel_params = P::kernel_params(&self.params);
         self.split_and_reject_voxels(split);
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {
@@ -639,16 +583,16 @@ impl Pipeline for CpuDevicePipeline {
 
     fn download(&mut self) -> Result<Resident> {
         Ok(Resident {
-            figures: self.figures.clone(),
+            arrays: P::host_arrays(&self.params, self.figures.clone(), self.voxels.clone()),
             times: self.times.clone(),
-            voxels: self.voxels.clone(),
         })
     }
 
     fn candidate_fates(&mut self) -> Result<CandidateFates> {
-        Ok(CandidateFates {
-            candidates: self.candidates.clone(),
-            status: self.status.clone(),
-        })
+        Ok(CandidateFates::of::<P>(
+            &self.params,
+            &self.candidates,
+            self.status.clone(),
+        ))
     }
 }

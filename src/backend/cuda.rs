@@ -16,22 +16,41 @@ use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 
 use super::ptx_cache::{self, CacheOutcome};
 use super::{
-    cpu, kernel_source, Backend, Figure, PackingState, Params, Voxel, KERNELS, RSA_BLOCK_SIZE,
+    cpu, kernel_source, Backend, PackingState, Params, ThesisStages, KERNELS, RSA_BLOCK_SIZE,
     RSA_ERROR_CELL_FULL,
 };
 use crate::engine::StageTimes;
 use crate::error::{Error, Result};
+use crate::kernel::{single, Arrays, Double, Figure, Precision, PrecisionKind, Single, Voxel};
 use crate::pipeline::{
-    decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split, StepReport,
+    decide_split, grid_of, start_arrays, CandidateFates, IterationPlan, Pipeline, PipelineKind,
+    Resident, Split, StepReport, ThesisPipeline,
 };
 
-// SAFETY: plain #[repr(C)] structs of numbers (bindgen mirror of kernels/rsa.h).
+// SAFETY: plain #[repr(C)] structs of numbers (bindgen mirrors of kernels/rsa.h).
 unsafe impl DeviceRepr for Params {}
 unsafe impl DeviceRepr for Figure {}
 unsafe impl DeviceRepr for Voxel {}
+unsafe impl DeviceRepr for single::Params {}
+unsafe impl DeviceRepr for single::Figure {}
+unsafe impl DeviceRepr for single::Voxel {}
 // SAFETY: all-zero bits are valid values of these number-only structs.
 unsafe impl ValidAsZeroBits for Figure {}
 unsafe impl ValidAsZeroBits for Voxel {}
+unsafe impl ValidAsZeroBits for single::Figure {}
+unsafe impl ValidAsZeroBits for single::Voxel {}
+
+/// A build of the kernels whose arrays can live in GPU memory.
+pub trait DevicePrecision:
+    Precision<
+    Figure: DeviceRepr + ValidAsZeroBits,
+    Voxel: DeviceRepr + ValidAsZeroBits,
+    Params: DeviceRepr,
+>
+{
+}
+impl DevicePrecision for Double {}
+impl DevicePrecision for Single {}
 
 const NVRTC_MISSING: &str =
     "libnvrtc (CUDA runtime compiler) was not found; add /usr/local/cuda/lib64 to LD_LIBRARY_PATH";
@@ -42,9 +61,18 @@ pub fn nvrtc_present() -> bool {
     unsafe { cudarc::nvrtc::sys::is_culib_present() }
 }
 
-/// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90"), FMA contraction off so
-/// that results match the host build bit for bit. Needs libnvrtc, not a GPU.
-pub fn compile_kernels(arch: &'static str) -> Result<Ptx> {
+/// The NVRTC options that select a build of the kernels (beside the architecture and
+/// --fmad=false): the single build defines RSA_SINGLE (kernels/rsa.h).
+fn precision_options(precision: PrecisionKind) -> Vec<String> {
+    match precision {
+        PrecisionKind::F64 => Vec::new(),
+        PrecisionKind::F32 => vec!["-DRSA_SINGLE".to_string()],
+    }
+}
+
+/// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90") in `precision`, FMA
+/// contraction off so that results match the host build bit for bit. Needs libnvrtc, not a GPU.
+pub fn compile_kernels(arch: &'static str, precision: PrecisionKind) -> Result<Ptx> {
     if !nvrtc_present() {
         return Err(Error::Runtime(NVRTC_MISSING.into()));
     }
@@ -52,29 +80,37 @@ pub fn compile_kernels(arch: &'static str) -> Result<Ptx> {
         arch: Some(arch),
         fmad: Some(false),
         name: Some("stages.cu".into()),
+        options: precision_options(precision),
         ..Default::default()
     };
-    compile_ptx_with_opts(kernel_source(), options)
-        .map_err(|e| Error::Runtime(format!("NVRTC could not compile kernels/stages.cu: {e}")))
+    compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
+        Error::Runtime(format!(
+            "NVRTC could not compile kernels/stages.cu ({}): {e}",
+            precision.name()
+        ))
+    })
 }
 
 fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
     move |e| Error::Runtime(format!("CUDA {what}: {e}"))
 }
 
-/// The kernels for `arch`, from the on-disk cache when a sound entry exists for exactly this
-/// source, these options, this architecture and this polyrsa (a damaged entry is rebuilt).
-fn cached_kernels(arch: &'static str) -> Result<Ptx> {
+/// The kernels for `arch` in `precision`, from the on-disk cache when a sound entry exists for
+/// exactly this source, these options, this architecture and this polyrsa (a damaged entry is
+/// rebuilt).
+fn cached_kernels(arch: &'static str, precision: PrecisionKind) -> Result<Ptx> {
     let source = kernel_source();
     let dir = ptx_cache::default_dir();
+    let options = precision_options(precision).join(" ");
     let key = [
         source.as_str(),
         "--fmad=false",
+        options.as_str(),
         arch,
         env!("CARGO_PKG_VERSION"),
     ];
     let (ptx, outcome) = ptx_cache::cached_ptx(dir.as_deref(), &key, || {
-        compile_kernels(arch).map(|ptx| ptx.to_src())
+        compile_kernels(arch, precision).map(|ptx| ptx.to_src())
     })?;
     if outcome == CacheOutcome::Uncached {
         if let Some(dir) = dir {
@@ -88,7 +124,7 @@ fn cached_kernels(arch: &'static str) -> Result<Ptx> {
     Ok(Ptx::from_src(ptx))
 }
 
-/// One handle per kernel of stages.cu (KERNELS order).
+/// One handle per kernel of stages.cu (KERNELS order), of one build.
 struct Kernels {
     generate: CudaFunction,
     reject_against_existing: CudaFunction,
@@ -214,22 +250,19 @@ fn download<T: DeviceRepr + Default + Clone>(
 
 pub struct CudaBackend {
     device_name: String,
+    context: Arc<CudaContext>,
     stream: Arc<CudaStream>,
-    kernels: Kernels,
-    // the thesis pipeline's device copies
-    figures: Option<CudaSlice<Figure>>,
-    cell_counts: Option<CudaSlice<u32>>,
-    cell_entries: Option<CudaSlice<u32>>,
-    voxels: Option<CudaSlice<Voxel>>,
-    split: Option<CudaSlice<Voxel>>,
-    voxel_count: usize,
-    candidates: Option<CudaSlice<Figure>>,
-    status: Option<CudaSlice<u32>>,
-    rejected: Option<CudaSlice<u8>>,
+    arch: &'static str,
+    /// the compute capability, for `--precision auto`
+    capability: (u32, u32),
+    /// each build's kernels, compiled (or read from the cache) when first asked for
+    double: Option<Kernels>,
+    single: Option<Kernels>,
 }
 
 impl CudaBackend {
-    /// Opens device 0. Every missing piece is an error that names it, never a panic.
+    /// Opens device 0 and loads the kernels of its `auto` precision. Every missing piece is an
+    /// error that names it, never a panic.
     pub fn new() -> Result<Self> {
         // SAFETY: only tries to dlopen the libraries.
         if !unsafe { cudarc::driver::sys::is_culib_present() } {
@@ -254,8 +287,31 @@ impl CudaBackend {
             .compute_capability()
             .map_err(driver_error("device query"))?;
         let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
-        let ptx = cached_kernels(arch)?;
-        let module = context
+        let mut backend = CudaBackend {
+            device_name: format!("{device_name} (sm_{major}{minor})"),
+            stream: context.default_stream(),
+            context,
+            arch,
+            capability: (major as u32, minor as u32),
+            double: None,
+            single: None,
+        };
+        backend.load(backend.auto_precision())?;
+        Ok(backend)
+    }
+
+    /// Makes the kernels of `precision` ready (NVRTC or the cache, then the module load).
+    fn load(&mut self, precision: PrecisionKind) -> Result<()> {
+        let slot = match precision {
+            PrecisionKind::F64 => &mut self.double,
+            PrecisionKind::F32 => &mut self.single,
+        };
+        if slot.is_some() {
+            return Ok(());
+        }
+        let ptx = cached_kernels(self.arch, precision)?;
+        let module = self
+            .context
             .load_module(ptx)
             .map_err(driver_error("module load"))?;
         let function = |index: usize| {
@@ -263,7 +319,7 @@ impl CudaBackend {
                 .load_function(KERNELS[index])
                 .map_err(driver_error("kernel lookup"))
         };
-        let kernels = Kernels {
+        *slot = Some(Kernels {
             generate: function(0)?,
             reject_against_existing: function(1)?,
             split_voxels: function(2)?,
@@ -278,21 +334,17 @@ impl CudaBackend {
             write_kept_voxels: function(11)?,
             scan_tiles: function(12)?,
             scan_add: function(13)?,
-        };
-        Ok(CudaBackend {
-            device_name: format!("{device_name} (sm_{major}{minor})"),
-            stream: context.default_stream(),
-            kernels,
-            figures: None,
-            cell_counts: None,
-            cell_entries: None,
-            voxels: None,
-            split: None,
-            voxel_count: 0,
-            candidates: None,
-            status: None,
-            rejected: None,
-        })
+        });
+        Ok(())
+    }
+
+    /// The kernels of build P ([`CudaBackend::load`] made them ready before any pipeline).
+    fn kernels<P: Precision>(&self) -> Result<&Kernels> {
+        match P::KIND {
+            PrecisionKind::F64 => self.double.as_ref(),
+            PrecisionKind::F32 => self.single.as_ref(),
+        }
+        .ok_or_else(|| Error::Runtime(format!("the {} kernels are not loaded", P::KIND.name())))
     }
 
     fn sync(&self) -> Result<()> {
@@ -342,7 +394,12 @@ impl CudaBackend {
             .split_first_mut()
             .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
         let count32 = count as u32;
-        let k = &self.kernels;
+        // integer kernels, the same in both builds: whichever is loaded
+        let k = self
+            .double
+            .as_ref()
+            .or(self.single.as_ref())
+            .ok_or_else(|| Error::Runtime("no kernels are loaded".into()))?;
         launch!(
             self.stream,
             k.scan_tiles,
@@ -387,16 +444,92 @@ impl Backend for CudaBackend {
             .map(|(free, _total)| free as u64)
     }
 
-    fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()> {
-        let stream = self.stream.clone();
+    fn auto_precision(&self) -> PrecisionKind {
+        PrecisionKind::for_compute_capability(self.capability.0, self.capability.1)
+    }
+
+    fn pipeline(
+        &mut self,
+        kind: PipelineKind,
+        precision: PrecisionKind,
+        params: Params,
+        start: Option<Resident>,
+    ) -> Result<Box<dyn Pipeline + '_>> {
+        self.load(precision)?;
+        let backend = &*self;
+        Ok(match (kind, precision) {
+            (PipelineKind::Device, PrecisionKind::F64) => {
+                Box::new(CudaDevicePipeline::<Double>::new(backend, params, start)?)
+            }
+            (PipelineKind::Device, PrecisionKind::F32) => {
+                Box::new(CudaDevicePipeline::<Single>::new(backend, params, start)?)
+            }
+            (PipelineKind::Thesis, PrecisionKind::F64) => Box::new(ThesisPipeline::<Double>::new(
+                Box::new(CudaThesisStages::new(backend)),
+                params,
+                start,
+            )?),
+            (PipelineKind::Thesis, PrecisionKind::F32) => Box::new(ThesisPipeline::<Single>::new(
+                Box::new(CudaThesisStages::new(backend)),
+                params,
+                start,
+            )?),
+        })
+    }
+}
+
+/// The thesis pipeline's parallel stages on the GPU, with the device copies of what they use;
+/// what host stage C and E-squash need crosses the bus every iteration, as in the thesis.
+pub struct CudaThesisStages<'a, P: DevicePrecision> {
+    backend: &'a CudaBackend,
+    figures: Option<CudaSlice<P::Figure>>,
+    cell_counts: Option<CudaSlice<u32>>,
+    cell_entries: Option<CudaSlice<u32>>,
+    voxels: Option<CudaSlice<P::Voxel>>,
+    split: Option<CudaSlice<P::Voxel>>,
+    voxel_count: usize,
+    candidates: Option<CudaSlice<P::Figure>>,
+    status: Option<CudaSlice<u32>>,
+    rejected: Option<CudaSlice<u8>>,
+}
+
+impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
+    fn new(backend: &'a CudaBackend) -> Self {
+        CudaThesisStages {
+            backend,
+            figures: None,
+            cell_counts: None,
+            cell_entries: None,
+            voxels: None,
+            split: None,
+            voxel_count: 0,
+            candidates: None,
+            status: None,
+            rejected: None,
+        }
+    }
+}
+
+impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
+    fn generate(
+        &mut self,
+        state: &mut PackingState<P>,
+        iteration: u64,
+        count: usize,
+    ) -> Result<()> {
+        let stream = self.backend.stream.clone();
+        let (kernels, params) = (
+            self.backend.kernels::<P>()?,
+            P::kernel_params(&state.params),
+        );
         ensure(&stream, &mut self.candidates, count)?;
         let (voxel_count, count32) = (self.voxel_count as u32, count as u32);
         launch!(
             stream,
-            self.kernels.generate,
+            kernels.generate,
             count,
             [
-                &state.params,
+                &params,
                 buffer(&self.voxels)?,
                 &voxel_count,
                 &iteration,
@@ -404,21 +537,25 @@ impl Backend for CudaBackend {
                 buffer_mut(&mut self.candidates)?,
             ]
         )?;
-        state.candidates.resize(count, Figure::default());
-        self.sync()
+        state.candidates.resize(count, P::Figure::default());
+        self.backend.sync()
     }
 
-    fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()> {
-        let stream = self.stream.clone();
+    fn reject_against_existing(&mut self, state: &mut PackingState<P>) -> Result<()> {
+        let stream = self.backend.stream.clone();
+        let (kernels, params) = (
+            self.backend.kernels::<P>()?,
+            P::kernel_params(&state.params),
+        );
         let count = state.candidates.len();
         ensure(&stream, &mut self.status, count)?;
         let count32 = count as u32;
         launch!(
             stream,
-            self.kernels.reject_against_existing,
+            kernels.reject_against_existing,
             count,
             [
-                &state.params,
+                &params,
                 buffer(&self.figures)?,
                 buffer(&self.cell_counts)?,
                 buffer(&self.cell_entries)?,
@@ -432,8 +569,8 @@ impl Backend for CudaBackend {
         Ok(())
     }
 
-    fn figures_added(&mut self, state: &PackingState, first_new: usize) -> Result<()> {
-        let stream = self.stream.clone();
+    fn figures_added(&mut self, state: &PackingState<P>, first_new: usize) -> Result<()> {
+        let stream = self.backend.stream.clone();
         let total = state.figures.len();
         // grow by doubling so that appending stays cheap; keep what is already there
         if self.figures.as_ref().is_none_or(|s| s.len() < total) {
@@ -460,21 +597,25 @@ impl Backend for CudaBackend {
                 &mut buffer_mut(&mut self.cell_entries)?.slice_mut(..state.grid.entries.len()),
             )
             .map_err(driver_error("upload of grid"))?;
-        self.sync()
+        self.backend.sync()
     }
 
-    fn split_voxels(&mut self, state: &mut PackingState, split: Split) -> Result<()> {
-        let stream = self.stream.clone();
+    fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()> {
+        let stream = self.backend.stream.clone();
+        let (kernels, params) = (
+            self.backend.kernels::<P>()?,
+            P::kernel_params(&state.params),
+        );
         let count = self.voxel_count;
         let after = split.count_after(count as u64) as usize;
         ensure(&stream, &mut self.split, after)?;
         let count32 = count as u32;
         launch!(
             stream,
-            self.kernels.split_voxels,
+            kernels.split_voxels,
             count,
             [
-                &state.params,
+                &params,
                 buffer(&self.voxels)?,
                 &count32,
                 &split.begin,
@@ -484,20 +625,24 @@ impl Backend for CudaBackend {
         )?;
         std::mem::swap(&mut self.voxels, &mut self.split);
         self.voxel_count = after;
-        self.sync()
+        self.backend.sync()
     }
 
-    fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()> {
-        let stream = self.stream.clone();
+    fn reject_voxels(&mut self, state: &mut PackingState<P>) -> Result<()> {
+        let stream = self.backend.stream.clone();
+        let (kernels, params) = (
+            self.backend.kernels::<P>()?,
+            P::kernel_params(&state.params),
+        );
         let count = self.voxel_count;
         ensure(&stream, &mut self.rejected, count)?;
         let count32 = count as u32;
         launch!(
             stream,
-            self.kernels.reject_voxels,
+            kernels.reject_voxels,
             count,
             [
-                &state.params,
+                &params,
                 buffer(&self.voxels)?,
                 &count32,
                 buffer(&self.figures)?,
@@ -512,8 +657,8 @@ impl Backend for CudaBackend {
         Ok(())
     }
 
-    fn voxels_squashed(&mut self, state: &PackingState) -> Result<()> {
-        let stream = self.stream.clone();
+    fn voxels_squashed(&mut self, state: &PackingState<P>) -> Result<()> {
+        let stream = self.backend.stream.clone();
         let count = state.voxels.len();
         if count > 0 {
             ensure(&stream, &mut self.voxels, count)?;
@@ -525,35 +670,36 @@ impl Backend for CudaBackend {
                 .map_err(driver_error("upload of voxels"))?;
         }
         self.voxel_count = count;
-        self.sync()
-    }
-
-    fn device_pipeline(
-        &mut self,
-        params: Params,
-        start: Resident,
-    ) -> Result<Box<dyn Pipeline + '_>> {
-        Ok(Box::new(CudaDevicePipeline::new(self, params, start)?))
+        self.backend.sync()
     }
 }
 
 /// The device pipeline on the GPU: every array of the packing stays in GPU memory; per
 /// iteration the host reads back a few counters (stage C's undecided count per round, the
 /// accepted count, the error flag, the voxels left and the fine ones among them).
-pub struct CudaDevicePipeline<'a> {
+pub struct CudaDevicePipeline<'a, P: DevicePrecision> {
     backend: &'a CudaBackend,
+    kernels: &'a Kernels,
+    /// the host's parameters (double, world units); `kernel_params` is this build's of them
     params: Params,
+    kernel_params: P::Params,
     figure_count: usize,
     voxel_count: usize,
-    figures: CudaSlice<Figure>,
-    times: CudaSlice<f64>,
+    figures: CudaSlice<P::Figure>,
+    /// each figure's attempt number in its batch; the host makes the placement times of them
+    attempts: CudaSlice<u32>,
+    /// the placement times of the figures brought down so far ...
+    times: Vec<f64>,
+    /// ... and, for those placed since, each iteration's (figure count after it, time before
+    /// it, time per attempt)
+    batches: Vec<(usize, f64, f64)>,
     cell_counts: CudaSlice<u32>,
     cell_entries: CudaSlice<u32>,
-    voxels: CudaSlice<Voxel>,
-    spare: Option<CudaSlice<Voxel>>,
+    voxels: CudaSlice<P::Voxel>,
+    spare: Option<CudaSlice<P::Voxel>>,
     keep: Option<CudaSlice<u8>>,
     kept: Option<CudaSlice<u32>>,
-    candidates: Option<CudaSlice<Figure>>,
+    candidates: Option<CudaSlice<P::Figure>>,
     status: Option<CudaSlice<u32>>,
     bucket_start: Option<CudaSlice<u32>>,
     bucket_fill: Option<CudaSlice<u32>>,
@@ -565,22 +711,27 @@ pub struct CudaDevicePipeline<'a> {
     candidate_count: usize,
 }
 
-impl<'a> CudaDevicePipeline<'a> {
-    fn new(backend: &'a CudaBackend, params: Params, start: Resident) -> Result<Self> {
+impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
+    fn new(backend: &'a CudaBackend, params: Params, start: Option<Resident>) -> Result<Self> {
         let stream = &backend.stream;
-        let grid = grid_of(&params, &start.figures)?;
-        let figure_count = start.figures.len();
+        let (Arrays { figures, voxels }, times) = start_arrays::<P>(&params, start)?;
+        let grid = grid_of::<P>(&params, &figures)?;
+        let figure_count = figures.len();
         let spare = 1024 + figure_count;
         Ok(CudaDevicePipeline {
             backend,
+            kernels: backend.kernels::<P>()?,
             params,
+            kernel_params: P::kernel_params(&params),
             figure_count,
-            voxel_count: start.voxels.len(),
-            figures: upload(stream, &start.figures, spare)?,
-            times: upload(stream, &start.times, spare)?,
+            voxel_count: voxels.len(),
+            figures: upload(stream, &figures, spare)?,
+            attempts: upload(stream, &vec![0u32; figure_count], spare)?,
+            times,
+            batches: Vec::new(),
             cell_counts: upload(stream, &grid.counts, 0)?,
             cell_entries: upload(stream, &grid.entries, 0)?,
-            voxels: upload(stream, &start.voxels, 0)?,
+            voxels: upload(stream, &voxels, 0)?,
             spare: None,
             keep: None,
             kept: None,
@@ -600,7 +751,7 @@ impl<'a> CudaDevicePipeline<'a> {
     /// the accepted join the figures and the grid. Returns how many were accepted.
     fn reject_against_new(&mut self, plan: &IterationPlan) -> Result<u64> {
         let b = self.backend;
-        let (stream, k) = (&b.stream, &b.kernels);
+        let (stream, k) = (&b.stream, self.kernels);
         let count = self.candidate_count;
         let count32 = count as u32;
         let bits = cpu::bucket_bits(count);
@@ -609,7 +760,7 @@ impl<'a> CudaDevicePipeline<'a> {
         ensure(stream, &mut self.bucket_fill, buckets)?;
         ensure(stream, &mut self.bucket_entries, count)?;
         ensure(stream, &mut self.rank, count + 1)?;
-        let p = &self.params;
+        let p = &self.kernel_params;
         let (candidates, status) = (buffer(&self.candidates)?, buffer_mut(&mut self.status)?);
         let start = buffer_mut(&mut self.bucket_start)?;
         stream
@@ -676,7 +827,7 @@ impl<'a> CudaDevicePipeline<'a> {
         let accepted = b.read(rank, count)? as usize;
         let total = self.figure_count + accepted;
         grow(stream, &mut self.figures, total, self.figure_count)?;
-        grow(stream, &mut self.times, total, self.figure_count)?;
+        grow(stream, &mut self.attempts, total, self.figure_count)?;
         let figure_count32 = self.figure_count as u32;
         let mut error = self.counters.slice_mut(1..2);
         launch!(
@@ -693,10 +844,8 @@ impl<'a> CudaDevicePipeline<'a> {
                 &*entries,
                 &bits,
                 &figure_count32,
-                &plan.time,
-                &plan.time_step,
                 &mut self.figures,
-                &mut self.times,
+                &mut self.attempts,
                 &self.cell_counts,
                 &mut self.cell_entries,
                 &mut error,
@@ -709,9 +858,12 @@ impl<'a> CudaDevicePipeline<'a> {
             [p, candidates, &*status, &count32, &mut self.cell_counts]
         )?;
         if b.read(&self.counters, 1)? & RSA_ERROR_CELL_FULL != 0 {
-            return Err(crate::grid::NeighbourGrid::full(p.cell_capacity));
+            return Err(crate::grid::NeighbourGrid::full(self.params.cell_capacity));
         }
         self.figure_count = total;
+        if accepted > 0 {
+            self.batches.push((total, plan.time, plan.time_step));
+        }
         Ok(accepted as u64)
     }
 
@@ -719,7 +871,7 @@ impl<'a> CudaDevicePipeline<'a> {
     /// order-preserving compaction: count, scan, scatter.
     fn split_and_reject_voxels(&mut self, split: Option<Split>) -> Result<()> {
         let b = self.backend;
-        let (stream, k) = (&b.stream, &b.kernels);
+        let (stream, k) = (&b.stream, self.kernels);
         let count = self.voxel_count;
         let count32 = count as u32;
         let (begin, end) = split.map_or((0, 0), |s| (s.begin, s.end));
@@ -727,7 +879,7 @@ impl<'a> CudaDevicePipeline<'a> {
         ensure(stream, &mut self.keep, count)?;
         ensure(stream, &mut self.kept, count + 1)?;
         ensure(stream, &mut self.spare, after)?;
-        let p = &self.params;
+        let p = &self.kernel_params;
         let (keep, kept) = (buffer_mut(&mut self.keep)?, buffer_mut(&mut self.kept)?);
         launch!(
             stream,
@@ -749,7 +901,7 @@ impl<'a> CudaDevicePipeline<'a> {
         b.scan(kept, count + 1, &mut self.scan_levels)?;
         let fine_end = match split {
             Some(split) => split.end as usize,
-            None => (p.fine_voxels as usize).min(count),
+            None => (self.params.fine_voxels as usize).min(count),
         };
         let total = b.read(kept, count)? as usize;
         let fine = match fine_end == count {
@@ -777,12 +929,32 @@ impl<'a> CudaDevicePipeline<'a> {
             split.resize(&mut self.params);
         }
         self.params.fine_voxels = fine;
+        self.kernel_params = P::kernel_params(&self.params);
         self.voxel_count = total;
         b.sync()
     }
+
+    /// The placement times of every figure: those of the figures placed since the last call
+    /// are made of their attempt numbers, in double (as the CPU emulation makes them).
+    fn times(&mut self) -> Result<Vec<f64>> {
+        let known = self.times.len();
+        if known < self.figure_count {
+            let attempts = download(&self.backend.stream, &self.attempts, self.figure_count)?;
+            let mut begin = known;
+            for &(end, time, step) in &self.batches {
+                let times = attempts[begin..end]
+                    .iter()
+                    .map(|&attempt| time + attempt as f64 * step);
+                self.times.extend(times);
+                begin = end;
+            }
+            self.batches.clear();
+        }
+        Ok(self.times.clone())
+    }
 }
 
-impl Pipeline for CudaDevicePipeline<'_> {
+impl<P: DevicePrecision> Pipeline for CudaDevicePipeline<'_, P> {
     fn params(&self) -> &Params {
         &self.params
     }
@@ -797,7 +969,7 @@ impl Pipeline for CudaDevicePipeline<'_> {
 
     fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let b = self.backend;
-        let (stream, k) = (&b.stream, &b.kernels);
+        let (stream, k) = (&b.stream, self.kernels);
         let count = plan.added as usize;
         let count32 = plan.added;
         self.candidate_count = count;
@@ -811,7 +983,7 @@ impl Pipeline for CudaDevicePipeline<'_> {
             k.generate,
             count,
             [
-                &self.params,
+                &self.kernel_params,
                 &self.voxels,
                 &voxel_count32,
                 &plan.iteration,
@@ -828,7 +1000,7 @@ impl Pipeline for CudaDevicePipeline<'_> {
             k.reject_against_existing,
             count,
             [
-                &self.params,
+                &self.kernel_params,
                 &self.figures,
                 &self.cell_counts,
                 &self.cell_entries,
@@ -848,7 +1020,8 @@ impl Pipeline for CudaDevicePipeline<'_> {
         let clock = Instant::now();
         self.params.first_figure = first_new as u32;
         let count = self.voxel_count as u64;
-        let (split, outcome) = decide_split(plan, &mut self.params, count, accepted);
+        let (split, outcome) = decide_split::<P>(plan, &mut self.params, count, accepted);
+        self.kernel_params = P::kernel_params(&self.params);
         self.split_and_reject_voxels(split)?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {
@@ -858,26 +1031,27 @@ impl Pipeline for CudaDevicePipeline<'_> {
     }
 
     fn download(&mut self) -> Result<Resident> {
+        let times = self.times()?;
         let stream = &self.backend.stream;
+        let figures = download(stream, &self.figures, self.figure_count)?;
+        let voxels = download(stream, &self.voxels, self.voxel_count)?;
         Ok(Resident {
-            figures: download(stream, &self.figures, self.figure_count)?,
-            times: download(stream, &self.times, self.figure_count)?,
-            voxels: download(stream, &self.voxels, self.voxel_count)?,
+            arrays: P::host_arrays(&self.params, figures, voxels),
+            times,
         })
     }
 
     fn candidate_fates(&mut self) -> Result<CandidateFates> {
         let stream = &self.backend.stream;
         let count = self.candidate_count;
-        Ok(CandidateFates {
-            candidates: match &self.candidates {
-                Some(c) => download(stream, c, count)?,
-                None => Vec::new(),
-            },
-            status: match &self.status {
-                Some(s) => download(stream, s, count)?,
-                None => Vec::new(),
-            },
-        })
+        let candidates = match &self.candidates {
+            Some(c) => download(stream, c, count)?,
+            None => Vec::new(),
+        };
+        let status = match &self.status {
+            Some(s) => download(stream, s, count)?,
+            None => Vec::new(),
+        };
+        Ok(CandidateFates::of::<P>(&self.params, &candidates, status))
     }
 }

@@ -1,7 +1,8 @@
 //! Backends run the kernels: the CPU emulation (the per-item functions over rayon) or CUDA.
-//! Each offers the thesis pipeline's parallel stages (A generate, B reject against existing,
-//! D split voxels, E reject voxels) over a host-owned [`PackingState`], and a device pipeline
-//! that owns its state where the kernels run (src/pipeline.rs).
+//! Each offers, in either build of the kernels (`--precision`), the thesis pipeline's parallel
+//! stages (A generate, B reject against existing, D split voxels, E reject voxels) over a
+//! host-owned [`PackingState`], and a device pipeline that owns its state where the kernels run
+//! (src/pipeline.rs).
 
 pub mod cpu;
 #[cfg(feature = "cuda")]
@@ -18,18 +19,20 @@ pub use crate::kernel::{
 use crate::error::Error;
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
-use crate::pipeline::{Pipeline, Resident, Split};
+use crate::kernel::{Precision, PrecisionKind};
+use crate::pipeline::{Pipeline, PipelineKind, Resident, Split};
 
-/// Everything the stages read and write, held on the host.
-pub struct PackingState {
+/// Everything the thesis pipeline's stages read and write, held on the host, in the arrays of
+/// one build of the kernels. `params` is the host's (double, world units).
+pub struct PackingState<P: Precision> {
     pub params: Params,
     /// placed figures in placement order
-    pub figures: Vec<Figure>,
+    pub figures: Vec<P::Figure>,
     pub grid: NeighbourGrid,
     /// live voxels (after the last squash, or after a split until E has run)
-    pub voxels: Vec<Voxel>,
+    pub voxels: Vec<P::Voxel>,
     /// this iteration's candidates
-    pub candidates: Vec<Figure>,
+    pub candidates: Vec<P::Figure>,
     /// what became of each candidate (RSA_CANDIDATE_*): stage B, then host stage C
     pub candidate_status: Vec<u32>,
     /// stage E's marks, one per voxel
@@ -43,26 +46,36 @@ pub trait Backend {
     fn device(&self) -> String;
     /// bytes free where the device pipeline keeps its state (the `auto` voxel cap uses half)
     fn free_memory(&self) -> Option<u64>;
+    /// The precision `--precision auto` takes here: f64 on the CPU and on GPUs with fast FP64.
+    fn auto_precision(&self) -> PrecisionKind;
+    /// A pipeline of `kind` in `precision` on this backend, starting from `start` (None: a fresh
+    /// packing).
+    fn pipeline(
+        &mut self,
+        kind: PipelineKind,
+        precision: PrecisionKind,
+        params: Params,
+        start: Option<Resident>,
+    ) -> Result<Box<dyn Pipeline + '_>>;
+}
+
+/// The thesis pipeline's parallel stages on a backend, in one build of the kernels.
+pub trait ThesisStages<P: Precision> {
     /// Stage A: `state.candidates` gets `count` new candidates for `iteration`.
-    fn generate(&mut self, state: &mut PackingState, iteration: u64, count: usize) -> Result<()>;
+    fn generate(&mut self, state: &mut PackingState<P>, iteration: u64, count: usize)
+        -> Result<()>;
     /// Stage B: the candidates (on the host after) and their status, overlapping a placed
     /// figure or not.
-    fn reject_against_existing(&mut self, state: &mut PackingState) -> Result<()>;
+    fn reject_against_existing(&mut self, state: &mut PackingState<P>) -> Result<()>;
     /// Host stage C appended `state.figures[first_new..]` and updated the grid.
-    fn figures_added(&mut self, state: &PackingState, first_new: usize) -> Result<()>;
+    fn figures_added(&mut self, state: &PackingState<P>, first_new: usize) -> Result<()>;
     /// Stage D: the voxels of `split` become eight each; `state.params` still has the sizes
     /// before the split.
-    fn split_voxels(&mut self, state: &mut PackingState, split: Split) -> Result<()>;
+    fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()>;
     /// Stage E (mark): `state.voxels` and `state.voxel_rejected` hold the voxels and marks after.
-    fn reject_voxels(&mut self, state: &mut PackingState) -> Result<()>;
+    fn reject_voxels(&mut self, state: &mut PackingState<P>) -> Result<()>;
     /// Host E-squash removed the rejected voxels from `state.voxels`.
-    fn voxels_squashed(&mut self, state: &PackingState) -> Result<()>;
-    /// The device pipeline on this backend, starting from `start` (figures in index order).
-    fn device_pipeline(
-        &mut self,
-        params: Params,
-        start: Resident,
-    ) -> Result<Box<dyn Pipeline + '_>>;
+    fn voxels_squashed(&mut self, state: &PackingState<P>) -> Result<()>;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

@@ -4,9 +4,17 @@
 //! host stage C, the neighbour grid, pictures and tests use the kernels' own rules rather than
 //! a second copy in Rust.
 
+mod precision;
 #[allow(clippy::all)]
 mod rsa_sys;
+#[allow(clippy::all)]
+mod rsa_sys_single;
 
+pub use precision::{
+    single_margins, Arrays, Double, HostArrays, HostKernels, Precision, PrecisionKind, Single,
+    SingleArrays,
+};
+/// The double build's types: world coordinates, what the host keeps and shows.
 pub use rsa_sys::{
     Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
     RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH,
@@ -20,6 +28,11 @@ const SOURCES: [(&str, &str); 5] = [
     ("stages.h", include_str!("../../kernels/stages.h")),
     ("stages.cu", include_str!("../../kernels/stages.cu")),
 ];
+
+/// The single build's types (cell-relative positions, kernels/rsa.h).
+pub mod single {
+    pub use super::rsa_sys_single::{Figure, Params, Voxel};
+}
 
 /// The `__global__` kernels of stages.cu: the thesis pipeline's A, B, D, E, then the device
 /// pipeline's stage C, grid insertion, fused D + E and the scan.
@@ -73,65 +86,55 @@ pub fn kernel_source() -> String {
     out
 }
 
-/// The C entry points (kernels/cpu.c); backend/cpu.rs adds the range functions it launches.
-pub(crate) mod ffi {
-    use super::{Figure, Params, Voxel};
-    extern "C" {
-        pub fn rsa_cpu_figures_overlap(p: *const Params, a: *const Figure, b: *const Figure)
-            -> i32;
-        pub fn rsa_cpu_cell_of(p: *const Params, x: f64, y: f64) -> u32;
-        pub fn rsa_cpu_voxel_blocked_by(
-            p: *const Params,
-            voxel: *const Voxel,
-            figure: *const Figure,
-        ) -> i32;
-        pub fn rsa_cpu_sincos(angle: f64, sine: *mut f64, cosine: *mut f64);
-        pub fn rsa_cpu_philox(counter: *const u32, key: *const u32, out: *mut u32);
-        pub fn rsa_cpu_neighbour_cell(p: *const Params, cell: u32, k: i32) -> u32;
-        pub fn rsa_cpu_split_voxels(
-            p: *const Params,
-            voxels: *const Voxel,
-            split_begin: u32,
-            split_end: u32,
-            first: u32,
-            count: u32,
-            split: *mut Voxel,
-        );
-    }
-}
-
-/// The kernels' overlap test (used by host stage C, so that B and C agree to the last bit).
+/// The kernels' overlap test, double build (tests and pictures; host stage C goes through
+/// [`Precision::HOST`], so that B and C agree to the last bit in either precision).
 pub fn figures_overlap(params: &Params, a: &Figure, b: &Figure) -> bool {
     // SAFETY: plain reads of three valid structs.
-    unsafe { ffi::rsa_cpu_figures_overlap(params, a, b) != 0 }
-}
-
-/// The kernels' neighbour-grid cell of point (x, y).
-pub fn cell_of(params: &Params, x: f64, y: f64) -> u32 {
-    // SAFETY: plain read of a valid struct.
-    unsafe { ffi::rsa_cpu_cell_of(params, x, y) }
+    unsafe { (Double::HOST.figures_overlap)(params, a, b) != 0 }
 }
 
 /// The kernels' stage-E test of one fine voxel against one figure, without the grid (tests).
-pub fn voxel_blocked_by(params: &Params, voxel: &Voxel, figure: &Figure) -> bool {
+pub fn voxel_blocked_by<P: Precision>(
+    params: &P::Params,
+    voxel: &P::Voxel,
+    figure: &P::Figure,
+) -> bool {
     // SAFETY: plain reads of three valid structs; disk_count <= RSA_MAX_DISKS is checked at setup.
-    unsafe { ffi::rsa_cpu_voxel_blocked_by(params, voxel, figure) != 0 }
+    unsafe { (P::HOST.voxel_blocked_by)(params, voxel, figure) != 0 }
 }
 
-/// The kernels' own sine and cosine (for tests).
-pub fn sincos(angle: f64) -> (f64, f64) {
-    let (mut s, mut c) = (0.0, 0.0);
-    // SAFETY: writes two f64 through valid pointers.
-    unsafe { ffi::rsa_cpu_sincos(angle, &mut s, &mut c) };
+/// The kernels' own sine and cosine, in the build's precision (for tests).
+pub fn sincos<P: Precision>(angle: P::Real) -> (P::Real, P::Real) {
+    let (mut s, mut c) = (P::Real::default(), P::Real::default());
+    // SAFETY: writes two reals through valid pointers.
+    unsafe { (P::HOST.sincos)(angle, &mut s, &mut c) };
     (s, c)
+}
+
+extern "C" {
+    fn rsa_cpu_philox(counter: *const u32, key: *const u32, out: *mut u32);
 }
 
 /// The kernels' Philox4x32-10 of one block (for the known-answer test).
 pub fn philox(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     let mut out = [0; 4];
     // SAFETY: fixed-size arrays of the lengths the C function reads and writes.
-    unsafe { ffi::rsa_cpu_philox(counter.as_ptr(), key.as_ptr(), out.as_mut_ptr()) };
+    unsafe { rsa_cpu_philox(counter.as_ptr(), key.as_ptr(), out.as_mut_ptr()) };
     out
+}
+
+/// The neighbour-grid cell a figure lies in (the kernels' rule, either build).
+pub fn figure_cell<P: Precision>(params: &P::Params, figure: &P::Figure) -> u32 {
+    // SAFETY: plain reads of two valid structs.
+    unsafe { (P::HOST.figure_cell)(params, figure) }
+}
+
+/// The initial voxels, one per cell (the kernels' rule, either build).
+pub fn initial_voxels<P: Precision>(params: &P::Params, cells: usize) -> Vec<P::Voxel> {
+    let mut voxels = vec![P::Voxel::default(); cells];
+    // SAFETY: writes voxels [0, cells) of a buffer that long.
+    unsafe { (P::HOST.initial_voxels)(params, 0, cells as u32, voxels.as_mut_ptr()) };
+    voxels
 }
 
 /// Voxels one split makes of one: 8 (halved x, y and angle), or 4 for a shape that looks the
@@ -145,9 +148,9 @@ pub fn children(params: &Params) -> u64 {
 }
 
 /// The k-th (0..8) cell of the periodic 3x3 neighbourhood of `cell` (the kernels' rule).
-pub fn neighbour_cell(params: &Params, cell: u32, k: usize) -> u32 {
+pub fn neighbour_cell<P: Precision>(params: &P::Params, cell: u32, k: usize) -> u32 {
     // SAFETY: plain read of a valid struct.
-    unsafe { ffi::rsa_cpu_neighbour_cell(params, cell, k as i32) }
+    unsafe { (P::HOST.neighbour_cell)(params, cell, k as i32) }
 }
 
 /// Stage D on the host, one thread: the voxels [begin, end) become eight each (pictures).
@@ -156,7 +159,7 @@ pub fn split_voxels(params: &Params, voxels: &[Voxel], begin: u32, end: u32) -> 
     let mut out = vec![Voxel::default(); after];
     // SAFETY: rsa_split_voxel writes each voxel's outputs inside the `after` voxels of `out`.
     unsafe {
-        ffi::rsa_cpu_split_voxels(
+        (Double::HOST.split_voxels)(
             params,
             voxels.as_ptr(),
             begin,

@@ -699,7 +699,9 @@ fn draw_iteration(
                 cell_size: c,
                 ..Default::default()
             };
-            (crate::engine::initial_voxels(&params), c, now.angle_range)
+            let cells = (cx * cy) as usize;
+            let voxels = crate::kernel::initial_voxels::<crate::kernel::Double>(&params, cells);
+            (voxels, c, now.angle_range)
         }
     };
     let candidates: Vec<(Figure, Fate)> = now.candidate_figures().collect();
