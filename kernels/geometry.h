@@ -231,6 +231,19 @@ RSA_HOSTDEVICE uint32_t rsa_box_cell(const Params *p, const VoxelBox *box)
 #endif
 }
 
+/* Does the box hold a single position (single build: the lattice of rsa_lattice_offset; a
+ * shape whose angle never splits looks the same at every angle)? Never in the double build. */
+RSA_HOSTDEVICE int rsa_box_finest(const Params *p, const VoxelBox *box)
+{
+#if RSA_CELL_RELATIVE
+    return box->side <= RSA_LATTICE && (!p->split_angle || box->angle_width <= RSA_LATTICE);
+#else
+    (void)p;
+    (void)box;
+    return 0;
+#endif
+}
+
 /* The voxel that a box's corner describes (its size is implied, see Voxel). */
 RSA_HOSTDEVICE Voxel rsa_voxel_of(const VoxelBox *box)
 {

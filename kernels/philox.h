@@ -57,6 +57,18 @@ RSA_HOSTDEVICE real rsa_uniform(uint32_t high, uint32_t low)
 #endif
 }
 
+#if RSA_CELL_RELATIVE
+/* The single build's positions lie on a lattice: fractions k 2^-24 of a cell (and of the angle
+ * range). A voxel of side 2^-m holds 2^(24-m) lattice points per axis, and this draws one of
+ * them from a word: floor(r 2^-m) 2^-24 for r = the word's top 24 bits, every step exact. So a
+ * voxel of the finest side, 2^-24, holds exactly one position, its corner, which stage E then
+ * decides exactly (rsa_voxel_rejected). */
+RSA_HOSTDEVICE real rsa_lattice_offset(uint32_t word, real side)
+{
+    return floorf((real)(word >> 8) * side) * RSA_LATTICE;
+}
+#endif
+
 /* A uniform integer in [0, n) from two words. The double build scales its uniform (as it always
  * has); the single build multiplies in integers (the high half of 64 x 64 bits), since 24 bits
  * of a float cannot tell apart more than 2^24 voxels. */

@@ -20,7 +20,8 @@ typedef unsigned char uint8_t;
  * (RSA_CELL_RELATIVE): the neighbour-grid cell it lies in, and x, y as fractions of that cell
  * ([0, 1]), the angle as a fraction of angle_range. Voxel corners and sides are then dyadic
  * fractions, exact in float down to 2^-24 of a cell, so the children of a split tile their
- * parent exactly. Lengths (the geometry's frame) are fractions times cell_size, near the
+ * parent exactly, down to 2^-24 of a cell, where a voxel holds a single lattice position
+ * (RSA_LATTICE). Lengths (the geometry's frame) are fractions times cell_size, near the
  * cell, so they keep float's full relative precision. RSA_R(x) writes a constant in the
  * build's precision, so the single build has no double arithmetic at all. */
 #ifdef RSA_SINGLE
@@ -31,6 +32,9 @@ typedef double real;
 #define RSA_CELL_RELATIVE 0
 #endif
 #define RSA_R(x) ((real)(x))
+/* The single build's positions are lattice points: multiples of 2^-24 of a cell and of the
+ * angle range (philox.h, rsa_lattice_offset). */
+#define RSA_LATTICE RSA_R(1.0 / 16777216.0)
 
 /* Per-item stage functions compile for the GPU (NVRTC) and for the host (cpu.c, gcc) alike. */
 #if defined(__CUDACC__) || defined(__CUDACC_RTC__)

@@ -36,14 +36,16 @@ RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
     uint64_t drawn = rsa_uniform_below(first.v[0], first.v[1], weight);
     uint32_t index = (uint32_t)(drawn < fine ? drawn : fine + (drawn - fine) / children);
     VoxelBox box = rsa_voxel_box(p, voxels, index);
+#if RSA_CELL_RELATIVE
+    /* a lattice point of the voxel (rsa_lattice_offset): fractions of its cell in [0, 1) */
+    real x = box.x + rsa_lattice_offset(first.v[2], box.side);
+    real y = box.y + rsa_lattice_offset(second.v[0], box.side);
+    real angle = box.angle + rsa_lattice_offset(second.v[2], box.angle_width);
+    candidate->cell = box.cell;
+#else
     real x = box.x + rsa_uniform(first.v[2], first.v[3]) * box.side;
     real y = box.y + rsa_uniform(second.v[0], second.v[1]) * box.side;
     real angle = box.angle + rsa_uniform(second.v[2], second.v[3]) * box.angle_width;
-#if RSA_CELL_RELATIVE
-    /* fractions of the voxel's cell: x = 1 (rounding) is still that cell's edge */
-    candidate->cell = box.cell;
-    if (angle >= RSA_R(1.0)) angle -= RSA_R(1.0);
-#else
     /* rounding can land a coordinate exactly on the far edge of the world */
     if (x >= p->world_x) x -= p->world_x;
     if (y >= p->world_y) y -= p->world_y;
@@ -199,6 +201,28 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
                                           const Figure *figures, const uint32_t *cell_counts,
                                           const uint32_t *cell_entries, uint32_t first_figure)
 {
+#if RSA_CELL_RELATIVE
+    /* A voxel of the finest side holds one lattice position, its corner (rsa_lattice_offset):
+     * it goes exactly when the overlap test rejects that position, as stage B would. (The
+     * bounds below, conservative by the margins, could leave such a voxel for ever.) */
+    if (rsa_box_finest(p, box)) {
+        Figure corner;
+        corner.cell = box->cell;
+        corner.x = box->x;
+        corner.y = box->y;
+        corner.angle = box->angle;
+        uint32_t home = box->cell;
+        for (int k = 0; k < 9; ++k) {
+            uint32_t cell = rsa_neighbour_cell(p, home, k);
+            const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
+            for (uint32_t e = cell_counts[cell]; e-- > 0;) {
+                if (entries[e] < first_figure) break;
+                if (rsa_figures_overlap(p, &corner, &figures[entries[e]])) return 1;
+            }
+        }
+        return 0;
+    }
+#endif
     /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
     DiskRange ranges[RSA_MAX_DISKS];
     uint32_t usable[RSA_MAX_DISKS];
@@ -240,7 +264,7 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
 {
     if (rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure)) return 1;
     uint32_t depth = p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH;
-    if (depth == 0) return 0;
+    if (depth == 0 || rsa_box_finest(p, box)) return 0;
     VoxelBox parents[RSA_MAX_COVER_DEPTH];
     uint32_t next[RSA_MAX_COVER_DEPTH];
     uint32_t level = 0;
@@ -254,7 +278,8 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
         }
         VoxelBox child = rsa_voxel_child(p, parents[level], next[level]++);
         if (rsa_voxel_rejected(p, &child, figures, cell_counts, cell_entries, 0)) continue;
-        if (level + 1 == depth) return 0;
+        /* a finest child was decided exactly: its position is free */
+        if (level + 1 == depth || rsa_box_finest(p, &child)) return 0;
         ++level;
         parents[level] = child;
         next[level] = 0;

@@ -189,6 +189,9 @@ pub struct BenchArgs {
     /// Pipeline of every run (bench scale runs both unless this is given)
     #[arg(long, value_enum, global = true)]
     pub pipeline: Option<PipelineKind>,
+    /// The kernels' arithmetic, as for `run` [default: auto]
+    #[arg(long, value_enum, global = true)]
+    pub precision: Option<PrecisionKind>,
 }
 
 #[derive(Subcommand)]

@@ -38,11 +38,13 @@ fn bench_command(args: &BenchArgs) -> Result<()> {
             thesis_seconds: *thesis_seconds,
         },
     };
+    let mut backend = select_backend(args.backend)?;
     let bench = bench::Bench {
         experiment,
         base: Config {
             shape: Shape::builtin(&args.shape)?,
             pipeline: args.pipeline.unwrap_or(PipelineKind::Device),
+            precision: args.precision.unwrap_or(backend.auto_precision()),
             ..Config::default()
         },
         pipeline: args.pipeline,
@@ -50,7 +52,6 @@ fn bench_command(args: &BenchArgs) -> Result<()> {
         probes: args.probes,
         out: args.out.clone(),
     };
-    let mut backend = select_backend(args.backend)?;
     bench::command(&bench, backend.as_mut())
 }
 

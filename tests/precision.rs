@@ -239,3 +239,18 @@ fn f32_sine_and_cosine_stay_within_a_few_float_ulps() {
     }
     assert!(worst < 4.0 * f32::EPSILON as f64, "worst error {worst:e}");
 }
+
+/// Seed 28 of the thesis case in f32 once split its last voxels down to 2^-24 of a cell and
+/// stayed there: positions the margins' bounds could neither accept nor remove. Its voxels of
+/// the finest size now hold one lattice position each, which stage E decides exactly.
+#[test]
+fn f32_seed_28_of_the_thesis_case_saturates() {
+    let c = f32_config("dimer_x05", 75, 28);
+    let outcome = common::pack(&c);
+    assert!(outcome.saturated());
+    assert!(
+        outcome.iterations.len() < 40,
+        "{} iterations",
+        outcome.iterations.len()
+    );
+}
