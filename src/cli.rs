@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::backend::BackendKind;
+use crate::backend::{BackendKind, Devices};
 use crate::kernel::PrecisionKind;
 use crate::pictures::Format;
 use crate::pipeline::PipelineKind;
@@ -109,6 +109,11 @@ pub struct RunArgs {
     /// memory
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=4096))]
     pub packings_at_once: u64,
+    /// GPUs for the series' packings, one packing on each at a time: `all`, or device numbers
+    /// such as 0,2 (a number may repeat: 0,0 makes two packings side by side on GPU 0). The
+    /// files are the same as with one GPU [default: GPU 0 only]
+    #[arg(long, value_name = "LIST", value_parser = parse_devices)]
+    pub devices: Option<Devices>,
     /// Make only shard I of N of the series (I from 1 to N): the I-th of N contiguous blocks of
     /// the --collectors seeds, e.g. one per Slurm array task; `polyrsa merge` joins the shards'
     /// folders into what one run of the whole series writes
@@ -244,6 +249,24 @@ pub fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
     match text.split_once(['x', 'X']) {
         Some((x, y)) => Ok((parse(x)?, parse(y)?)),
         None => parse(text).map(|n| (n, n)),
+    }
+}
+
+pub fn parse_devices(text: &str) -> std::result::Result<Devices, String> {
+    if text.trim() == "all" {
+        return Ok(Devices::All);
+    }
+    let list = text
+        .split(',')
+        .map(|d| {
+            d.trim().parse::<u32>().map_err(|_| {
+                format!("{d:?} is not a device number (expected all, or a list such as 0,2)")
+            })
+        })
+        .collect::<std::result::Result<Vec<u32>, String>>()?;
+    match list.len() {
+        1..=64 => Ok(Devices::List(list)),
+        n => Err(format!("{n} devices: at most 64")),
     }
 }
 

@@ -128,7 +128,7 @@ fn run_command(args: &RunArgs) -> Result<bool> {
             polyrsa::error::short_number(args.checkpoint_seconds)
         )));
     }
-    let (plan, mut backend) = match &args.resume {
+    let (plan, backend) = match &args.resume {
         Some(dir) => {
             let limits = series::Limits {
                 max_iterations: args.max_iterations,
@@ -161,15 +161,19 @@ fn run_command(args: &RunArgs) -> Result<bool> {
         }
     };
     let out = plan.out().to_path_buf();
+    let mut workers = backend::workers(
+        backend,
+        args.packings_at_once as usize,
+        args.devices.as_ref(),
+    )?;
     let options = series::Options {
-        cpu_packings_at_once: args.packings_at_once as usize,
         checkpoint_seconds: Some(args.checkpoint_seconds),
         snapshots: args.snapshots,
         quiet: args.quiet,
         log_iterations: args.log_iterations,
         interrupt_after_iterations: args.interrupt_after_iterations,
     };
-    match plan.run(backend.as_mut(), &options, &interrupt_flag())? {
+    match plan.run(&mut workers, &options, &interrupt_flag())? {
         End::Finished(summary) => {
             polyrsa::say!("{}", series::verdict(&summary, &out));
             Ok(false)

@@ -58,8 +58,6 @@ pub struct Options {
     pub log_iterations: bool,
     /// testing: act as if interrupted once this many iterations have finished in this call
     pub interrupt_after_iterations: Option<u64>,
-    /// packings made side by side with the CPU backend (1: one after another)
-    pub cpu_packings_at_once: usize,
     /// save the packing in progress to its state file this often (None: only at its start and
     /// when it stops), so a SIGKILL or a preemption loses at most this much work
     pub checkpoint_seconds: Option<f64>,
@@ -271,13 +269,15 @@ impl Plan {
 
     /// Makes every packing of the series that is not finished yet, in seed order, writing its
     /// packing file, results.json after each and the state files as the module header says.
-    /// Stops after the packing in progress once `interrupt` is set. With the CPU backend,
-    /// `options.cpu_packings_at_once` packings run side by side, each on its own CPU backend
-    /// (the kernels of all of them share the cores): each packing depends only on its seed, so
-    /// the files are the same as one at a time.
+    /// Stops after the packing in progress once `interrupt` is set. With several `workers`
+    /// (backends: CPU ones whose kernels share the cores, or one per GPU of `--devices`), that
+    /// many packings run side by side, one on each: each packing depends only on its seed, so
+    /// the files are the same as one at a time. A packing that fails on its worker (a lost
+    /// device, a failed launch) ends the series with that error only once the others of its
+    /// batch are done and recorded.
     pub fn run(
         mut self,
-        backend: &mut dyn Backend,
+        workers: &mut [Box<dyn Backend>],
         options: &Options,
         interrupt: &Arc<AtomicBool>,
     ) -> Result<End> {
@@ -301,10 +301,10 @@ impl Plan {
             }
             pending.push((collector, seed));
         }
-        let at_once = match backend.name() {
-            "cpu" => options.cpu_packings_at_once.max(1),
-            _ => 1,
-        };
+        if workers.is_empty() {
+            return Err(Error::Runtime("a series needs at least one backend".into()));
+        }
+        let at_once = workers.len();
         let iterations_here = AtomicU64::new(0);
         // state files of saturated packings not yet in results.json, and when it was written
         let mut unrecorded = Vec::new();
@@ -323,17 +323,30 @@ impl Plan {
             let made: Vec<Result<(u64, RunRecord, StopReason)>> = if jobs.len() == 1 {
                 let (collector, seed, saved) = jobs.into_iter().next().expect("one job");
                 vec![this.make_packing(
-                    collector, seed, saved, backend, options, interrupt, bar, counter,
+                    collector,
+                    seed,
+                    saved,
+                    workers[0].as_mut(),
+                    options,
+                    interrupt,
+                    bar,
+                    counter,
                 )]
             } else {
                 std::thread::scope(|scope| {
                     let handles: Vec<_> = jobs
                         .into_iter()
-                        .map(|(collector, seed, saved)| {
+                        .zip(workers.iter_mut())
+                        .map(|((collector, seed, saved), worker)| {
                             scope.spawn(move || {
-                                let mut own = crate::backend::cpu::CpuBackend::new();
                                 this.make_packing(
-                                    collector, seed, saved, &mut own, options, interrupt, bar,
+                                    collector,
+                                    seed,
+                                    saved,
+                                    worker.as_mut(),
+                                    options,
+                                    interrupt,
+                                    bar,
                                     counter,
                                 )
                             })
@@ -349,13 +362,24 @@ impl Plan {
                         .collect()
                 })
             };
+            let mut failure = None;
             for result in made {
-                let (seed, record, stop) = result?;
-                if stop == StopReason::Saturated {
-                    unrecorded.push(state::state_path(&self.out, &self.series, seed));
+                match result {
+                    Ok((seed, record, stop)) => {
+                        if stop == StopReason::Saturated {
+                            unrecorded.push(state::state_path(&self.out, &self.series, seed));
+                        }
+                        self.records.insert(seed, record);
+                        interrupted |= stop == StopReason::Interrupted;
+                    }
+                    Err(error) => failure = failure.or(Some(error)),
                 }
-                self.records.insert(seed, record);
-                interrupted |= stop == StopReason::Interrupted;
+            }
+            // the other workers' packings of the batch count: recorded before the error ends it
+            if let Some(error) = failure {
+                bar.finish_and_clear();
+                self.record(&mut unrecorded)?;
+                return Err(error);
             }
             // (an interrupted batch ends the loop, whose end writes)
             if !interrupted && last_written.elapsed() >= RESULTS_EVERY {
@@ -434,17 +458,33 @@ impl Plan {
         };
         let packing = match saved {
             Some(saved) => engine::Packing::from_outcome(&config, saved.outcome, backend)?,
-            None => {
-                let mut packing = engine::Packing::new(&config, backend)?;
-                // so that even a crash (no chance to save) leaves a state to start again from
-                state::write_state(
-                    &state_path,
-                    &config,
-                    &self.series,
-                    &packing.outcome_so_far(StopReason::Interrupted)?,
-                )?;
-                packing
-            }
+            None => match engine::Packing::new(&config, backend) {
+                Ok(mut packing) => {
+                    // so that even a crash (no chance to save) leaves a state to start again from
+                    state::write_state(
+                        &state_path,
+                        &config,
+                        &self.series,
+                        &packing.outcome_so_far(StopReason::Interrupted)?,
+                    )?;
+                    packing
+                }
+                Err(Error::Runtime(message)) => {
+                    // the device failed before the packing began: its starting state (the same
+                    // on every backend) goes to disk all the same, so that --resume makes it
+                    let mut cpu = crate::backend::cpu::CpuBackend::new();
+                    let mut start = engine::Packing::new(&config, &mut cpu)?;
+                    let outcome = start.outcome_so_far(StopReason::Interrupted)?;
+                    state::write_state(&state_path, &config, &self.series, &outcome)?;
+                    return Err(Error::Runtime(format!(
+                        "seed {seed}: {message}\nthe packing did not start; its starting state is \
+                         in {}: continue with polyrsa run --resume {} --backend cuda (or cpu)",
+                        state_path.display(),
+                        self.out.display()
+                    )));
+                }
+                Err(other) => return Err(other),
+            },
         };
         let resumed_at = packing.iteration();
         if resumed_at > 0 {

@@ -69,6 +69,42 @@ fn gpu_pipelines_equal_cpu_packings_bit_for_bit() {
     assert!(compared > 10_000);
 }
 
+/// Issue 12 on one GPU: two workers sharing it (`--devices 0,0`) make the series one worker
+/// makes, file for file (each packing depends only on its seed). Needs a GPU.
+#[cfg(feature = "cuda")]
+#[test]
+#[ignore = "needs a CUDA GPU: run with --ignored on one"]
+fn gpu_two_workers_on_one_gpu_write_the_files_of_one() {
+    use polyrsa::backend::cuda::CudaBackend;
+    use polyrsa::series::{Options, Plan};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let make = |name: &str, workers: usize| {
+        let dir = common::scratch(name);
+        let mut backends: Vec<Box<dyn polyrsa::Backend>> = (0..workers)
+            .map(|_| {
+                Box::new(CudaBackend::on_device(0).expect("GPU 0")) as Box<dyn polyrsa::Backend>
+            })
+            .collect();
+        let plan = Plan::fresh(common::config("dimer_x05", 100, 7), 6, &dir, false).unwrap();
+        let quiet = Options {
+            quiet: true,
+            ..Options::default()
+        };
+        plan.run(&mut backends, &quiet, &Arc::new(AtomicBool::new(false)))
+            .unwrap();
+        dir
+    };
+    let (one, two) = (make("gpu-one-worker", 1), make("gpu-two-workers", 2));
+    for seed in 7..13 {
+        let file = format!("packing_{seed}.csv");
+        let a = std::fs::read(one.join(&file)).unwrap();
+        let b = std::fs::read(two.join(&file)).unwrap();
+        assert!(a == b, "{file} differs between one and two workers");
+    }
+    eprintln!("devices 0,0: the 6 packings of two workers equal those of one, byte for byte");
+}
+
 /// Without a usable GPU, `--backend cuda` is a runtime failure (exit 3) that names what is
 /// missing, and `--backend auto` falls back to the CPU with a one-line warning.
 #[test]

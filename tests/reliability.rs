@@ -326,12 +326,9 @@ fn the_series_api_interrupts_resumes_and_refuses_like_the_cli() {
     use std::sync::atomic::AtomicBool;
     use std::sync::Arc;
     let run = |plan: Plan, options: &Options| {
-        plan.run(
-            &mut CpuBackend::new(),
-            options,
-            &Arc::new(AtomicBool::new(false)),
-        )
-        .unwrap()
+        let mut workers: Vec<Box<dyn polyrsa::Backend>> = vec![Box::new(CpuBackend::new())];
+        plan.run(&mut workers, options, &Arc::new(AtomicBool::new(false)))
+            .unwrap()
     };
     let base = config("dimer_x05", 12, 4);
     let whole = scratch("series-api-whole");

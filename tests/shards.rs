@@ -197,3 +197,110 @@ fn packings_side_by_side_write_the_same_files() {
         let _ = std::fs::remove_dir_all(dir);
     }
 }
+
+/// A worker that cannot make packings: every pipeline it is asked for fails, as a GPU that is
+/// lost or out of memory would.
+struct FailingWorker;
+
+impl polyrsa::Backend for FailingWorker {
+    fn name(&self) -> &'static str {
+        "cuda"
+    }
+    fn device(&self) -> String {
+        "a device that has failed".into()
+    }
+    fn free_memory(&self) -> Option<u64> {
+        None
+    }
+    fn auto_precision(&self) -> polyrsa::kernel::PrecisionKind {
+        polyrsa::kernel::PrecisionKind::F64
+    }
+    fn pipeline(
+        &mut self,
+        _kind: polyrsa::pipeline::PipelineKind,
+        _precision: polyrsa::kernel::PrecisionKind,
+        _params: polyrsa::kernel::Params,
+        _start: Option<polyrsa::pipeline::Resident>,
+    ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
+        Err(polyrsa::Error::Runtime("CUDA launch: device lost".into()))
+    }
+}
+
+/// Issue 12, device faults: the packing on a failing worker ends the series with its error, and
+/// the packing the other worker made beside it is kept (its file, results.json, no state file).
+#[test]
+fn a_failing_worker_leaves_the_other_workers_packings_recorded() {
+    use polyrsa::series::{Options, Plan};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let dir = scratch("failing-worker");
+    let config = common::config("dimer_x05", 15, 0);
+    let plan = Plan::fresh(config, 4, &dir, false).unwrap();
+    let mut workers: Vec<Box<dyn polyrsa::Backend>> = vec![
+        Box::new(polyrsa::backend::cpu::CpuBackend::new()),
+        Box::new(FailingWorker),
+    ];
+    let error = plan
+        .run(
+            &mut workers,
+            &Options::default(),
+            &Arc::new(AtomicBool::new(false)),
+        )
+        .expect_err("the failing worker's packing fails the series");
+    assert!(error.to_string().contains("device lost"), "{error}");
+    assert!(dir.join("packing_0.csv").exists(), "{:?}", names(&dir));
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let runs = results["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 1, "the good worker's packing is recorded");
+    assert_eq!(runs[0]["configuration"]["seed"], 0);
+    assert_eq!(runs[0]["summary"]["saturated"], true);
+    // the series goes on from there with a working device
+    let resumed = polyrsa(&[
+        "run",
+        "--resume",
+        dir.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--quiet",
+    ]);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let runs = results["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    assert!(runs.iter().all(|r| r["summary"]["saturated"] == true));
+}
+
+/// `--devices` lists GPUs: with the CPU emulation it is refused, naming the flag and the CPU's
+/// own way (--packings-at-once); a bad list is refused by the parser.
+#[test]
+fn devices_are_gpus() {
+    let dir = scratch("devices-cpu");
+    let output = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--devices",
+        "0,0",
+        "--world",
+        "10",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--devices") && stderr.contains("--packings-at-once"),
+        "{stderr}"
+    );
+    let output = polyrsa(&["run", "--devices", "0,x", "--world", "10"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not a device number"), "{stderr}");
+}

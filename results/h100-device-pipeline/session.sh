@@ -16,6 +16,7 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $R/device
 t() { local s=$(date +%s%N); "$@"; local rc=$?; echo "wall $(( ($(date +%s%N) - s) / 1000000 )) ms rc=$rc: $*"; }
 tt() { grep -o '"total_time": [0-9.e-]*\|"fig_num": [0-9]*\|"saturated": [a-z]*\|"iterations": [0-9]*\|"added_fig_num": [0-9]*\|"voxel_removal_treshold": [0-9.]*' $1/results.json | sort -u | tr '\n' ' '; echo; }
 timeout 120 $B/test-gpu --ignored --nocapture gpu_pipelines_equal > $R/gpu-equivalence.log 2>&1; echo "equivalence rc=$?"; tail -3 $R/gpu-equivalence.log
+timeout 40 $B/test-gpu --ignored --nocapture gpu_two_workers > $R/gpu-devices-0-0.log 2>&1; echo "devices 0,0 rc=$?"; tail -2 $R/gpu-devices-0-0.log
 for i in 1 2; do t $B/polyrsa run --backend cuda --world 250 --quiet --out /tmp/w250-$i; tt /tmp/w250-$i; done 2>&1 | tee $R/startup.log
 for p in thesis device thesis device; do t $B/polyrsa run --backend cuda --pipeline $p --force --quiet --out /tmp/tc-$p; tt /tmp/tc-$p; done 2>&1 | tee $R/thesis-case.log
 cmp /tmp/tc-thesis/packing.csv /tmp/tc-device/packing.csv && echo "thesis case: same packing" | tee -a $R/thesis-case.log

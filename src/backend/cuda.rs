@@ -260,10 +260,28 @@ pub struct CudaBackend {
     single: Option<Kernels>,
 }
 
+/// How many CUDA devices the driver lists (0 when the libraries are missing).
+pub fn device_count() -> Result<u32> {
+    // SAFETY: only tries to dlopen the libraries.
+    if !unsafe { cudarc::driver::sys::is_culib_present() } {
+        return Err(Error::Runtime(
+            "the NVIDIA driver library libcuda.so was not found".into(),
+        ));
+    }
+    Ok(CudaContext::device_count()
+        .map_err(driver_error("driver"))?
+        .max(0) as u32)
+}
+
 impl CudaBackend {
-    /// Opens device 0 and loads the kernels of its `auto` precision. Every missing piece is an
-    /// error that names it, never a panic.
+    /// Opens device 0 and loads the kernels of its `auto` precision.
     pub fn new() -> Result<Self> {
+        CudaBackend::on_device(0)
+    }
+
+    /// Opens device `ordinal` and loads the kernels of its `auto` precision. Every missing piece
+    /// is an error that names it, never a panic.
+    pub fn on_device(ordinal: u32) -> Result<Self> {
         // SAFETY: only tries to dlopen the libraries.
         if !unsafe { cudarc::driver::sys::is_culib_present() } {
             return Err(Error::Runtime(
@@ -277,7 +295,13 @@ impl CudaBackend {
         if count < 1 {
             return Err(Error::Runtime("no CUDA device is present".into()));
         }
-        let context = CudaContext::new(0).map_err(driver_error("context"))?;
+        if ordinal as i32 >= count {
+            return Err(Error::Input(format!(
+                "--devices: there is no GPU {ordinal}; this machine has {count} (0 to {})",
+                count - 1
+            )));
+        }
+        let context = CudaContext::new(ordinal as usize).map_err(driver_error("context"))?;
         // One stream, used in order: the per-buffer events cudarc records for cross-stream
         // safety would only add cost to every launch.
         // SAFETY: nothing here uses a second stream.
@@ -288,7 +312,7 @@ impl CudaBackend {
             .map_err(driver_error("device query"))?;
         let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
         let mut backend = CudaBackend {
-            device_name: format!("{device_name} (sm_{major}{minor})"),
+            device_name: format!("{device_name} (sm_{major}{minor}, device {ordinal})"),
             stream: context.default_stream(),
             context,
             arch,

@@ -39,7 +39,8 @@ pub struct PackingState<P: Precision> {
     pub voxel_rejected: Vec<u8>,
 }
 
-pub trait Backend {
+/// Send: a series hands each of its workers' backends to a thread of its own (src/series.rs).
+pub trait Backend: Send {
     /// "cpu" or "cuda"
     fn name(&self) -> &'static str;
     /// what runs the kernels, for results.json
@@ -112,7 +113,66 @@ fn cuda_backend() -> Result<Box<dyn Backend>> {
 
 #[cfg(not(feature = "cuda"))]
 fn cuda_backend() -> Result<Box<dyn Backend>> {
-    Err(Error::Runtime(
-        "this polyrsa was built without the `cuda` feature".to_string(),
-    ))
+    Err(no_cuda())
+}
+
+#[cfg(not(feature = "cuda"))]
+fn no_cuda() -> Error {
+    Error::Runtime("this polyrsa was built without the `cuda` feature".to_string())
+}
+
+/// `--devices`: which GPUs a series uses, one packing on each at a time.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Devices {
+    /// every GPU the driver lists
+    All,
+    /// these device numbers (one may repeat: two workers share that GPU)
+    List(Vec<u32>),
+}
+
+/// The backends a series runs its packings on, one per worker: `backend` itself, and beside
+/// it, with the CPU backend, `cpu_at_once - 1` more CPU backends; with the CUDA backend and
+/// `devices`, one CUDA backend per listed device instead.
+pub fn workers(
+    backend: Box<dyn Backend>,
+    cpu_at_once: usize,
+    devices: Option<&Devices>,
+) -> Result<Vec<Box<dyn Backend>>> {
+    match (backend.name(), devices) {
+        ("cpu", None) => {
+            let mut workers = vec![backend];
+            for _ in 1..cpu_at_once.max(1) {
+                workers.push(Box::new(cpu::CpuBackend::new()) as Box<dyn Backend>);
+            }
+            Ok(workers)
+        }
+        ("cpu", Some(_)) => Err(crate::error::Error::Input(
+            "--devices: the packings run on the CPU emulation (--backend cpu, or no usable GPU); \
+             --devices lists GPUs (use --packings-at-once N for CPU packings side by side)"
+                .into(),
+        )),
+        (_, None) => Ok(vec![backend]),
+        (_, Some(devices)) => {
+            // the backend that chose the configuration is device 0's; every worker opens its own
+            drop(backend);
+            gpu_workers(devices)
+        }
+    }
+}
+
+#[cfg(feature = "cuda")]
+fn gpu_workers(devices: &Devices) -> Result<Vec<Box<dyn Backend>>> {
+    let ordinals = match devices {
+        Devices::All => (0..cuda::device_count()?).collect(),
+        Devices::List(list) => list.clone(),
+    };
+    ordinals
+        .into_iter()
+        .map(|ordinal| Ok(Box::new(cuda::CudaBackend::on_device(ordinal)?) as Box<dyn Backend>))
+        .collect()
+}
+
+#[cfg(not(feature = "cuda"))]
+fn gpu_workers(_devices: &Devices) -> Result<Vec<Box<dyn Backend>>> {
+    Err(no_cuda())
 }
