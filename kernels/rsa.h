@@ -116,9 +116,11 @@ typedef struct Params {
      * centres are closer than r_i + r_j + overlap_margin: the single build's packings are its
      * shapes widened by that much, so they are overlap-free when checked in double. Stage E
      * removes a voxel when every shape in it comes closer than r_i + r_j + voxel_margin to a
-     * figure; voxel_margin is below overlap_margin by more than the two tests' rounding, so no
-     * voxel that holds a position the overlap test would accept is ever removed, and close
-     * enough to it that the voxels a single-precision run cannot fill still go. */
+     * figure. voxel_margin is above overlap_margin by more than the two tests' rounding, so a
+     * voxel that stage E cannot remove always holds positions the overlap test accepts (a run
+     * never stalls on voxels it can neither fill nor remove), and below twice it by as much, so
+     * no voxel is removed that holds a position clear of every figure by 2 overlap_margin, the
+     * clearance `polyrsa check` asks of an f32 run's probe trials: saturation stays true. */
     real overlap_margin;
     real voxel_margin;
     uint64_t seed;

@@ -1,7 +1,8 @@
 //! The f32 build of the kernels (`--precision f32`, kernels/rsa.h): its packings are overlap-free
 //! when checked in double and truly saturated, its two pipelines agree bit for bit, it resumes
 //! bit for bit, its geometry keeps its precision far from the origin of a large world, and its
-//! stage E never removes a voxel that holds a position its own overlap test accepts.
+//! stage E never removes a voxel that holds a position clear of every figure by twice the
+//! overlap margin (what `polyrsa check` probes for).
 
 mod common;
 
@@ -169,11 +170,18 @@ fn f32_overlaps_keep_their_precision_anywhere_in_a_10_million_cell_world() {
 }
 
 #[test]
-fn f32_stage_e_never_removes_a_voxel_holding_a_position_its_overlap_test_accepts() {
+fn f32_stage_e_never_removes_a_voxel_holding_a_position_clear_by_twice_the_margin() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(12);
     let (mut blocked, mut tried) = (0, 0);
     for shape in ["dimer_x05", "fibrinogen", "disk"] {
         let c = f32_config(shape, 50, 0);
+        let margin = c.overlap_margin().unwrap();
+        let r_min = c
+            .shape
+            .disks()
+            .iter()
+            .map(|d| d.r)
+            .fold(f64::INFINITY, f64::min);
         let mut host = c.params();
         for level in 4..12 {
             host.voxel_side = c.params().voxel_side / f64::from(1u32 << level);
@@ -240,17 +248,25 @@ fn f32_sine_and_cosine_stay_within_a_few_float_ulps() {
     assert!(worst < 4.0 * f32::EPSILON as f64, "worst error {worst:e}");
 }
 
-/// Seed 28 of the thesis case in f32 once split its last voxels down to 2^-24 of a cell and
-/// stayed there: positions the margins' bounds could neither accept nor remove. Its voxels of
-/// the finest size now hold one lattice position each, which stage E decides exactly.
+/// Two f32 packings that once stalled. Seed 28 of the thesis case split its last voxels down to
+/// 2^-24 of a cell and stayed there; config2 seed 1000 at 30^2 grew 18 million voxels in a
+/// sliver between two figures: positions that the overlap test rejected (closer than the
+/// overlap margin) and that stage E could not remove while its margin was the smaller one.
+/// Now stage E's margin is the larger, and a finest voxel is decided exactly.
 #[test]
-fn f32_seed_28_of_the_thesis_case_saturates() {
-    let c = f32_config("dimer_x05", 75, 28);
-    let outcome = common::pack(&c);
-    assert!(outcome.saturated());
-    assert!(
-        outcome.iterations.len() < 40,
-        "{} iterations",
-        outcome.iterations.len()
-    );
+fn f32_packings_that_once_stalled_saturate() {
+    for (shape, cells, seed) in [("dimer_x05", 75, 28), ("config2", 30, 1000)] {
+        let outcome = common::pack(&f32_config(shape, cells, seed));
+        assert!(outcome.saturated(), "{shape} seed {seed}");
+        let peak = outcome
+            .iterations
+            .iter()
+            .map(|r| r.data.voxel_num)
+            .max()
+            .unwrap();
+        assert!(
+            outcome.iterations.len() < 40 && peak < 2_000_000,
+            "{shape} seed {seed}: {peak}"
+        );
+    }
 }

@@ -44,13 +44,13 @@ impl PrecisionKind {
 /// The single build's margins (kernels/rsa.h), in lengths: (overlap, voxel). Every coordinate
 /// in a test lies within two cells of its frame's origin, so float rounds it by about 2^-24 of
 /// the scale S = cell size + shape diameter, and each test's dozen operations by a few 2^-23 S
-/// (worst case, about 6e-7 S for the two tests together). The overlap margin, S / 2^18, is 6
-/// times that: an overlap-free packing in double. The voxel margin, S / 2^19, is below it by
-/// 2^-19 S, three times the two tests' rounding together: no voxel that holds an acceptable
-/// position is ever removed. The shapes widen by 4e-6 S, a few 1e-6 of a radius in theta.
+/// (worst case, about 6e-7 S for the two tests together). The overlap margin m = S / 2^18 is 6
+/// times that: an overlap-free packing in double. The voxel margin, 1.5 m, is m / 2 = 2^-19 S
+/// (three times the two tests' rounding) above m and as far below 2 m. The shapes widen by
+/// 4e-6 S, a few 1e-6 of a radius in theta.
 pub fn single_margins(host: &Params) -> (f64, f64) {
-    let scale = host.cell_size + 2.0 * host.enclosing_radius;
-    (scale / 262144.0, scale / 524288.0)
+    let overlap = (host.cell_size + 2.0 * host.enclosing_radius) / 262144.0;
+    (overlap, 1.5 * overlap)
 }
 
 /// The kernels' per-item functions on the host (kernels/cpu.c), for one precision: the CPU
