@@ -216,12 +216,17 @@ fn f32_stage_e_never_removes_a_voxel_holding_a_position_clear_by_twice_the_margi
                         voxel.y + rng.random::<f32>() * p.voxel_side,
                         voxel.angle + rng.random::<f32>() * p.voxel_angle,
                     );
-                    // SAFETY: plain reads of three valid structs.
-                    let rejected =
-                        unsafe { (Single::HOST.figures_overlap)(&p, &candidate, &figure) } != 0;
+                    // in double, with the standard library's sin/cos: the position comes closer
+                    // to the figure than twice the overlap margin (check's probe clearance)
+                    let (a, b) = (
+                        Single::figure_in_world(&host, &candidate),
+                        Single::figure_in_world(&host, &figure),
+                    );
+                    let depth = overlap_depth(&c.shape, (host.world_x, host.world_y), &a, &b);
+                    let gap = -depth * 2.0 * r_min;
                     assert!(
-                        rejected,
-                        "{shape}: removed voxel {voxel:?} holds {candidate:?}"
+                        gap < 2.0 * margin,
+                        "{shape}: removed voxel {voxel:?} holds {candidate:?}, {gap:e} clear"
                     );
                 }
             }
