@@ -7,5 +7,6 @@
 #SBATCH --output=merge.log
 set -eu
 : "${POLYRSA:=polyrsa}"
-"$POLYRSA" merge shards/* --out merged
+# shards/*/: the folders only (the tasks' logs, shards/N.log, sit beside them)
+"$POLYRSA" merge shards/*/ --out merged
 "$POLYRSA" analyze merged
