@@ -143,13 +143,14 @@ pub struct RunArgs {
     #[arg(long)]
     pub snapshots: bool,
     /// Continue the interrupted (or limit-stopped) run in OUTDIR from its state files; the result
-    /// is the packing an uninterrupted run would have made. Only --backend, --max-iterations,
-    /// --max-seconds, --checkpoint-seconds, --packings-at-once, --quiet and --log-iterations may be
-    /// given with it (limits apply afresh; --max-iterations counts the iterations before the
-    /// resume too)
+    /// is the packing an uninterrupted run would have made. Only --backend, --devices,
+    /// --max-iterations, --max-seconds, --checkpoint-seconds, --packings-at-once, --quiet and
+    /// --log-iterations may be given with it (limits apply afresh; --max-iterations counts the
+    /// iterations before the resume too)
     #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
         "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
-        "voxel_cap", "seed", "collectors", "out", "snapshots", "force", "shard",
+        "voxel_cap", "seed", "collectors", "out", "snapshots", "force", "shard", "pipeline",
+        "precision",
     ])]
     pub resume: Option<PathBuf>,
     /// One line per finished iteration on stderr instead of the progress line (for logs)

@@ -275,3 +275,18 @@ fn f32_packings_that_once_stalled_saturate() {
         );
     }
 }
+
+/// The precision (and the pipeline) belong to the packing: `--resume` takes them from the state
+/// file and refuses the flags rather than ignoring them.
+#[test]
+fn resume_refuses_a_precision_or_a_pipeline() {
+    for flag in [["--precision", "f32"], ["--pipeline", "thesis"]] {
+        let output = common::polyrsa(&["run", "--resume", "/nonexistent", flag[0], flag[1]]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(flag[0]) && stderr.contains("--resume"),
+            "{stderr}"
+        );
+    }
+}
