@@ -205,23 +205,12 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     /* A voxel of the finest side holds one lattice position, its corner (rsa_lattice_offset):
      * it goes exactly when the overlap test rejects that position, as stage B would. (The
      * bounds below, conservative by the margins, could leave such a voxel for ever.) */
-    if (rsa_box_finest(p, box)) {
-        Figure corner;
-        corner.cell = box->cell;
-        corner.x = box->x;
-        corner.y = box->y;
-        corner.angle = box->angle;
-        uint32_t home = box->cell;
-        for (int k = 0; k < 9; ++k) {
-            uint32_t cell = rsa_neighbour_cell(p, home, k);
-            const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
-            for (uint32_t e = cell_counts[cell]; e-- > 0;) {
-                if (entries[e] < first_figure) break;
-                if (rsa_figures_overlap(p, &corner, &figures[entries[e]])) return 1;
-            }
-        }
-        return 0;
-    }
+    const int finest = rsa_box_finest(p, box);
+    Figure corner;
+    corner.cell = box->cell;
+    corner.x = box->x;
+    corner.y = box->y;
+    corner.angle = box->angle;
 #endif
     /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
     DiskRange ranges[RSA_MAX_DISKS];
@@ -237,6 +226,12 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
         for (uint32_t e = count; e-- > 0;) {
             if (entries[e] < first_figure) break;
             const Figure *figure = &figures[entries[e]];
+#if RSA_CELL_RELATIVE
+            if (finest) {
+                if (rsa_figures_overlap(p, &corner, figure)) return 1;
+                continue;
+            }
+#endif
             real fx, fy;
             if (!rsa_figure_near_voxel(p, box, figure, &fx, &fy)) continue;
             if (!ranges_ready) {

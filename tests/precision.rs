@@ -14,6 +14,15 @@ use polyrsa::check::{probe, Verifier};
 use polyrsa::kernel::{self, single, Precision, PrecisionKind, Single};
 use rand::{Rng, SeedableRng};
 
+/// The smallest disk radius of a shape (2 r_min turns a relative overlap depth into a length).
+fn smallest_radius(shape: &polyrsa::Shape) -> f64 {
+    shape
+        .disks()
+        .iter()
+        .map(|d| d.r)
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn f32_config(shape: &str, cells: u32, seed: u64) -> polyrsa::Config {
     polyrsa::Config {
         precision: PrecisionKind::F32,
@@ -47,12 +56,7 @@ fn f32_packings_are_overlap_free_in_double_saturated_and_the_same_in_both_pipeli
                 closest = closest.min(-depth);
             }
         }
-        let r_min = c
-            .shape
-            .disks()
-            .iter()
-            .map(|d| d.r)
-            .fold(f64::INFINITY, f64::min);
+        let r_min = smallest_radius(&c.shape);
         assert!(
             closest * 2.0 * r_min > 0.5 * margin,
             "{shape}: two disks only {:e} apart (margin {margin:e})",
@@ -176,12 +180,7 @@ fn f32_stage_e_never_removes_a_voxel_holding_a_position_clear_by_twice_the_margi
     for shape in ["dimer_x05", "fibrinogen", "disk"] {
         let c = f32_config(shape, 50, 0);
         let margin = c.overlap_margin().unwrap();
-        let r_min = c
-            .shape
-            .disks()
-            .iter()
-            .map(|d| d.r)
-            .fold(f64::INFINITY, f64::min);
+        let r_min = smallest_radius(&c.shape);
         let mut host = c.params();
         for level in 4..12 {
             host.voxel_side = c.params().voxel_side / f64::from(1u32 << level);

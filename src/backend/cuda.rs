@@ -489,12 +489,12 @@ impl Backend for CudaBackend {
                 Box::new(CudaDevicePipeline::<Single>::new(backend, params, start)?)
             }
             (PipelineKind::Thesis, PrecisionKind::F64) => Box::new(ThesisPipeline::<Double>::new(
-                Box::new(CudaThesisStages::new(backend)),
+                Box::new(CudaThesisStages::new(backend)?),
                 params,
                 start,
             )?),
             (PipelineKind::Thesis, PrecisionKind::F32) => Box::new(ThesisPipeline::<Single>::new(
-                Box::new(CudaThesisStages::new(backend)),
+                Box::new(CudaThesisStages::new(backend)?),
                 params,
                 start,
             )?),
@@ -506,6 +506,7 @@ impl Backend for CudaBackend {
 /// what host stage C and E-squash need crosses the bus every iteration, as in the thesis.
 pub struct CudaThesisStages<'a, P: DevicePrecision> {
     backend: &'a CudaBackend,
+    kernels: &'a Kernels,
     figures: Option<CudaSlice<P::Figure>>,
     cell_counts: Option<CudaSlice<u32>>,
     cell_entries: Option<CudaSlice<u32>>,
@@ -518,9 +519,10 @@ pub struct CudaThesisStages<'a, P: DevicePrecision> {
 }
 
 impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
-    fn new(backend: &'a CudaBackend) -> Self {
-        CudaThesisStages {
+    fn new(backend: &'a CudaBackend) -> Result<Self> {
+        Ok(CudaThesisStages {
             backend,
+            kernels: backend.kernels::<P>()?,
             figures: None,
             cell_counts: None,
             cell_entries: None,
@@ -530,7 +532,7 @@ impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
             candidates: None,
             status: None,
             rejected: None,
-        }
+        })
     }
 }
 
@@ -542,10 +544,7 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
         count: usize,
     ) -> Result<()> {
         let stream = self.backend.stream.clone();
-        let (kernels, params) = (
-            self.backend.kernels::<P>()?,
-            P::kernel_params(&state.params),
-        );
+        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
         ensure(&stream, &mut self.candidates, count)?;
         let (voxel_count, count32) = (self.voxel_count as u32, count as u32);
         launch!(
@@ -567,10 +566,7 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
 
     fn reject_against_existing(&mut self, state: &mut PackingState<P>) -> Result<()> {
         let stream = self.backend.stream.clone();
-        let (kernels, params) = (
-            self.backend.kernels::<P>()?,
-            P::kernel_params(&state.params),
-        );
+        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
         let count = state.candidates.len();
         ensure(&stream, &mut self.status, count)?;
         let count32 = count as u32;
@@ -626,10 +622,7 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
 
     fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()> {
         let stream = self.backend.stream.clone();
-        let (kernels, params) = (
-            self.backend.kernels::<P>()?,
-            P::kernel_params(&state.params),
-        );
+        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
         let count = self.voxel_count;
         let after = split.count_after(count as u64) as usize;
         ensure(&stream, &mut self.split, after)?;
@@ -654,10 +647,7 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
 
     fn reject_voxels(&mut self, state: &mut PackingState<P>) -> Result<()> {
         let stream = self.backend.stream.clone();
-        let (kernels, params) = (
-            self.backend.kernels::<P>()?,
-            P::kernel_params(&state.params),
-        );
+        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
         let count = self.voxel_count;
         ensure(&stream, &mut self.rejected, count)?;
         let count32 = count as u32;

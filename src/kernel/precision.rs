@@ -163,19 +163,16 @@ pub struct HostKernels<P: Precision> {
     pub sincos: unsafe extern "C" fn(P::Real, *mut P::Real, *mut P::Real),
 }
 
-/// The single build's arrays as it keeps them (cell-relative, exact): a state file stores these
-/// beside nothing else, so that a resumed single-precision run goes on bit for bit.
-#[derive(Clone, Debug, Default)]
-pub struct SingleArrays {
-    pub figures: Vec<rsa_sys_single::Figure>,
-    pub voxels: Vec<rsa_sys_single::Voxel>,
-}
-
 /// A build's own figures and voxels.
+#[derive(Clone, Debug, Default)]
 pub struct Arrays<P: Precision> {
     pub figures: Vec<P::Figure>,
     pub voxels: Vec<P::Voxel>,
 }
+
+/// The single build's arrays as it keeps them (cell-relative, exact): a state file stores these
+/// beside nothing else, so that a resumed single-precision run goes on bit for bit.
+pub type SingleArrays = Arrays<Single>;
 
 /// Figures and voxels as the host holds them: world coordinates (double), and for the single
 /// build its exact arrays beside them.
@@ -452,6 +449,7 @@ impl Precision for Single {
     /// of the angle range they are (powers of two: exact).
     fn kernel_params(host: &Params) -> rsa_sys_single::Params {
         let disks = |values: &[f64; 64]| values.map(|v| v as f32);
+        let (overlap_margin, voxel_margin) = single_margins(host);
         rsa_sys_single::Params {
             disk_count: host.disk_count,
             cells_x: host.cells_x,
@@ -473,8 +471,8 @@ impl Precision for Single {
             angle_range: host.angle_range as f32,
             voxel_side: (host.voxel_side / host.cell_size) as f32,
             voxel_angle: (host.voxel_angle / host.angle_range) as f32,
-            overlap_margin: single_margins(host).0 as f32,
-            voxel_margin: single_margins(host).1 as f32,
+            overlap_margin: overlap_margin as f32,
+            voxel_margin: voxel_margin as f32,
             seed: host.seed,
         }
     }
@@ -498,10 +496,7 @@ impl Precision for Single {
     }
 
     fn own_arrays(host: HostArrays) -> Option<Arrays<Single>> {
-        host.single.map(|s| Arrays {
-            figures: s.figures,
-            voxels: s.voxels,
-        })
+        host.single
     }
 
     fn host_arrays(
@@ -518,7 +513,7 @@ impl Precision for Single {
                 .iter()
                 .map(|v| Single::voxel_in_world(host, v))
                 .collect(),
-            single: Some(SingleArrays { figures, voxels }),
+            single: Some(Arrays { figures, voxels }),
         }
     }
 }
