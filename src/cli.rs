@@ -67,7 +67,8 @@ pub struct RunArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub cell_size: Option<f64>,
     /// K: candidate shapes generated per iteration [default: auto: about one per cell in
-    /// multiples of 4096, at least 4096 (the thesis's, at 75x75 cells)]
+    /// multiples of 4096, at least 4096 (the thesis's, at 75x75 cells), and at least one per
+    /// 32 voxels as they multiply; a given K stays fixed]
     #[arg(long, allow_negative_numbers = true)]
     pub added: Option<u32>,
     /// T: split the voxels when the rejected fraction of an iteration exceeds T (0 <= T < 1)

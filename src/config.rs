@@ -25,6 +25,15 @@ pub fn auto_added(cells: u64) -> u32 {
     k.min(MAX_ADDED as u64) as u32
 }
 
+/// Voxels per attempt beyond which an `auto` K grows with the voxel count ([`Config::added_for`]).
+/// Stage E tests every voxel each iteration, so K attempts among n voxels spend at most about
+/// n / K voxel tests per attempt; beyond this the voxels, not the attempts, take the time. It
+/// binds only where splits keep nearly every child: measured at the defaults, the peak is 45 voxels
+/// per attempt for the thesis case, 9 at 1000^2 cells, 1.7 for disks at 100^2, while fibrinogen at
+/// 60^2 kept 97% of the children of each split from 3600 voxels to 28M in five iterations (at 5-7%
+/// success: voxels of a thin shape are covered only once small) with K fixed at 4096.
+pub const VOXELS_PER_ATTEMPT: u64 = 32;
+
 /// `auto` T for a batch of K: split once fewer than 6.4 sqrt(K) of the K candidates succeed.
 /// At the thesis's K = 4096 that is its T = 0.9; a larger batch measures the success rate more
 /// finely, so it can wait for a lower one, and splits (which multiply the voxels) come later.
@@ -118,6 +127,28 @@ impl Config {
         .map(|(name, _)| name.to_string())
         .collect();
         self
+    }
+
+    /// K for an iteration that starts with `voxels` voxels: the configured K, or, where it is
+    /// `auto`, at least one attempt per [`VOXELS_PER_ATTEMPT`] voxels (in multiples of 4096,
+    /// rounded down, so a count under twice the bound keeps the world's K).
+    pub fn added_for(&self, voxels: u64) -> u32 {
+        match self.is_auto("added") {
+            true => self.added.max(auto_added(voxels / VOXELS_PER_ATTEMPT)),
+            false => self.added,
+        }
+    }
+
+    /// T for an iteration of `added` candidates: the configured T, or the `auto` T of that K.
+    pub fn threshold_for(&self, added: u32) -> f64 {
+        match self.is_auto("threshold") {
+            true => auto_threshold(added),
+            false => self.threshold,
+        }
+    }
+
+    fn is_auto(&self, name: &str) -> bool {
+        self.auto.iter().any(|chosen| chosen == name)
     }
 
     pub fn cell_size(&self) -> f64 {

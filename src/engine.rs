@@ -34,6 +34,10 @@ pub struct IterationData {
     /// figures placed in this iteration (absent from the thesis code's files)
     #[serde(default)]
     pub added: u64,
+    /// K of this iteration: candidates generated (an `auto` K grows with the voxels,
+    /// config::Config::added_for; absent from the thesis code's files)
+    #[serde(default)]
+    pub attempts: u64,
     /// dimensionless time at the end of the iteration (absent from the thesis code's files)
     #[serde(default)]
     pub time: f64,
@@ -376,12 +380,13 @@ impl<'a> Packing<'a> {
             * p.voxel_side
             * p.voxel_side
             * (p.voxel_angle / p.angle_range);
+        let added = self.config.added_for(count);
         let plan = IterationPlan {
             iteration,
-            added: self.config.added,
+            added,
             time: self.time,
             time_step: self.area / voxel_measure.min(self.world_area),
-            threshold: self.config.threshold,
+            threshold: self.config.threshold_for(added),
             voxel_cap: self.config.voxel_cap,
         };
         let first_new = self.pipeline.figure_count() as usize;
@@ -390,7 +395,7 @@ impl<'a> Packing<'a> {
         if report.split == SplitOutcome::Refused {
             self.splits_refused += 1;
         }
-        self.time += self.config.added as f64 * plan.time_step;
+        self.time += added as f64 * plan.time_step;
         timers.iteration = iteration_start.elapsed().as_secs_f64();
 
         let params = *self.pipeline.params();
@@ -403,6 +408,7 @@ impl<'a> Packing<'a> {
                 fig_num: figures,
                 density: figures as f64 * self.area / self.world_area,
                 added: report.accepted,
+                attempts: added as u64,
                 time: self.time,
             },
         };

@@ -47,7 +47,8 @@ impl MemoryNeeds {
             voxel_marks: cap.saturating_mul(5),
             grid: NeighbourGrid::bytes(p.cells_x, p.cells_y, p.cell_capacity),
             figures: max_figures.saturating_mul(2 * (FIGURE + 8)),
-            candidates: config.added as u64 * FIGURE,
+            // an `auto` K grows with the voxels, up to what the cap allows
+            candidates: config.added_for(cap) as u64 * FIGURE,
             max_figures,
         }
     }

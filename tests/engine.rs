@@ -392,3 +392,50 @@ fn the_sliver_of_seed_4042_goes_within_twice_the_median_peak() {
     assert!(peak <= Some(2 * 386_282), "peak {peak:?} voxels");
     assert_eq!(outcome.splits_refused, 0);
 }
+
+/// An `auto` K grows with the voxels (config::VOXELS_PER_ATTEMPT), so a thin shape, whose
+/// splits keep nearly every child, cannot pile up voxels that a fixed K of 4096 attempts
+/// barely samples (fibrinogen at 60^2 cells: 28M voxels after five splits, then 80 s an
+/// iteration). An explicit K stays fixed; the thesis case keeps its K and T.
+#[test]
+fn an_auto_batch_grows_with_the_voxels_of_a_thin_shape() {
+    let auto = config("fibrinogen", 14, 0).with_choices(None, None, Some(1 << 24), 0);
+    let fixed = Config {
+        added: auto.added,
+        threshold: auto.threshold,
+        auto: vec!["voxel_cap".into()],
+        ..auto.clone()
+    };
+    assert_eq!((auto.added, auto.added_for(0)), (4096, 4096));
+    assert_eq!(fixed.added_for(1 << 24), 4096);
+    assert_eq!(fixed.threshold_for(1 << 20), fixed.threshold);
+    let thesis = Config::default().with_choices(None, None, None, 1 << 30);
+    assert_eq!((thesis.added, thesis.threshold), (4096, 0.9));
+
+    let (grown, kept) = (pack(&auto), pack(&fixed));
+    for (outcome, what) in [(&grown, "auto K"), (&kept, "fixed K")] {
+        assert!(outcome.saturated(), "{what}: stopped {:?}", outcome.stop);
+        let w = world(outcome);
+        assert!(brute_force_overlaps(&auto.shape, w, &outcome.figures).is_empty());
+    }
+    let mut voxels_before = (14 * 14) as u64;
+    let mut largest_k = 0;
+    for record in &grown.iterations {
+        let k = record.data.attempts;
+        assert!(
+            voxels_before < 2 * 32 * k,
+            "{voxels_before} voxels for K = {k}"
+        );
+        largest_k = largest_k.max(k);
+        voxels_before = record.data.voxel_num;
+    }
+    assert!(largest_k > 4096, "K never grew");
+    assert!(kept.iterations.iter().all(|r| r.data.attempts == 4096));
+    let peak = |o: &polyrsa::Outcome| o.iterations.iter().map(|r| r.data.voxel_num).max();
+    assert!(
+        peak(&grown) < peak(&kept),
+        "{:?} vs {:?}",
+        peak(&grown),
+        peak(&kept)
+    );
+}

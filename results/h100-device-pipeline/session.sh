@@ -22,7 +22,9 @@ for p in thesis device thesis device; do t $B/polyrsa run --backend cuda --pipel
 cmp /tmp/tc-thesis/packing.csv /tmp/tc-device/packing.csv && echo "thesis case: same packing" | tee -a $R/thesis-case.log
 for wt in 250:10 333:10 1000:20 500:15 3162:40 2000:25; do w=${wt%:*}; left 150 || break
   timeout ${wt#*:} $B/polyrsa run --backend cuda --world $w --quiet --out /tmp/w$w >/dev/null 2>&1; echo "world $w rc=$? $(tt /tmp/w$w)"; done 2>&1 | tee $R/worlds.log
-if left 170; then cap=$(grep -o '"voxel_num_treshold": [0-9.]*' /tmp/w1000/results.json | grep -o '[0-9]*' | head -1)
+# a thin shape at the defaults: K grows with the voxels (config::VOXELS_PER_ATTEMPT)
+left 160 && { timeout 30 $B/polyrsa run --backend cuda --shape fibrinogen --world 60 --quiet --out /tmp/fib60 >/dev/null 2>&1; echo "fibrinogen 60 rc=$? $(tt /tmp/fib60)"; } 2>&1 | tee -a $R/worlds.log
+if left 190; then cap=$(grep -o '"voxel_num_treshold": [0-9.]*' /tmp/w1000/results.json | grep -o '[0-9]*' | head -1)
   timeout 40 $B/polyrsa run --backend cpu --world 1000 --voxel-cap $cap --quiet --out /tmp/cpu1000 >/dev/null 2>&1; echo "cpu 1000 rc=$? $(tt /tmp/cpu1000)" | tee -a $R/worlds.log
   cmp /tmp/cpu1000/packing.csv /tmp/w1000/packing.csv && echo "1000^2: cpu == gpu" | tee -a $R/worlds.log; fi
 left 205 && timeout 15 $B/polyrsa check /tmp/w1000 --probes 100000 2>&1 | tee $R/check-1000.log
@@ -44,5 +46,5 @@ if left 300; then t timeout 60 $B/polyrsa run --backend cuda --shape disk --worl
   t timeout 30 $B/polyrsa analyze /tmp/disk380 --out $R/analyze-disk380 2>&1 | tee -a $R/analyze.log; fi
 if left 390; then t timeout 40 $B/polyrsa run --backend cuda --shape dimer_x05 --world 300 --collectors 50 --quiet --out /tmp/dimer300 > $R/dimer300-run.log 2>&1; tail -2 $R/dimer300-run.log | tee -a $R/analyze.log
   t timeout 20 $B/polyrsa analyze /tmp/dimer300 --out $R/analyze-dimer300 2>&1 | tee -a $R/analyze.log; fi
-for d in /tmp/w250-1 /tmp/w333 /tmp/w500 /tmp/w1000 /tmp/w2000 /tmp/w3162 /tmp/tc-device /tmp/tc-thesis /tmp/cpu1000; do cp $d/results.json $R/runs/$(basename $d).json 2>/dev/null; done
+for d in /tmp/fib60 /tmp/w250-1 /tmp/w333 /tmp/w500 /tmp/w1000 /tmp/w2000 /tmp/w3162 /tmp/tc-device /tmp/tc-thesis /tmp/cpu1000; do cp $d/results.json $R/runs/$(basename $d).json 2>/dev/null; done
 echo "total $(( $(date +%s) - START )) s"
