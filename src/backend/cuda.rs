@@ -238,14 +238,28 @@ fn download<T: DeviceRepr + Default + Clone>(
     slice: &CudaSlice<T>,
     len: usize,
 ) -> Result<Vec<T>> {
-    let mut out = vec![T::default(); len];
+    let mut out = Vec::new();
+    download_into(stream, slice, len, &mut out)?;
+    Ok(out)
+}
+
+/// [`download`] into `out`, reusing its memory: the thesis stages bring the candidates and the
+/// voxels down every iteration, and fresh pages for each copy (faulted in as the copy writes
+/// them) cost more than the copy (measured on an H100: 250^2 cells, 0.65 s against 0.45 s).
+fn download_into<T: DeviceRepr + Default + Clone>(
+    stream: &Arc<CudaStream>,
+    slice: &CudaSlice<T>,
+    len: usize,
+    out: &mut Vec<T>,
+) -> Result<()> {
+    out.resize(len, T::default());
     if len > 0 {
         stream
             .memcpy_dtoh(&slice.slice(..len), out.as_mut_slice())
             .map_err(driver_error("download"))?;
     }
     stream.synchronize().map_err(driver_error("synchronize"))?;
-    Ok(out)
+    Ok(())
 }
 
 pub struct CudaBackend {
@@ -584,8 +598,18 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
                 buffer_mut(&mut self.status)?,
             ]
         )?;
-        state.candidates = download(&stream, buffer(&self.candidates)?, count)?;
-        state.candidate_status = download(&stream, buffer(&self.status)?, count)?;
+        download_into(
+            &stream,
+            buffer(&self.candidates)?,
+            count,
+            &mut state.candidates,
+        )?;
+        download_into(
+            &stream,
+            buffer(&self.status)?,
+            count,
+            &mut state.candidate_status,
+        )?;
         Ok(())
     }
 
@@ -666,8 +690,13 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
             ]
         )?;
         // the thesis squashes on the host: voxels and marks come back
-        state.voxels = download(&stream, buffer(&self.voxels)?, count)?;
-        state.voxel_rejected = download(&stream, buffer(&self.rejected)?, count)?;
+        download_into(&stream, buffer(&self.voxels)?, count, &mut state.voxels)?;
+        download_into(
+            &stream,
+            buffer(&self.rejected)?,
+            count,
+            &mut state.voxel_rejected,
+        )?;
         Ok(())
     }
 
