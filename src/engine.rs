@@ -351,20 +351,28 @@ impl<'a> Packing<'a> {
         mut checkpoint: Option<Checkpoint>,
     ) -> Result<Outcome> {
         let mut last = Instant::now();
+        crate::trace("packing started");
         let stop = loop {
             if let Some(stop) = self.stop_reason(interrupt) {
                 break stop;
             }
             self.step(observe)?;
+            if self.iterations.len() == 1 {
+                crate::trace("first iteration");
+            }
             if let Some(checkpoint) = checkpoint.as_mut() {
                 // the final state is the caller's to save: no checkpoint just before it
                 if last.elapsed() >= checkpoint.every && self.stop_reason(interrupt).is_none() {
                     (checkpoint.save)(&self.outcome_so_far(StopReason::Interrupted)?)?;
+                    crate::trace("checkpoint written");
                     last = Instant::now();
                 }
             }
         };
-        self.outcome_so_far(stop)
+        crate::trace("last iteration");
+        let outcome = self.outcome_so_far(stop);
+        crate::trace("packing downloaded");
+        outcome
     }
 
     /// One iteration of the pipeline, A to E, and its record.

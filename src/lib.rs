@@ -20,6 +20,17 @@ macro_rules! tell {
     }};
 }
 
+/// With $POLYRSA_TRACE set, writes "trace <ms since the first call> <what>" to stderr: where a
+/// run's wall clock goes outside its own total_time (the CUDA context, the module load, the files).
+pub fn trace(what: &str) {
+    static ON: std::sync::OnceLock<Option<std::time::Instant>> = std::sync::OnceLock::new();
+    if let Some(start) =
+        ON.get_or_init(|| std::env::var_os("POLYRSA_TRACE").map(|_| std::time::Instant::now()))
+    {
+        tell!("trace {:.1} ms {what}", 1e3 * start.elapsed().as_secs_f64());
+    }
+}
+
 pub mod analyze;
 pub mod backend;
 pub mod bench;

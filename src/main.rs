@@ -193,6 +193,7 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
 }
 
 fn main() -> ExitCode {
+    polyrsa::trace("main");
     let cli = Cli::parse();
     let outcome = match &cli.command {
         Command::Run(args) => match run_command(args) {
@@ -210,6 +211,7 @@ fn main() -> ExitCode {
             true
         }),
     };
+    polyrsa::trace("done");
     match outcome {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),

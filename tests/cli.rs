@@ -412,3 +412,48 @@ fn resume_keeps_the_backend_the_run_started_on() {
     let results = std::fs::read_to_string(dir.join("results.json")).unwrap();
     assert!(results.contains("\"backend\": \"cpu\""), "{results}");
 }
+
+/// $POLYRSA_TRACE times the phases of a run on stderr, in order, and without it nothing is said.
+#[test]
+fn polyrsa_trace_times_the_phases_of_a_run() {
+    let dir = scratch("trace");
+    let args = [
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "12",
+        "--quiet",
+        "--out",
+    ];
+    let run = |trace: bool| {
+        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_polyrsa"));
+        command.args(args).arg(&dir).arg("--force");
+        if trace {
+            command.env("POLYRSA_TRACE", "1");
+        } else {
+            command.env_remove("POLYRSA_TRACE");
+        }
+        stderr_of(&command.output().expect("polyrsa runs"))
+    };
+    assert!(!run(false).contains("trace "));
+    let traced = run(true);
+    let phases: Vec<(f64, &str)> = traced
+        .lines()
+        .filter_map(|line| line.strip_prefix("trace "))
+        .map(|rest| {
+            let (ms, what) = rest.split_once(" ms ").expect("trace <ms> ms <what>");
+            (ms.parse().expect("milliseconds"), what)
+        })
+        .collect();
+    let names: Vec<&str> = phases.iter().map(|p| p.1).collect();
+    let expected = [
+        "main",
+        "packing started",
+        "first iteration",
+        "last iteration",
+    ];
+    assert_eq!(&names[..4], &expected, "{traced}");
+    assert_eq!(names.last(), Some(&"done"), "{traced}");
+    assert!(phases.windows(2).all(|w| w[0].0 <= w[1].0), "{traced}");
+}

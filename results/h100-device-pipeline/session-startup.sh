@@ -27,4 +27,9 @@ open('/tmp/k.ptx','wb').write(d[j+1:])" $entry
   for b in cpu cuda cuda cuda; do s=$(date +%s%N); $B/polyrsa run --backend $b --world 10 --quiet --force --out /tmp/tiny > /dev/null 2>&1
     echo "polyrsa --backend $b --world 10: wall $(( ($(date +%s%N) - s) / 1000000 )) ms, $(grep -o '"total_time": [0-9.]*' /tmp/tiny/results.json | tail -1)"; done
   s=$(date +%s%N); $B/polyrsa --help > /dev/null; echo "polyrsa --help: $(( ($(date +%s%N) - s) / 1000000 )) ms"
+  for m in default EAGER; do for w in 10 75; do echo "POLYRSA_TRACE, world $w, CUDA_MODULE_LOADING=$m:"
+    env $([ $m = EAGER ] && echo CUDA_MODULE_LOADING=EAGER) POLYRSA_TRACE=1 $B/polyrsa run --backend cuda --world $w --quiet --force --out /tmp/trace 2>&1 | grep -v theta; done; done
 } 2>&1 | tee -a $R/startup.txt
+# issue 12: what one checkpoint of a 3162^2 packing costs (state file of figures and voxels)
+POLYRSA_TRACE=1 timeout 60 $B/polyrsa run --backend cuda --world 3162 --checkpoint-seconds 1 --quiet --out /tmp/ck 2>&1 | grep -v theta | tee $R/checkpoint-trace.txt
+ls -la /tmp/ck | tee -a $R/checkpoint-trace.txt

@@ -315,7 +315,9 @@ impl CudaBackend {
                 count - 1
             )));
         }
+        crate::trace("CUDA driver and NVRTC found");
         let context = CudaContext::new(ordinal as usize).map_err(driver_error("context"))?;
+        crate::trace("CUDA context");
         // One stream, used in order: the per-buffer events cudarc records for cross-stream
         // safety would only add cost to every launch.
         // SAFETY: nothing here uses a second stream.
@@ -335,6 +337,7 @@ impl CudaBackend {
             single: None,
         };
         backend.load(backend.auto_precision())?;
+        crate::trace("kernels loaded");
         Ok(backend)
     }
 
@@ -348,6 +351,7 @@ impl CudaBackend {
             return Ok(());
         }
         let ptx = cached_kernels(self.arch, precision)?;
+        crate::trace("kernels read or compiled");
         let module = self
             .context
             .load_module(ptx)
