@@ -72,5 +72,28 @@ for f in whole/packing_*.csv; do
 done
 [ "$(ls whole/packing_*.csv | wc -l)" = "$(ls merged/packing_*.csv | wc -l)" ] || status=1
 if [ $status = 0 ]; then echo "merged == one run: $(ls merged/packing_*.csv | wc -l) packing files identical"; fi
+
+# preemption: a second series whose tasks take several seconds, checkpointing every second;
+# task 1 is requeued while it runs (Slurm sends SIGTERM, polyrsa saves and exits 130, the task
+# goes back to the queue and resumes from its state files). The merge must still equal one run.
+mkdir -p "$work/preempt" && cd "$work/preempt"
+export SERIES_ARGS="--backend cpu --world 250 --collectors 4 --seed 7" CHECKPOINT_SECONDS=1
+job=$(bash "$here/submit.sh" 2 | grep -o 'array job [0-9]*' | grep -o '[0-9]*')
+for _ in $(seq 60); do squeue -h -t R -j "${job}_1" 2>/dev/null | grep -q . && break; sleep 0.5; done
+sleep 4
+echo "--- requeue of task ${job}_1 while it runs"
+scontrol requeue "${job}_1"
+for _ in $(seq 600); do [ -z "$(squeue -h)" ] && break; sleep 1; done
+squeue
+echo "--- shard logs"; cat shards/*.log
+echo "--- merge log"; cat merge.log
+grep -q "resum" shards/1.log && echo "task 1 resumed from its state files" || { echo "task 1 never resumed"; status=1; }
+grep -q "quitting without saving" shards/1.log && { echo "task 1 was signalled twice and lost its packing"; status=1; }
+"$polyrsa" run $SERIES_ARGS --quiet --out whole
+for f in whole/packing_*.csv; do
+    cmp "$f" "merged/$(basename "$f")" || status=1
+done
+[ "$(ls whole/packing_*.csv | wc -l)" = "$(ls merged/packing_*.csv | wc -l)" ] || status=1
+if [ $status = 0 ]; then echo "preempted, merged == one run: $(ls merged/packing_*.csv | wc -l) packing files identical"; fi
 for daemon in slurmd slurmctld munged; do pkill -x "$daemon" 2>/dev/null || true; done
 exit $status

@@ -9,7 +9,7 @@
 #SBATCH --time=04:00:00
 #SBATCH --requeue
 #SBATCH --open-mode=append
-#SBATCH --signal=B:TERM@120
+#SBATCH --signal=B:USR1@120
 #SBATCH --output=shards/%a.log
 set -u
 : "${POLYRSA:=polyrsa}"            # the polyrsa binary (cargo install --path . puts it on PATH)
@@ -21,9 +21,13 @@ task=${SLURM_ARRAY_TASK_ID:?}
 first=${SLURM_ARRAY_TASK_MIN:-1}
 shard=$(( task - first + 1 ))
 out=shards/$shard
-# SIGTERM (preemption, scancel, the time limit's warning) is passed on: polyrsa saves and
-# exits 130, and the loop below waits until it has
-trap 'kill -TERM "$child" 2>/dev/null' TERM
+# Preemption, `scontrol requeue` and scancel send SIGTERM to every process of the job, polyrsa
+# included: it saves its state and exits 130, and Slurm itself requeues a preempted task. This
+# shell only waits (a second TERM from here would make polyrsa quit without saving). The time
+# limit's warning, USR1 to this shell alone, is passed on as TERM, and the task requeues itself.
+out_of_time=0
+trap 'out_of_time=1; kill -TERM "$child" 2>/dev/null' USR1
+trap ':' TERM
 if [ -e "$out/results.json" ] || ls "$out"/state*.bin >/dev/null 2>&1; then
     # a requeued task: go on from the state files (nothing to do if the shard is finished)
     "$POLYRSA" run --resume "$out" --checkpoint-seconds "$CHECKPOINT_SECONDS" --log-iterations &
@@ -38,8 +42,8 @@ while :; do
     rc=$?
     kill -0 "$child" 2>/dev/null || break   # a trap interrupted the wait: wait again
 done
-if [ "$rc" -eq 130 ]; then
-    # interrupted with its state saved: put the task back in the queue to resume
+if [ "$rc" -eq 130 ] && [ "$out_of_time" = 1 ]; then
+    # stopped by the time limit with its state saved: back in the queue, to resume
     scontrol requeue "${SLURM_ARRAY_JOB_ID}_${task}"
 fi
 exit "$rc"
