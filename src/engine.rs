@@ -363,6 +363,7 @@ impl<'a> Packing<'a> {
             if let Some(checkpoint) = checkpoint.as_mut() {
                 // the final state is the caller's to save: no checkpoint just before it
                 if last.elapsed() >= checkpoint.every && self.stop_reason(interrupt).is_none() {
+                    crate::trace("checkpoint started");
                     (checkpoint.save)(&self.outcome_so_far(StopReason::Interrupted)?)?;
                     crate::trace("checkpoint written");
                     last = Instant::now();

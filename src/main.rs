@@ -173,7 +173,11 @@ fn run_command(args: &RunArgs) -> Result<bool> {
         log_iterations: args.log_iterations,
         interrupt_after_iterations: args.interrupt_after_iterations,
     };
-    match plan.run(&mut workers, &options, &interrupt_flag())? {
+    let end = plan.run(&mut workers, &options, &interrupt_flag())?;
+    // The process ends next, and the driver frees a CUDA context with it: tearing the backends
+    // down first only adds to the wall clock (the CUDA context's release at exit).
+    std::mem::forget(workers);
+    match end {
         End::Finished(summary) => {
             polyrsa::say!("{}", series::verdict(&summary, &out));
             Ok(false)

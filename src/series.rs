@@ -415,6 +415,7 @@ impl Plan {
     /// same packing, never a finished packing without its record).
     fn record(&self, unrecorded: &mut Vec<PathBuf>) -> Result<SeriesSummary> {
         let summary = self.write_results()?;
+        crate::trace("files written");
         for state_path in unrecorded.drain(..) {
             std::fs::remove_file(&state_path).map_err(|e| {
                 Error::Runtime(format!("could not remove {}: {e}", state_path.display()))

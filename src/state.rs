@@ -36,7 +36,11 @@ use crate::pipeline::PipelineKind;
 use crate::shape::{Disk, Shape};
 
 const MAGIC: &[u8; 17] = b"polyrsa state v2\n";
-const FORMAT: u32 = 2;
+/// Format 3 checks the file with CRC-32; format 2 (still read) with FNV-1a, byte by byte, which
+/// took most of a checkpoint's time: about 3 s of the 6.5 s of one 2 GB checkpoint of a 3162^2
+/// packing (H200 host).
+const FORMAT: u32 = 3;
+const FNV_FORMAT: u32 = 2;
 
 /// The run a packing belongs to: `polyrsa run --collectors N --seed S` makes seeds S..S+N-1.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -142,9 +146,58 @@ impl Fnv {
     }
 }
 
+/// The checksum of a state file: CRC-32 (crc32fast, several GB/s), zero-extended to the 8
+/// bytes the layout keeps for it, or FNV-1a for format 2. A reader runs both over the magic and
+/// the header, then keeps the one the header's format names.
+struct Checksum {
+    crc: Option<crc32fast::Hasher>,
+    fnv: Option<Fnv>,
+}
+
+impl Checksum {
+    fn crc() -> Self {
+        Checksum {
+            crc: Some(crc32fast::Hasher::new()),
+            fnv: None,
+        }
+    }
+
+    fn either() -> Self {
+        Checksum {
+            crc: Some(crc32fast::Hasher::new()),
+            fnv: Some(Fnv::new()),
+        }
+    }
+
+    fn update(&mut self, bytes: &[u8]) {
+        if let Some(crc) = &mut self.crc {
+            crc.update(bytes);
+        }
+        if let Some(fnv) = &mut self.fnv {
+            fnv.update(bytes);
+        }
+    }
+
+    /// Keeps only the checksum of `format`.
+    fn keep(&mut self, format: u32) {
+        match format == FNV_FORMAT {
+            true => self.crc = None,
+            false => self.fnv = None,
+        }
+    }
+
+    fn value(&self) -> u64 {
+        match (&self.crc, &self.fnv) {
+            (Some(crc), _) => u64::from(crc.clone().finalize()),
+            (None, Some(fnv)) => fnv.0,
+            (None, None) => 0,
+        }
+    }
+}
+
 struct HashingWriter<'a> {
     inner: &'a mut dyn Write,
-    hash: Fnv,
+    hash: Checksum,
 }
 
 impl Write for HashingWriter<'_> {
@@ -220,7 +273,7 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
     crate::results::write_atomic_with(path, &mut |file| {
         let mut out = HashingWriter {
             inner: file,
-            hash: Fnv::new(),
+            hash: Checksum::crc(),
         };
         out.write_all(MAGIC)?;
         out.write_all(&(header.len() as u64).to_le_bytes())?;
@@ -255,14 +308,14 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
                     .flat_map(|v| [v.cell as f64, v.x as f64, v.y as f64, v.angle as f64]),
             )?,
         }
-        let checksum = out.hash.0;
+        let checksum = out.hash.value();
         out.inner.write_all(&checksum.to_le_bytes())
     })
 }
 
 struct HashingReader<R> {
     inner: R,
-    hash: Fnv,
+    hash: Checksum,
 }
 
 impl<R: Read> HashingReader<R> {
@@ -304,7 +357,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     let length = file.metadata().map_err(io)?.len();
     let mut input = HashingReader {
         inner: BufReader::with_capacity(1 << 16, file),
-        hash: Fnv::new(),
+        hash: Checksum::either(),
     };
     let truncated = |e: std::io::Error| match e.kind() {
         std::io::ErrorKind::UnexpectedEof => bad("truncated".into()),
@@ -331,12 +384,13 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     input.exact(&mut header).map_err(truncated)?;
     let header: Header = serde_json::from_slice(&header)
         .map_err(|e| bad(format!("header: line {}: {e}", e.line())))?;
-    if header.format != FORMAT {
+    if header.format != FORMAT && header.format != FNV_FORMAT {
         return Err(bad(format!(
-            "format {} (this polyrsa reads format {FORMAT})",
+            "format {} (this polyrsa reads formats {FNV_FORMAT} and {FORMAT})",
             header.format
         )));
     }
+    input.hash.keep(header.format);
     let per_item = values_per_item(header.config.precision);
     let expected = header
         .figure_count
@@ -365,7 +419,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     let voxel_values = input
         .f64s(header.voxel_count as usize * per_item)
         .map_err(truncated)?;
-    let computed = input.hash.0;
+    let computed = input.hash.value();
     let mut stored = [0u8; 8];
     input.inner.read_exact(&mut stored).map_err(truncated)?;
     if u64::from_le_bytes(stored) != computed {

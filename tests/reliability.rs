@@ -418,6 +418,25 @@ fn assert_same_outcome(a: &Outcome, b: &Outcome, what: &str) {
     assert_eq!(a.params.voxel_side.to_bits(), b.params.voxel_side.to_bits());
 }
 
+/// A format-3 state file made format 2: the header says 2 and the last 8 bytes hold FNV-1a 64
+/// of all before them (computed here, not by polyrsa).
+fn format_2_of(format_3: &[u8]) -> Vec<u8> {
+    let text = String::from_utf8_lossy(format_3);
+    let at = text
+        .find("\"format\":3")
+        .expect("the header names its format")
+        + 9;
+    let mut bytes = format_3.to_vec();
+    bytes[at] = b'2';
+    let body = bytes.len() - 8;
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in &bytes[..body] {
+        hash = (hash ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    bytes[body..].copy_from_slice(&hash.to_le_bytes());
+    bytes
+}
+
 #[test]
 fn the_state_file_reads_back_bit_for_bit_and_rejects_damage() {
     let dir = scratch("state-file");
@@ -465,6 +484,14 @@ fn the_state_file_reads_back_bit_for_bit_and_rejects_damage() {
     }
 
     let bytes = std::fs::read(&path).unwrap();
+    // a format-2 file (FNV-1a checksum, as polyrsa wrote before format 3) still reads back
+    let old = dir.join("state_7.bin");
+    std::fs::write(&old, format_2_of(&bytes)).unwrap();
+    assert_same_outcome(
+        &outcome,
+        &state::read_state(&old).unwrap().outcome,
+        "format 2",
+    );
     let damaged = dir.join("state_6.bin");
     for (what, content) in [
         ("checksum", {
