@@ -131,6 +131,13 @@ int RSA_CPU(figures_overlap)(const Params *p, const Figure *a, const Figure *b)
     return rsa_figures_overlap(p, a, b);
 }
 
+int RSA_CPU(overlaps_placed)(const Params *p, const Figure *figures, const uint32_t *cell_counts,
+                             const uint32_t *cell_entries, const Figure *candidate,
+                             uint32_t first_figure)
+{
+    return rsa_overlaps_placed(p, figures, cell_counts, cell_entries, candidate, first_figure);
+}
+
 uint32_t RSA_CPU(figure_cell)(const Params *p, const Figure *f) { return rsa_figure_cell(p, f); }
 
 uint32_t RSA_CPU(neighbour_cell)(const Params *p, uint32_t cell, int k)

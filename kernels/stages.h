@@ -56,23 +56,34 @@ RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
     candidate->angle = angle;
 }
 
-/* Stage B: the candidate's status after testing it against the placed figures in the 3x3 cells
- * around it. (Overlap tests always pass the newer figure first, so every stage rounds alike.) */
-RSA_HOSTDEVICE uint32_t rsa_reject_candidate(const Params *p, const Figure *figures,
-                                             const uint32_t *cell_counts,
-                                             const uint32_t *cell_entries, const Figure *candidate)
+/* Does a placed figure from `first_figure` on, in the 3x3 cells around the candidate, overlap it?
+ * Cells list figures in placement order, so each list is walked from its newest end down to the
+ * first older one. (Overlap tests always pass the newer figure first, so every stage rounds
+ * alike.) Stage B asks it of every figure; host stage C of the figures of its own batch. */
+RSA_HOSTDEVICE int rsa_overlaps_placed(const Params *p, const Figure *figures,
+                                       const uint32_t *cell_counts, const uint32_t *cell_entries,
+                                       const Figure *candidate, uint32_t first_figure)
 {
     uint32_t home = rsa_figure_cell(p, candidate);
     for (int k = 0; k < 9; ++k) {
         uint32_t cell = rsa_neighbour_cell(p, home, k);
-        uint32_t count = cell_counts[cell];
         const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
-        for (uint32_t e = 0; e < count; ++e) {
-            if (rsa_figures_overlap(p, candidate, &figures[entries[e]]))
-                return RSA_CANDIDATE_REJECTED_EXISTING;
+        for (uint32_t e = cell_counts[cell]; e-- > 0;) {
+            if (entries[e] < first_figure) break;
+            if (rsa_figures_overlap(p, candidate, &figures[entries[e]])) return 1;
         }
     }
-    return RSA_CANDIDATE_UNDECIDED;
+    return 0;
+}
+
+/* Stage B: the candidate's status after testing it against the placed figures around it. */
+RSA_HOSTDEVICE uint32_t rsa_reject_candidate(const Params *p, const Figure *figures,
+                                             const uint32_t *cell_counts,
+                                             const uint32_t *cell_entries, const Figure *candidate)
+{
+    return rsa_overlaps_placed(p, figures, cell_counts, cell_entries, candidate, 0)
+               ? RSA_CANDIDATE_REJECTED_EXISTING
+               : RSA_CANDIDATE_UNDECIDED;
 }
 
 /* ---- Stage C on the device: the thesis's sequential rule, decided in parallel rounds. ----

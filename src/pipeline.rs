@@ -364,30 +364,22 @@ fn reject_against_new<P: Precision>(
 ) -> Result<()> {
     let first_new = state.figures.len() as u32;
     let params = P::kernel_params(&state.params);
-    let overlap = P::HOST.figures_overlap;
     for (attempt, candidate) in state.candidates.iter().enumerate() {
         if state.candidate_status[attempt] != RSA_CANDIDATE_UNDECIDED {
             continue;
         }
-        let cell = kernel::figure_cell::<P>(&params, candidate);
-        let blocked = (0..9).any(|k| {
-            let near = kernel::neighbour_cell::<P>(&params, cell, k);
-            // cells list figures in placement order: the new ones are at the end
-            state
-                .grid
-                .cell(near)
-                .iter()
-                .rev()
-                .take_while(|&&index| index >= first_new)
-                .any(|&index| {
-                    // SAFETY: plain reads of three valid structs.
-                    unsafe { overlap(&params, candidate, &state.figures[index as usize]) != 0 }
-                })
-        });
+        let blocked = kernel::overlaps_placed::<P>(
+            &params,
+            &state.figures,
+            &state.grid,
+            candidate,
+            first_new,
+        );
         state.candidate_status[attempt] = if blocked {
             RSA_CANDIDATE_REJECTED_NEW
         } else {
             let index = state.figures.len() as u32;
+            let cell = kernel::figure_cell::<P>(&params, candidate);
             state.grid.insert(cell, index)?;
             state.figures.push(*candidate);
             times.push(time + (attempt + 1) as f64 * time_step);

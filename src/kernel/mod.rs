@@ -123,6 +123,29 @@ pub fn philox(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     out
 }
 
+/// Does a figure of `grid` from index `first_figure` on overlap `candidate`? (the kernels'
+/// rsa_overlaps_placed: stage B's test, limited to the newer figures; host stage C asks it)
+pub fn overlaps_placed<P: Precision>(
+    params: &P::Params,
+    figures: &[P::Figure],
+    grid: &crate::grid::NeighbourGrid,
+    candidate: &P::Figure,
+    first_figure: u32,
+) -> bool {
+    // SAFETY: the grid's lists index `figures` (the grid was built from them) and hold
+    // `params.cell_capacity` slots per cell, as the C function reads them.
+    unsafe {
+        (P::HOST.overlaps_placed)(
+            params,
+            figures.as_ptr(),
+            grid.counts.as_ptr(),
+            grid.entries.as_ptr(),
+            candidate,
+            first_figure,
+        ) != 0
+    }
+}
+
 /// The neighbour-grid cell a figure lies in (the kernels' rule, either build).
 pub fn figure_cell<P: Precision>(params: &P::Params, figure: &P::Figure) -> u32 {
     // SAFETY: plain reads of two valid structs.

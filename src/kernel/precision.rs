@@ -156,6 +156,14 @@ pub struct HostKernels<P: Precision> {
     ),
     pub figures_overlap:
         unsafe extern "C" fn(*const P::Params, *const P::Figure, *const P::Figure) -> i32,
+    pub overlaps_placed: unsafe extern "C" fn(
+        *const P::Params,
+        *const P::Figure,
+        *const u32,
+        *const u32,
+        *const P::Figure,
+        u32,
+    ) -> i32,
     pub figure_cell: unsafe extern "C" fn(*const P::Params, *const P::Figure) -> u32,
     pub neighbour_cell: unsafe extern "C" fn(*const P::Params, u32, i32) -> u32,
     pub voxel_blocked_by:
@@ -360,6 +368,15 @@ macro_rules! host_kernels {
                 );
                 #[link_name = concat!($prefix, "figures_overlap")]
                 fn figures_overlap(p: *const Params, a: *const Figure, b: *const Figure) -> i32;
+                #[link_name = concat!($prefix, "overlaps_placed")]
+                fn overlaps_placed(
+                    p: *const Params,
+                    figures: *const Figure,
+                    cell_counts: *const u32,
+                    cell_entries: *const u32,
+                    candidate: *const Figure,
+                    first_figure: u32,
+                ) -> i32;
                 #[link_name = concat!($prefix, "figure_cell")]
                 fn figure_cell(p: *const Params, figure: *const Figure) -> u32;
                 #[link_name = concat!($prefix, "neighbour_cell")]
@@ -387,6 +404,7 @@ macro_rules! host_kernels {
                 split_and_reject_voxels,
                 write_kept_voxels,
                 figures_overlap,
+                overlaps_placed,
                 figure_cell,
                 neighbour_cell,
                 voxel_blocked_by,
