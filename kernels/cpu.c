@@ -140,11 +140,6 @@ int RSA_CPU(overlaps_placed)(const Params *p, const Figure *figures, const uint3
 
 uint32_t RSA_CPU(figure_cell)(const Params *p, const Figure *f) { return rsa_figure_cell(p, f); }
 
-uint32_t RSA_CPU(neighbour_cell)(const Params *p, uint32_t cell, int k)
-{
-    return rsa_neighbour_cell(p, cell, k);
-}
-
 /* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
 int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure *figure)
 {

@@ -170,12 +170,6 @@ pub fn children(params: &Params) -> u64 {
     }
 }
 
-/// The k-th (0..8) cell of the periodic 3x3 neighbourhood of `cell` (the kernels' rule).
-pub fn neighbour_cell<P: Precision>(params: &P::Params, cell: u32, k: usize) -> u32 {
-    // SAFETY: plain read of a valid struct.
-    unsafe { (P::HOST.neighbour_cell)(params, cell, k as i32) }
-}
-
 /// Stage D on the host, one thread: the voxels [begin, end) become eight each (pictures).
 pub fn split_voxels(params: &Params, voxels: &[Voxel], begin: u32, end: u32) -> Vec<Voxel> {
     let after = voxels.len() + 7 * (end - begin) as usize;

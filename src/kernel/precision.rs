@@ -165,7 +165,6 @@ pub struct HostKernels<P: Precision> {
         u32,
     ) -> i32,
     pub figure_cell: unsafe extern "C" fn(*const P::Params, *const P::Figure) -> u32,
-    pub neighbour_cell: unsafe extern "C" fn(*const P::Params, u32, i32) -> u32,
     pub voxel_blocked_by:
         unsafe extern "C" fn(*const P::Params, *const P::Voxel, *const P::Figure) -> i32,
     pub sincos: unsafe extern "C" fn(P::Real, *mut P::Real, *mut P::Real),
@@ -379,8 +378,6 @@ macro_rules! host_kernels {
                 ) -> i32;
                 #[link_name = concat!($prefix, "figure_cell")]
                 fn figure_cell(p: *const Params, figure: *const Figure) -> u32;
-                #[link_name = concat!($prefix, "neighbour_cell")]
-                fn neighbour_cell(p: *const Params, cell: u32, k: i32) -> u32;
                 #[link_name = concat!($prefix, "voxel_blocked_by")]
                 fn voxel_blocked_by(
                     p: *const Params,
@@ -406,7 +403,6 @@ macro_rules! host_kernels {
                 figures_overlap,
                 overlaps_placed,
                 figure_cell,
-                neighbour_cell,
                 voxel_blocked_by,
                 sincos,
             };
