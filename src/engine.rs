@@ -351,13 +351,14 @@ impl<'a> Packing<'a> {
         mut checkpoint: Option<Checkpoint>,
     ) -> Result<Outcome> {
         let mut last = Instant::now();
+        let first = self.iterations.len() + 1;
         crate::trace("packing started");
         let stop = loop {
             if let Some(stop) = self.stop_reason(interrupt) {
                 break stop;
             }
             self.step(observe)?;
-            if self.iterations.len() == 1 {
+            if self.iterations.len() == first {
                 crate::trace("first iteration");
             }
             if let Some(checkpoint) = checkpoint.as_mut() {

@@ -174,8 +174,9 @@ fn run_command(args: &RunArgs) -> Result<bool> {
         interrupt_after_iterations: args.interrupt_after_iterations,
     };
     let end = plan.run(&mut workers, &options, &interrupt_flag())?;
-    // The process ends next, and the driver frees a CUDA context with it: tearing the backends
-    // down first only adds to the wall clock (the CUDA context's release at exit).
+    // The process ends next, and the driver frees a CUDA context with it, so the backends are
+    // not torn down first: their release was part of the 77-80 ms from the last iteration to
+    // the end of `run` (H200, POLYRSA_TRACE; not measured apart from writing the files).
     std::mem::forget(workers);
     match end {
         End::Finished(summary) => {

@@ -37,8 +37,9 @@ use crate::shape::{Disk, Shape};
 
 const MAGIC: &[u8; 17] = b"polyrsa state v2\n";
 /// Format 3 checks the file with CRC-32; format 2 (still read) with FNV-1a, byte by byte, which
-/// took most of a checkpoint's time: about 3 s of the 6.5 s of one 2 GB checkpoint of a 3162^2
-/// packing (H200 host).
+/// was about half of a checkpoint's time on the CPU (700^2 cells, 2 cores: 0.11-0.39 s a
+/// checkpoint with it, 0.08-0.23 s with CRC-32). One checkpoint of a 3162^2 packing took about
+/// 6.5 s on an H200 host with FNV; not measured there with CRC-32.
 const FORMAT: u32 = 3;
 const FNV_FORMAT: u32 = 2;
 
