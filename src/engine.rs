@@ -187,9 +187,12 @@ impl<'a> Packing<'a> {
         earlier_seconds: f64,
     ) -> Result<Packing<'a>> {
         let (name, device) = (backend.name(), backend.device());
+        crate::trace("building the pipeline");
+        let pipeline = backend.pipeline(config.pipeline, config.precision, params, start)?;
+        crate::trace("pipeline built");
         Ok(Packing {
             config: config.clone(),
-            pipeline: backend.pipeline(config.pipeline, config.precision, params, start)?,
+            pipeline,
             backend: name,
             device,
             area: config.shape.area(),

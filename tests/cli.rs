@@ -449,11 +449,13 @@ fn polyrsa_trace_times_the_phases_of_a_run() {
     let names: Vec<&str> = phases.iter().map(|p| p.1).collect();
     let expected = [
         "main",
+        "building the pipeline",
+        "pipeline built",
         "packing started",
         "first iteration",
         "last iteration",
     ];
-    assert_eq!(&names[..4], &expected, "{traced}");
+    assert_eq!(&names[..6], &expected, "{traced}");
     assert_eq!(names.last(), Some(&"done"), "{traced}");
     assert!(phases.windows(2).all(|w| w[0].0 <= w[1].0), "{traced}");
 }

@@ -6,11 +6,11 @@
 //! stays on the GPU for the whole packing.
 
 use std::sync::Arc;
-use std::time::Instant;
 
+use cudarc::driver::sys::CUevent_flags;
 use cudarc::driver::{
-    CudaContext, CudaFunction, CudaSlice, CudaStream, DeviceRepr, LaunchConfig, PushKernelArg,
-    ValidAsZeroBits,
+    CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DeviceRepr, LaunchConfig,
+    PushKernelArg, ValidAsZeroBits,
 };
 use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 
@@ -140,6 +140,10 @@ struct Kernels {
     write_kept_voxels: CudaFunction,
     scan_tiles: CudaFunction,
     scan_add: CudaFunction,
+    /// stage E with the union test (p.cover_depth > 0): its own kernels, so that the common
+    /// case keeps the registers of the single-figure test
+    reject_voxels_covered: CudaFunction,
+    split_and_reject_voxels_covered: CudaFunction,
 }
 
 /// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
@@ -262,6 +266,32 @@ fn download_into<T: DeviceRepr + Default + Clone>(
     Ok(())
 }
 
+/// Bytes of freed GPU memory the stream-ordered allocator keeps for the next allocations.
+/// Its default keeps none: every wait for the stream hands freed buffers back to the driver, and
+/// the next buffer that grows (the voxels after a split, the stage C arrays of a larger batch)
+/// maps fresh memory. A small bound next to the half of the free memory the `auto` cap leaves.
+const POOL_KEPT: u64 = 1 << 30;
+
+/// Makes the device's default memory pool keep up to `bytes` of freed memory.
+fn keep_freed_memory(context: &CudaContext, bytes: u64) -> Result<()> {
+    use cudarc::driver::sys;
+    let mut pool: sys::CUmemoryPool = std::ptr::null_mut();
+    let mut threshold = bytes;
+    // SAFETY: `pool` and `threshold` outlive the calls; the attribute's value is a u64.
+    unsafe {
+        sys::cuDeviceGetDefaultMemPool(&mut pool, context.cu_device())
+            .result()
+            .map_err(driver_error("memory pool"))?;
+        sys::cuMemPoolSetAttribute(
+            pool,
+            sys::CUmemPool_attribute::CU_MEMPOOL_ATTR_RELEASE_THRESHOLD,
+            (&mut threshold as *mut u64).cast(),
+        )
+        .result()
+        .map_err(driver_error("memory pool"))
+    }
+}
+
 pub struct CudaBackend {
     device_name: String,
     context: Arc<CudaContext>,
@@ -322,6 +352,9 @@ impl CudaBackend {
         // safety would only add cost to every launch.
         // SAFETY: nothing here uses a second stream.
         unsafe { context.disable_event_tracking() };
+        if context.has_async_alloc() {
+            keep_freed_memory(&context, POOL_KEPT)?;
+        }
         let device_name = context.name().map_err(driver_error("device query"))?;
         let (major, minor) = context
             .compute_capability()
@@ -376,6 +409,8 @@ impl CudaBackend {
             write_kept_voxels: function(11)?,
             scan_tiles: function(12)?,
             scan_add: function(13)?,
+            reject_voxels_covered: function(14)?,
+            split_and_reject_voxels_covered: function(15)?,
         });
         Ok(())
     }
@@ -460,13 +495,14 @@ impl CudaBackend {
         Ok(())
     }
 
-    fn read(&self, slice: &CudaSlice<u32>, index: usize) -> Result<u32> {
-        let mut value = [0u32];
+    /// Brings `N` counters down: one copy, one wait for the stream.
+    fn read_counters<const N: usize>(&self, counters: &CudaSlice<u32>) -> Result<[u32; N]> {
+        let mut values = [0u32; N];
         self.stream
-            .memcpy_dtoh(&slice.slice(index..index + 1), &mut value)
-            .map_err(driver_error("download of a counter"))?;
+            .memcpy_dtoh(&counters.slice(..N), &mut values)
+            .map_err(driver_error("download of the counters"))?;
         self.sync()?;
-        Ok(value[0])
+        Ok(values)
     }
 }
 
@@ -679,9 +715,13 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
         let count = self.voxel_count;
         ensure(&stream, &mut self.rejected, count)?;
         let count32 = count as u32;
+        let kernel = match state.params.cover_depth {
+            0 => &kernels.reject_voxels,
+            _ => &kernels.reject_voxels_covered,
+        };
         launch!(
             stream,
-            kernels.reject_voxels,
+            kernel,
             count,
             [
                 &params,
@@ -721,9 +761,35 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
     }
 }
 
+/// Copies `source[index]` into `counters[slot]` on the stream, to come down with the others.
+fn gather(
+    stream: &Arc<CudaStream>,
+    source: &CudaSlice<u32>,
+    index: usize,
+    counters: &mut CudaSlice<u32>,
+    slot: usize,
+) -> Result<()> {
+    stream
+        .memcpy_dtod(
+            &source.slice(index..index + 1),
+            &mut counters.slice_mut(slot..slot + 1),
+        )
+        .map_err(driver_error("copy of a counter"))
+}
+
+/// Slots of [`CudaDevicePipeline::counters`]: what the host reads back per iteration, in two
+/// reads (one after stage C, one after stage E), each one copy and one wait.
+const UNDECIDED: usize = 0; // candidates still undecided after the last round of stage C
+const ERROR: usize = 1; // RSA_ERROR_* flags
+const ACCEPTED: usize = 2; // candidates stage C accepted
+const KEPT: usize = 3; // voxels left after stage E
+const KEPT_FINE: usize = 4; // ... and the fine ones among them
+const COUNTERS: usize = 5;
+
 /// The device pipeline on the GPU: every array of the packing stays in GPU memory; per
-/// iteration the host reads back a few counters (stage C's undecided count per round, the
-/// accepted count, the error flag, the voxels left and the fine ones among them).
+/// iteration the host reads back a few counters (stage C's undecided count, the accepted count,
+/// the error flag, the voxels left and the fine ones among them) in two waits. The stage times
+/// come from events on the stream, so timing a stage does not stop the GPU.
 pub struct CudaDevicePipeline<'a, P: DevicePrecision> {
     backend: &'a CudaBackend,
     kernels: &'a Kernels,
@@ -752,10 +818,15 @@ pub struct CudaDevicePipeline<'a, P: DevicePrecision> {
     bucket_fill: Option<CudaSlice<u32>>,
     bucket_entries: Option<CudaSlice<u32>>,
     rank: Option<CudaSlice<u32>>,
-    /// [0]: candidates still undecided after a round of stage C; [1]: RSA_ERROR_* flags
+    /// see [`COUNTERS`]
     counters: CudaSlice<u32>,
     scan_levels: Vec<CudaSlice<u32>>,
     candidate_count: usize,
+    /// the rounds of stage C the last iteration needed: launched before the first read, since
+    /// a round after the last is a no-op and costs less than a wait for the host
+    rounds: usize,
+    /// recorded before stage A and after stages A, B, C and E: the stage times
+    marks: [CudaEvent; 5],
 }
 
 impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
@@ -765,6 +836,13 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
         let grid = grid_of::<P>(&params, &figures)?;
         let figure_count = figures.len();
         let spare = 1024 + figure_count;
+        let event = || {
+            let timed = Some(CUevent_flags::CU_EVENT_DEFAULT);
+            backend
+                .context
+                .new_event(timed)
+                .map_err(driver_error("event"))
+        };
         Ok(CudaDevicePipeline {
             backend,
             kernels: backend.kernels::<P>()?,
@@ -788,10 +866,26 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
             bucket_fill: None,
             bucket_entries: None,
             rank: None,
-            counters: upload(stream, &[0u32, 0], 0)?,
+            counters: upload(stream, &[0u32; COUNTERS], 0)?,
             scan_levels: Vec::new(),
             candidate_count: 0,
+            rounds: 1,
+            marks: [event()?, event()?, event()?, event()?, event()?],
         })
+    }
+
+    fn mark(&self, index: usize) -> Result<()> {
+        self.marks[index]
+            .record(&self.backend.stream)
+            .map_err(driver_error("event record"))
+    }
+
+    /// Seconds between marks `from` and `to` (both complete by now).
+    fn seconds(&self, from: usize, to: usize) -> Result<f64> {
+        self.marks[from]
+            .elapsed_ms(&self.marks[to])
+            .map(|ms| f64::from(ms) / 1000.0)
+            .map_err(driver_error("event timing"))
     }
 
     /// Stage C on the GPU (see rsa_resolve_candidate): candidate buckets, rounds, ranks, then
@@ -840,43 +934,54 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
                 &mut *entries
             ]
         )?;
-        loop {
-            stream
-                .memset_zeros(&mut self.counters.slice_mut(..1))
-                .map_err(driver_error("memset"))?;
+        // Rounds until one leaves nothing undecided, then the ranks of the accepted; the host
+        // reads both at once, so a packing whose batches settle in the rounds of the last one
+        // waits once here.
+        let (mut rounds, mut ahead) = (0, self.rounds);
+        let accepted = loop {
+            for _ in 0..ahead {
+                stream
+                    .memset_zeros(&mut self.counters.slice_mut(UNDECIDED..UNDECIDED + 1))
+                    .map_err(driver_error("memset"))?;
+                launch!(
+                    stream,
+                    k.resolve_candidates,
+                    count,
+                    [
+                        p,
+                        candidates,
+                        &mut *status,
+                        &count32,
+                        &*start,
+                        &*entries,
+                        &bits,
+                        &mut self.counters
+                    ]
+                )?;
+            }
+            rounds += ahead;
+            let rank = buffer_mut(&mut self.rank)?;
             launch!(
                 stream,
-                k.resolve_candidates,
-                count,
-                [
-                    p,
-                    candidates,
-                    &mut *status,
-                    &count32,
-                    &*start,
-                    &*entries,
-                    &bits,
-                    &mut self.counters
-                ]
+                k.accepted_flags,
+                count + 1,
+                [&*status, &count32, &mut *rank]
             )?;
-            if b.read(&self.counters, 0)? == 0 {
-                break;
+            b.scan(rank, count + 1, &mut self.scan_levels)?;
+            gather(stream, rank, count, &mut self.counters, ACCEPTED)?;
+            let counters: [u32; COUNTERS] = b.read_counters(&self.counters)?;
+            if counters[UNDECIDED] == 0 {
+                break counters[ACCEPTED] as usize;
             }
-        }
-        let rank = buffer_mut(&mut self.rank)?;
-        launch!(
-            stream,
-            k.accepted_flags,
-            count + 1,
-            [&*status, &count32, &mut *rank]
-        )?;
-        b.scan(rank, count + 1, &mut self.scan_levels)?;
-        let accepted = b.read(rank, count)? as usize;
+            ahead = 1;
+        };
+        self.rounds = rounds;
+        let rank = buffer(&self.rank)?;
         let total = self.figure_count + accepted;
         grow(stream, &mut self.figures, total, self.figure_count)?;
         grow(stream, &mut self.attempts, total, self.figure_count)?;
         let figure_count32 = self.figure_count as u32;
-        let mut error = self.counters.slice_mut(1..2);
+        let mut error = self.counters.slice_mut(ERROR..ERROR + 1);
         launch!(
             stream,
             k.place_candidates,
@@ -886,7 +991,7 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
                 candidates,
                 &*status,
                 &count32,
-                &*rank,
+                rank,
                 &*start,
                 &*entries,
                 &bits,
@@ -904,9 +1009,7 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
             count,
             [p, candidates, &*status, &count32, &mut self.cell_counts]
         )?;
-        if b.read(&self.counters, 1)? & RSA_ERROR_CELL_FULL != 0 {
-            return Err(crate::grid::NeighbourGrid::full(self.params.cell_capacity));
-        }
+        // the error flag comes down with stage E's counters (checked in `step`)
         self.figure_count = total;
         if accepted > 0 {
             self.batches.push((total, plan.time, plan.time_step));
@@ -928,9 +1031,13 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
         ensure(stream, &mut self.spare, after)?;
         let p = &self.kernel_params;
         let (keep, kept) = (buffer_mut(&mut self.keep)?, buffer_mut(&mut self.kept)?);
+        let kernel = match self.params.cover_depth {
+            0 => &k.split_and_reject_voxels,
+            _ => &k.split_and_reject_voxels_covered,
+        };
         launch!(
             stream,
-            k.split_and_reject_voxels,
+            kernel,
             count + 1,
             [
                 p,
@@ -950,11 +1057,8 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
             Some(split) => split.end as usize,
             None => (self.params.fine_voxels as usize).min(count),
         };
-        let total = b.read(kept, count)? as usize;
-        let fine = match fine_end == count {
-            true => total as u32,
-            false => b.read(kept, fine_end)?,
-        };
+        gather(stream, kept, count, &mut self.counters, KEPT)?;
+        gather(stream, kept, fine_end, &mut self.counters, KEPT_FINE)?;
         let spare = buffer_mut(&mut self.spare)?;
         launch!(
             stream,
@@ -972,13 +1076,18 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
             ]
         )?;
         std::mem::swap(&mut self.voxels, spare);
+        self.mark(4)?;
+        let counters: [u32; COUNTERS] = b.read_counters(&self.counters)?;
+        if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
+            return Err(crate::grid::NeighbourGrid::full(self.params.cell_capacity));
+        }
         if let Some(split) = split {
             split.resize(&mut self.params);
         }
-        self.params.fine_voxels = fine;
+        self.params.fine_voxels = counters[KEPT_FINE];
         self.kernel_params = P::kernel_params(&self.params);
-        self.voxel_count = total;
-        b.sync()
+        self.voxel_count = counters[KEPT] as usize;
+        Ok(())
     }
 
     /// The placement times of every figure: those of the figures placed since the last call
@@ -1023,8 +1132,8 @@ impl<P: DevicePrecision> Pipeline for CudaDevicePipeline<'_, P> {
         ensure(stream, &mut self.candidates, count)?;
         ensure(stream, &mut self.status, count)?;
 
-        let clock = Instant::now();
         let voxel_count32 = self.voxel_count as u32;
+        self.mark(0)?;
         launch!(
             stream,
             k.generate,
@@ -1038,10 +1147,7 @@ impl<P: DevicePrecision> Pipeline for CudaDevicePipeline<'_, P> {
                 buffer_mut(&mut self.candidates)?,
             ]
         )?;
-        b.sync()?;
-        timers.generation = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
+        self.mark(1)?;
         launch!(
             stream,
             k.reject_against_existing,
@@ -1056,21 +1162,19 @@ impl<P: DevicePrecision> Pipeline for CudaDevicePipeline<'_, P> {
                 buffer_mut(&mut self.status)?,
             ]
         )?;
-        b.sync()?;
-        timers.reject_vs_existing = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
+        self.mark(2)?;
         let first_new = self.figure_count;
         let accepted = self.reject_against_new(plan)?;
-        timers.reject_vs_new = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
+        self.mark(3)?;
         self.params.first_figure = first_new as u32;
         let count = self.voxel_count as u64;
         let (split, outcome) = decide_split::<P>(plan, &mut self.params, count, accepted);
         self.kernel_params = P::kernel_params(&self.params);
-        self.split_and_reject_voxels(split)?;
-        timers.reject_voxels = clock.elapsed().as_secs_f64();
+        self.split_and_reject_voxels(split)?; // records mark 4 before its read: all are done
+        timers.generation = self.seconds(0, 1)?;
+        timers.reject_vs_existing = self.seconds(1, 2)?;
+        timers.reject_vs_new = self.seconds(2, 3)?;
+        timers.reject_voxels = self.seconds(3, 4)?;
         Ok(StepReport {
             accepted,
             split: outcome,
