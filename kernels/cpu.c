@@ -48,10 +48,9 @@ void RSA_CPU(reject_voxels)(const Params *p, const Voxel *voxels, const Figure *
                            const uint32_t *cell_counts, const uint32_t *cell_entries,
                            uint32_t first, uint32_t count, uint8_t *rejected)
 {
-    RSA_RANGE {
-        VoxelBox box = rsa_voxel_box(p, voxels, item);
-        rejected[item] = rsa_voxel_covered(p, &box, figures, cell_counts, cell_entries, p->first_figure);
-    }
+    /* the GPU's choice of kernel (stages.cu), which gives the same verdicts either way */
+    int cover = p->cover_depth != 0;
+    RSA_RANGE rsa_reject_voxel(p, voxels, item, figures, cell_counts, cell_entries, cover, rejected);
 }
 
 /* ---- the device pipeline ---- */
@@ -111,7 +110,8 @@ void RSA_CPU(split_and_reject_voxels)(const Params *p, const Voxel *voxels, uint
 {
     RSA_RANGE {
         uint32_t mask = rsa_split_and_reject_voxel(p, voxels, item, split_begin, split_end,
-                                                   figures, cell_counts, cell_entries);
+                                                   figures, cell_counts, cell_entries,
+                                                   p->cover_depth != 0);
         keep[item] = (uint8_t)mask;
         kept[item] = rsa_mask_count(mask);
     }
@@ -153,6 +153,16 @@ int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure 
     real fx, fy;
     return rsa_figure_near_voxel(p, &box, figure, &fx, &fy) &&
            rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure);
+}
+
+/* Does the certificate of stage E's union test remove the voxel (of the fine size)? */
+int RSA_CPU(voxel_union_blocked)(const Params *p, const Voxel *voxel, const Figure *figures,
+                                 const uint32_t *cell_counts, const uint32_t *cell_entries)
+{
+    VoxelBox box = rsa_voxel_box(p, voxel, 0);
+    box.side = p->voxel_side;
+    box.angle_width = p->voxel_angle;
+    return rsa_voxel_union_blocked(p, &box, figures, cell_counts, cell_entries);
 }
 
 void RSA_CPU(sincos)(real angle, real *sine, real *cosine) { rsa_sincos(angle, sine, cosine); }

@@ -3,6 +3,7 @@
 #define __global__
 #define __device__
 #define __host__
+#define __launch_bounds__(threads)
 struct rsa_shim_dim3 { unsigned int x, y, z; };
 static rsa_shim_dim3 blockIdx, blockDim, threadIdx;
 #include <math.h>

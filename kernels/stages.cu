@@ -6,50 +6,63 @@
 
 #define RSA_ITEM (blockIdx.x * blockDim.x + threadIdx.x)
 
+/* Every kernel is launched in RSA_BLOCK_SIZE-thread blocks: the bound lets the compiler keep
+ * each thread within the registers such a block may have (65536 / 512 = 128), spilling if it
+ * must, where an unbounded kernel fails to launch ("too many resources requested"). */
+#define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE)
+
 /* ---- the thesis pipeline: A, B, D, E (C and E-squash run on the host) ---- */
 
-extern "C" __global__ void rsa_generate(Params p, const Voxel *voxels, uint32_t voxel_count,
-                                        uint64_t iteration, uint32_t count, Figure *candidates)
+RSA_KERNEL rsa_generate(Params p, const Voxel *voxels, uint32_t voxel_count,
+                        uint64_t iteration, uint32_t count, Figure *candidates)
 {
     uint32_t item = RSA_ITEM;
     if (item < count) rsa_generate_candidate(&p, voxels, voxel_count, iteration, item, &candidates[item]);
 }
 
-extern "C" __global__ void rsa_reject_against_existing(Params p, const Figure *figures,
-                                                       const uint32_t *cell_counts,
-                                                       const uint32_t *cell_entries,
-                                                       uint32_t count, const Figure *candidates,
-                                                       uint32_t *status)
+RSA_KERNEL rsa_reject_against_existing(Params p, const Figure *figures,
+                                       const uint32_t *cell_counts,
+                                       const uint32_t *cell_entries,
+                                       uint32_t count, const Figure *candidates,
+                                       uint32_t *status)
 {
     uint32_t item = RSA_ITEM;
     if (item < count)
         status[item] = rsa_reject_candidate(&p, figures, cell_counts, cell_entries, &candidates[item]);
 }
 
-extern "C" __global__ void rsa_split_voxels(Params p, const Voxel *voxels, uint32_t voxel_count,
-                                            uint32_t split_begin, uint32_t split_end, Voxel *split)
+RSA_KERNEL rsa_split_voxels(Params p, const Voxel *voxels, uint32_t voxel_count,
+                            uint32_t split_begin, uint32_t split_end, Voxel *split)
 {
     uint32_t index = RSA_ITEM;
     if (index < voxel_count) rsa_split_voxel(&p, voxels, index, split_begin, split_end, split);
 }
 
-extern "C" __global__ void rsa_reject_voxels(Params p, const Voxel *voxels, uint32_t voxel_count,
-                                             const Figure *figures, const uint32_t *cell_counts,
-                                             const uint32_t *cell_entries, uint8_t *rejected)
+/* E twice: the single-figure test, and the union test for p.cover_depth > 0 (rsa_voxel_gone) */
+RSA_KERNEL rsa_reject_voxels(Params p, const Voxel *voxels, uint32_t voxel_count,
+                             const Figure *figures, const uint32_t *cell_counts,
+                             const uint32_t *cell_entries, uint8_t *rejected)
 {
     uint32_t index = RSA_ITEM;
-    if (index < voxel_count) {
-        VoxelBox box = rsa_voxel_box(&p, voxels, index);
-        rejected[index] = rsa_voxel_covered(&p, &box, figures, cell_counts, cell_entries, p.first_figure);
-    }
+    if (index < voxel_count)
+        rsa_reject_voxel(&p, voxels, index, figures, cell_counts, cell_entries, 0, rejected);
+}
+
+RSA_KERNEL rsa_reject_voxels_covered(Params p, const Voxel *voxels, uint32_t voxel_count,
+                                     const Figure *figures, const uint32_t *cell_counts,
+                                     const uint32_t *cell_entries, uint8_t *rejected)
+{
+    uint32_t index = RSA_ITEM;
+    if (index < voxel_count)
+        rsa_reject_voxel(&p, voxels, index, figures, cell_counts, cell_entries, 1, rejected);
 }
 
 /* ---- the device pipeline: stage C, grid insertion and the fused D + E with compaction ---- */
 
 /* bucket_counts (zeroed) gets the number of survivors of B per bucket */
-extern "C" __global__ void rsa_count_buckets(Params p, const Figure *candidates,
-                                             const uint32_t *status, uint32_t count,
-                                             uint32_t bucket_bits, uint32_t *bucket_counts)
+RSA_KERNEL rsa_count_buckets(Params p, const Figure *candidates,
+                             const uint32_t *status, uint32_t count,
+                             uint32_t bucket_bits, uint32_t *bucket_counts)
 {
     uint32_t item = RSA_ITEM;
     if (item < count && status[item] == RSA_CANDIDATE_UNDECIDED)
@@ -57,10 +70,10 @@ extern "C" __global__ void rsa_count_buckets(Params p, const Figure *candidates,
 }
 
 /* survivors into their bucket's range of bucket_entries (order inside a bucket is immaterial) */
-extern "C" __global__ void rsa_fill_buckets(Params p, const Figure *candidates,
-                                            const uint32_t *status, uint32_t count,
-                                            uint32_t bucket_bits, const uint32_t *bucket_start,
-                                            uint32_t *bucket_fill, uint32_t *bucket_entries)
+RSA_KERNEL rsa_fill_buckets(Params p, const Figure *candidates,
+                            const uint32_t *status, uint32_t count,
+                            uint32_t bucket_bits, const uint32_t *bucket_start,
+                            uint32_t *bucket_fill, uint32_t *bucket_entries)
 {
     uint32_t item = RSA_ITEM;
     if (item < count && status[item] == RSA_CANDIDATE_UNDECIDED) {
@@ -69,11 +82,11 @@ extern "C" __global__ void rsa_fill_buckets(Params p, const Figure *candidates,
     }
 }
 
-extern "C" __global__ void rsa_resolve_candidates(Params p, const Figure *candidates,
-                                                  uint32_t *status, uint32_t count,
-                                                  const uint32_t *bucket_start,
-                                                  const uint32_t *bucket_entries,
-                                                  uint32_t bucket_bits, uint32_t *undecided)
+RSA_KERNEL rsa_resolve_candidates(Params p, const Figure *candidates,
+                                  uint32_t *status, uint32_t count,
+                                  const uint32_t *bucket_start,
+                                  const uint32_t *bucket_entries,
+                                  uint32_t bucket_bits, uint32_t *undecided)
 {
     uint32_t item = RSA_ITEM;
     if (item < count &&
@@ -82,20 +95,20 @@ extern "C" __global__ void rsa_resolve_candidates(Params p, const Figure *candid
 }
 
 /* 1 per accepted candidate, and a 0 after the last, for the scan that ranks them */
-extern "C" __global__ void rsa_accepted_flags(const uint32_t *status, uint32_t count, uint32_t *flags)
+RSA_KERNEL rsa_accepted_flags(const uint32_t *status, uint32_t count, uint32_t *flags)
 {
     uint32_t item = RSA_ITEM;
     if (item < count) flags[item] = status[item] == RSA_CANDIDATE_ACCEPTED;
     else if (item == count) flags[item] = 0;
 }
 
-extern "C" __global__ void rsa_place_candidates(Params p, const Figure *candidates,
-                                                const uint32_t *status, uint32_t count,
-                                                const uint32_t *rank, const uint32_t *bucket_start,
-                                                const uint32_t *bucket_entries, uint32_t bucket_bits,
-                                                uint32_t figure_count, Figure *figures,
-                                                uint32_t *attempts, const uint32_t *cell_counts,
-                                                uint32_t *cell_entries, uint32_t *error)
+RSA_KERNEL rsa_place_candidates(Params p, const Figure *candidates,
+                                const uint32_t *status, uint32_t count,
+                                const uint32_t *rank, const uint32_t *bucket_start,
+                                const uint32_t *bucket_entries, uint32_t bucket_bits,
+                                uint32_t figure_count, Figure *figures,
+                                uint32_t *attempts, const uint32_t *cell_counts,
+                                uint32_t *cell_entries, uint32_t *error)
 {
     uint32_t item = RSA_ITEM;
     if (item < count)
@@ -103,37 +116,41 @@ extern "C" __global__ void rsa_place_candidates(Params p, const Figure *candidat
                             figure_count, item, figures, attempts, cell_counts, cell_entries, error);
 }
 
-extern "C" __global__ void rsa_count_placed_figures(Params p, const Figure *candidates,
-                                                    const uint32_t *status, uint32_t count,
-                                                    uint32_t *cell_counts)
+RSA_KERNEL rsa_count_placed_figures(Params p, const Figure *candidates,
+                                    const uint32_t *status, uint32_t count,
+                                    uint32_t *cell_counts)
 {
     uint32_t item = RSA_ITEM;
     if (item < count) rsa_count_placed(&p, candidates, status, item, cell_counts);
 }
 
-/* keep masks and survivor counts (and a 0 after the last count, for the scan) */
-extern "C" __global__ void rsa_split_and_reject_voxels(Params p, const Voxel *voxels,
-                                                       uint32_t voxel_count, uint32_t split_begin,
-                                                       uint32_t split_end, const Figure *figures,
-                                                       const uint32_t *cell_counts,
-                                                       const uint32_t *cell_entries,
-                                                       uint8_t *keep, uint32_t *kept)
+/* keep masks and survivor counts (and a 0 after the last count, for the scan); twice, as E */
+RSA_KERNEL rsa_split_and_reject_voxels(Params p, const Voxel *voxels,
+                                       uint32_t voxel_count, uint32_t split_begin,
+                                       uint32_t split_end, const Figure *figures,
+                                       const uint32_t *cell_counts,
+                                       const uint32_t *cell_entries,
+                                       uint8_t *keep, uint32_t *kept)
 {
-    uint32_t index = RSA_ITEM;
-    if (index < voxel_count) {
-        uint32_t mask = rsa_split_and_reject_voxel(&p, voxels, index, split_begin, split_end,
-                                                   figures, cell_counts, cell_entries);
-        keep[index] = (uint8_t)mask;
-        kept[index] = rsa_mask_count(mask);
-    } else if (index == voxel_count) {
-        kept[index] = 0;
-    }
+    rsa_keep_voxel(&p, voxels, voxel_count, RSA_ITEM, split_begin, split_end, figures,
+                   cell_counts, cell_entries, 0, keep, kept);
 }
 
-extern "C" __global__ void rsa_write_kept_voxels(Params p, const Voxel *voxels,
-                                                 uint32_t voxel_count, uint32_t split_begin,
-                                                 uint32_t split_end, const uint8_t *keep,
-                                                 const uint32_t *offsets, Voxel *out)
+RSA_KERNEL rsa_split_and_reject_voxels_covered(Params p, const Voxel *voxels,
+                                               uint32_t voxel_count, uint32_t split_begin,
+                                               uint32_t split_end, const Figure *figures,
+                                               const uint32_t *cell_counts,
+                                               const uint32_t *cell_entries,
+                                               uint8_t *keep, uint32_t *kept)
+{
+    rsa_keep_voxel(&p, voxels, voxel_count, RSA_ITEM, split_begin, split_end, figures,
+                   cell_counts, cell_entries, 1, keep, kept);
+}
+
+RSA_KERNEL rsa_write_kept_voxels(Params p, const Voxel *voxels,
+                                 uint32_t voxel_count, uint32_t split_begin,
+                                 uint32_t split_end, const uint8_t *keep,
+                                 const uint32_t *offsets, Voxel *out)
 {
     uint32_t index = RSA_ITEM;
     if (index < voxel_count)
@@ -146,7 +163,7 @@ extern "C" __global__ void rsa_write_kept_voxels(Params p, const Voxel *voxels,
 #define RSA_SCAN_ITEMS 4
 #define RSA_SCAN_TILE (RSA_BLOCK_SIZE * RSA_SCAN_ITEMS)
 
-extern "C" __global__ void rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals)
+RSA_KERNEL rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals)
 {
     __shared__ uint32_t warp_totals[RSA_BLOCK_SIZE / 32];
     uint32_t first = blockIdx.x * RSA_SCAN_TILE + threadIdx.x * RSA_SCAN_ITEMS;
@@ -182,7 +199,7 @@ extern "C" __global__ void rsa_scan_tiles(uint32_t *data, uint32_t count, uint32
     if (threadIdx.x == RSA_BLOCK_SIZE - 1) tile_totals[blockIdx.x] = running;
 }
 
-extern "C" __global__ void rsa_scan_add(uint32_t *data, uint32_t count, const uint32_t *tile_offsets)
+RSA_KERNEL rsa_scan_add(uint32_t *data, uint32_t count, const uint32_t *tile_offsets)
 {
     uint32_t index = RSA_ITEM;
     if (index < count) data[index] += tile_offsets[index / RSA_SCAN_TILE];

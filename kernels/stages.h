@@ -257,6 +257,168 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     return 0;
 }
 
+/* ---- Stage E, the union of several figures ----
+ * Where the exclusion zones of two or three figures meet along a curve, their union covers a
+ * sliver that no single figure covers, and the subdivision of rsa_voxel_covered resolves it only
+ * at a voxel side of about the sliver's depth (config5 seed 5063 at 20^2: 15 splits without an
+ * insertion, to 890,000 voxels). A certificate decides such a box at once: every disk pair
+ * (figure F's disk j, the virtual shape's disk i) gives
+ *     psi(p) = (|c_i(p) - f_j|^2 - R^2) / 2R,    R = r_i + r_j (+ voxel_margin),
+ * negative exactly where the pair overlaps. For the box centre p0 and any p = p0 + (dx, dy, t) in
+ * the box, with q = c_i(p0) - f_j and m = the rotated offset of disk i, the expansion
+ *     c_i(p) - c_i(p0) = D = (dx, dy) + sin t J m + (cos t - 1) m
+ * is exact, and so is psi(p) = psi(p0) + q.D / R + |D|^2 / 2R. With |sin t| <= |t|,
+ * |cos t - 1| <= t^2 / 2 and |D| <= sqrt(2) h + |m| a (h, a: the box's half side and half angle),
+ *     psi(p) <= psi(p0) + (q/R).(dx, dy) + t (q.Jm)/R + rest,
+ *     rest = |q.m| a^2 / 2R + (sqrt(2) h + |m| a)^2 / 2R.
+ * The minimum of some terms is at most any weighted mean of them (weights >= 0 summing to 1), and
+ * the weighted mean's linear part is bounded by |sum w q_x/R| h + |sum w q_y/R| h +
+ * |sum w (q.Jm)/R| a: where two or three zones meet, their gradients nearly cancel, and the bound
+ * is negative on a box of about the square root of the sliver's depth. A box whose bound is
+ * below -eps (the rounding of the terms) holds no position clear of every figure: it goes. The
+ * weights tried are the corners of the bound's pieces (a convex piecewise-linear function):
+ * single terms, where a pair's component sums cross zero, and where two of a triple's do. */
+#define RSA_UNION_TERMS 6
+
+typedef struct UnionTerm {
+    real value;  /* psi at the box centre */
+    real gx, gy; /* q / R */
+    real turn;   /* (q . J m) / R */
+    real rest;   /* the second-order bound over the box */
+} UnionTerm;
+
+RSA_HOSTDEVICE real rsa_abs(real v) { return v < RSA_R(0.0) ? -v : v; }
+
+/* The bound of the weighted mean of up to three terms over the box. */
+RSA_HOSTDEVICE real rsa_union_bound(const UnionTerm *a, const UnionTerm *b, const UnionTerm *c,
+                                    real wa, real wb, real wc, real half_side, real half_angle)
+{
+    real value = wa * a->value + wb * b->value + wc * c->value;
+    real gx = wa * a->gx + wb * b->gx + wc * c->gx;
+    real gy = wa * a->gy + wb * b->gy + wc * c->gy;
+    real turn = wa * a->turn + wb * b->turn + wc * c->turn;
+    real rest = wa * a->rest + wb * b->rest + wc * c->rest;
+    return value + (rsa_abs(gx) + rsa_abs(gy)) * half_side + rsa_abs(turn) * half_angle + rest;
+}
+
+/* Component k (0: gx, 1: gy, 2: turn) of a term. */
+RSA_HOSTDEVICE real rsa_union_component(const UnionTerm *t, int k)
+{
+    return k == 0 ? t->gx : (k == 1 ? t->gy : t->turn);
+}
+
+/* Does some weighting of the terms give a bound below -eps? */
+RSA_HOSTDEVICE int rsa_union_certified(const UnionTerm *terms, uint32_t n, real half_side,
+                                       real half_angle, real eps)
+{
+    const real zero = RSA_R(0.0), one = RSA_R(1.0);
+    for (uint32_t a = 0; a < n; ++a) {
+        const UnionTerm *ta = &terms[a];
+        if (rsa_union_bound(ta, ta, ta, one, zero, zero, half_side, half_angle) < -eps) return 1;
+        for (uint32_t b = a + 1; b < n; ++b) {
+            const UnionTerm *tb = &terms[b];
+            for (int k = 0; k < 3; ++k) {
+                real ca = rsa_union_component(ta, k), cb = rsa_union_component(tb, k);
+                if (ca == cb) continue;
+                real w = cb / (cb - ca); /* w ca + (1 - w) cb = 0 */
+                if (!(w > zero && w < one)) continue;
+                if (rsa_union_bound(ta, tb, tb, w, one - w, zero, half_side, half_angle) < -eps)
+                    return 1;
+            }
+            for (uint32_t c = b + 1; c < n; ++c) {
+                const UnionTerm *tc = &terms[c];
+                for (int k1 = 0; k1 < 3; ++k1) {
+                    for (int k2 = k1 + 1; k2 < 3; ++k2) {
+                        /* component k of wa ta + wb tb + (1 - wa - wb) tc vanishes for k1, k2 */
+                        real cc1 = rsa_union_component(tc, k1), cc2 = rsa_union_component(tc, k2);
+                        real a1 = rsa_union_component(ta, k1) - cc1, b1 = rsa_union_component(tb, k1) - cc1;
+                        real a2 = rsa_union_component(ta, k2) - cc2, b2 = rsa_union_component(tb, k2) - cc2;
+                        real det = a1 * b2 - a2 * b1;
+                        if (det == zero) continue;
+                        real wa = (b1 * cc2 - b2 * cc1) / det;
+                        real wb = (a2 * cc1 - a1 * cc2) / det;
+                        if (!(wa >= zero && wb >= zero && wa + wb <= one)) continue;
+                        if (rsa_union_bound(ta, tb, tc, wa, wb, one - wa - wb, half_side,
+                                            half_angle) < -eps)
+                            return 1;
+                    }
+                }
+            }
+        }
+    }
+    return 0;
+}
+
+/* Stage E's certificate for the union of the figures near the box (all of them: old and new
+ * figures cover together). Keeps the RSA_UNION_TERMS disk pairs of smallest psi at the centre
+ * among those that can be negative somewhere in the box (psi(p) >= psi(p0) minus its linear
+ * part's reach), then asks rsa_union_certified. */
+RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
+                                           const Figure *figures, const uint32_t *cell_counts,
+                                           const uint32_t *cell_entries)
+{
+    const real half = RSA_R(0.5);
+    real half_side = half * rsa_length(p, box->side);
+    real half_angle = half * rsa_radians(p, box->angle_width);
+    real x0 = rsa_length(p, box->x) + half_side, y0 = rsa_length(p, box->y) + half_side;
+    real s0, c0;
+    rsa_sincos(rsa_radians(p, box->angle) + half_angle, &s0, &c0);
+    real reach_d = RSA_R(1.4142135623730951) * half_side; /* >= sqrt(2) h, rounded up */
+    reach_d = reach_d + reach_d * RSA_R(1e-6);
+    UnionTerm terms[RSA_UNION_TERMS];
+    uint32_t n = 0;
+    uint32_t home = rsa_box_cell(p, box);
+    for (int k = 0; k < 9; ++k) {
+        uint32_t cell = rsa_neighbour_cell(p, home, k);
+        uint32_t count = cell_counts[cell];
+        const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
+        for (uint32_t e = 0; e < count; ++e) {
+            const Figure *figure = &figures[entries[e]];
+            real fx, fy;
+            if (!rsa_figure_near_voxel(p, box, figure, &fx, &fy)) continue;
+            real sf, cf;
+            rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
+            for (uint32_t i = 0; i < p->disk_count; ++i) {
+                real mx = p->disk_x[i] * c0 - p->disk_y[i] * s0;
+                real my = p->disk_x[i] * s0 + p->disk_y[i] * c0;
+                real spread = reach_d + p->disk_distance[i] * half_angle;
+                for (uint32_t j = 0; j < p->disk_count; ++j) {
+                    real qx = (x0 + mx) - (fx + p->disk_x[j] * cf - p->disk_y[j] * sf);
+                    real qy = (y0 + my) - (fy + p->disk_x[j] * sf + p->disk_y[j] * cf);
+                    real contact = p->disk_r[i] + p->disk_r[j] + p->voxel_margin;
+                    UnionTerm t;
+                    t.value = (qx * qx + qy * qy - contact * contact) / (RSA_R(2.0) * contact);
+                    t.gx = qx / contact;
+                    t.gy = qy / contact;
+                    t.turn = (qy * mx - qx * my) / contact;
+                    real radial = rsa_abs(qx * mx + qy * my) / contact;
+                    if (t.value - (rsa_abs(t.gx) + rsa_abs(t.gy)) * half_side -
+                            rsa_abs(t.turn) * half_angle - radial * half * half_angle * half_angle >=
+                        RSA_R(0.0))
+                        continue; /* positive over the whole box: no help */
+                    t.rest = radial * half * half_angle * half_angle +
+                             spread * spread / (RSA_R(2.0) * contact);
+                    /* keep the n smallest values, in order */
+                    uint32_t at = n < RSA_UNION_TERMS ? n++ : RSA_UNION_TERMS;
+                    while (at > 0 && terms[at - 1].value > t.value) {
+                        if (at < RSA_UNION_TERMS) terms[at] = terms[at - 1];
+                        --at;
+                    }
+                    if (at < RSA_UNION_TERMS) terms[at] = t;
+                }
+            }
+        }
+    }
+    /* the terms' rounding: a few ulps of the coordinates they subtract, squared over 2R */
+#if RSA_CELL_RELATIVE
+    const real epsilon = RSA_R(1.1920929e-07);
+#else
+    const real epsilon = RSA_R(2.220446049250313e-16);
+#endif
+    real scale = rsa_abs(x0) + rsa_abs(y0) + p->cell_size + RSA_R(4.0) * p->enclosing_radius;
+    return rsa_union_certified(terms, n, half_side, half_angle, RSA_R(64.0) * epsilon * scale);
+}
+
 /* Stage E with the union of nearby figures. The single-figure test is conservative by about a
  * voxel's size, so where the voxel cap stops the splits, voxels that several figures cover
  * together would stay for ever. So a voxel is also removed when every sub-voxel, down to
@@ -271,6 +433,7 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
     if (rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure)) return 1;
     uint32_t depth = p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH;
     if (depth == 0 || rsa_box_finest(p, box)) return 0;
+    if (rsa_voxel_union_blocked(p, box, figures, cell_counts, cell_entries)) return 1;
     VoxelBox parents[RSA_MAX_COVER_DEPTH];
     uint32_t next[RSA_MAX_COVER_DEPTH];
     uint32_t level = 0;
@@ -284,6 +447,9 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
         }
         VoxelBox child = rsa_voxel_child(p, parents[level], next[level]++);
         if (rsa_voxel_rejected(p, &child, figures, cell_counts, cell_entries, 0)) continue;
+        if (!rsa_box_finest(p, &child) &&
+            rsa_voxel_union_blocked(p, &child, figures, cell_counts, cell_entries))
+            continue;
         /* a finest child was decided exactly: its position is free */
         if (level + 1 == depth || rsa_box_finest(p, &child)) return 0;
         ++level;
@@ -292,24 +458,35 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
     }
 }
 
+/* Stage E's verdict on a box: with `cover` (p->cover_depth > 0) the union test
+ * (rsa_voxel_covered), else the single-figure test it starts with. The GPU has a kernel for each,
+ * so that the common case does not carry the union test's registers (stages.cu). */
+RSA_HOSTDEVICE uint8_t rsa_voxel_gone(const Params *p, const VoxelBox *box, const Figure *figures,
+                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
+                                      uint32_t first_figure, int cover)
+{
+    return cover ? rsa_voxel_covered(p, box, figures, cell_counts, cell_entries, first_figure)
+                 : rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure);
+}
+
 /* Stage D and E fused (device pipeline): voxel `index` is split if it lies in [split_begin,
  * split_end), and its children are tested before anything is written; otherwise it is tested
- * against the figures from p->first_figure on. Returns the bit mask of what survives (bit k:
+ * against the figures from p->first_figure on (`cover`: rsa_voxel_gone). Returns the bit mask of what survives (bit k:
  * child k; bit 0 alone for an unsplit voxel). The survivors' count, scanned, gives where
  * rsa_write_voxels puts them: the same order as split, then squash. */
 RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel *voxels,
                                                    uint32_t index, uint32_t split_begin,
                                                    uint32_t split_end, const Figure *figures,
                                                    const uint32_t *cell_counts,
-                                                   const uint32_t *cell_entries)
+                                                   const uint32_t *cell_entries, int cover)
 {
     VoxelBox box = rsa_voxel_box(p, voxels, index);
     if (index < split_begin || index >= split_end)
-        return rsa_voxel_covered(p, &box, figures, cell_counts, cell_entries, p->first_figure) ? 0u : 1u;
+        return rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure, cover) ? 0u : 1u;
     uint32_t keep = 0;
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         VoxelBox child = rsa_voxel_child(p, box, k);
-        if (!rsa_voxel_covered(p, &child, figures, cell_counts, cell_entries, 0)) keep |= 1u << k;
+        if (!rsa_voxel_gone(p, &child, figures, cell_counts, cell_entries, 0, cover)) keep |= 1u << k;
     }
     return keep;
 }
@@ -319,6 +496,33 @@ RSA_HOSTDEVICE uint32_t rsa_mask_count(uint32_t mask)
     uint32_t count = 0;
     for (; mask; mask &= mask - 1u) ++count;
     return count;
+}
+
+/* Stage E of the thesis pipeline for voxel `index`: 1 in `rejected` when it goes. */
+RSA_HOSTDEVICE void rsa_reject_voxel(const Params *p, const Voxel *voxels, uint32_t index,
+                                     const Figure *figures, const uint32_t *cell_counts,
+                                     const uint32_t *cell_entries, int cover, uint8_t *rejected)
+{
+    VoxelBox box = rsa_voxel_box(p, voxels, index);
+    rejected[index] = rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure, cover);
+}
+
+/* Fused D + E for item `index` of a launch over voxel_count + 1: the keep mask and the
+ * survivors' count of voxel `index`, and the 0 after the last count that the scan needs. */
+RSA_HOSTDEVICE void rsa_keep_voxel(const Params *p, const Voxel *voxels, uint32_t voxel_count,
+                                   uint32_t index, uint32_t split_begin, uint32_t split_end,
+                                   const Figure *figures, const uint32_t *cell_counts,
+                                   const uint32_t *cell_entries, int cover, uint8_t *keep,
+                                   uint32_t *kept)
+{
+    if (index < voxel_count) {
+        uint32_t mask = rsa_split_and_reject_voxel(p, voxels, index, split_begin, split_end,
+                                                   figures, cell_counts, cell_entries, cover);
+        keep[index] = (uint8_t)mask;
+        kept[index] = rsa_mask_count(mask);
+    } else if (index == voxel_count) {
+        kept[index] = 0;
+    }
 }
 
 /* Writes voxel `index`'s survivors (its `keep` mask from rsa_split_and_reject_voxel) from

@@ -393,6 +393,144 @@ fn the_sliver_of_seed_4042_goes_within_twice_the_median_peak() {
     assert_eq!(outcome.splits_refused, 0);
 }
 
+/// Config5 seed 5063 at 20^2 cells (the defaults) once stalled where three figures' exclusion
+/// zones meet along a curve: 15 splits without an insertion, the voxels doubling per split to
+/// 889,786 (median peak of seeds 5000-5999: 7,789), 17.8 s against a median 0.034 s on 2
+/// cores. Stage E's certificate for the union of figures (rsa_voxel_union_blocked) removes
+/// those voxels: it must saturate with a peak within 2x of that median.
+#[test]
+fn the_three_figure_sliver_of_config5_seed_5063_goes_within_twice_the_median_peak() {
+    let outcome = pack(&config("config5", 20, 5063));
+    assert!(outcome.saturated(), "stopped {:?}", outcome.stop);
+    let peak = outcome.iterations.iter().map(|r| r.data.voxel_num).max();
+    assert!(peak <= Some(2 * 7_789), "peak {peak:?} voxels");
+    assert!(
+        outcome.iterations.len() < 40,
+        "{} iterations",
+        outcome.iterations.len()
+    );
+}
+
+/// A figure of `shape` at angle `angle` whose zone just reaches `point` (x, y, angle) from
+/// `direction`, moved out by `clearance` (negative: in), found by bisection on the distance
+/// with the kernels' own overlap test.
+fn figure_touching(
+    params: &polyrsa::backend::Params,
+    point: &Figure,
+    direction: f64,
+    angle: f64,
+    clearance: f64,
+) -> Figure {
+    let at = |s: f64| Figure {
+        x: point.x + s * direction.cos(),
+        y: point.y + s * direction.sin(),
+        angle,
+    };
+    let (mut inside, mut outside) = (0.0, 4.0 * params.enclosing_radius + 1.0);
+    for _ in 0..200 {
+        let middle = 0.5 * (inside + outside);
+        match polyrsa::kernel::figures_overlap(params, point, &at(middle)) {
+            true => inside = middle,
+            false => outside = middle,
+        }
+    }
+    at(outside + clearance)
+}
+
+/// Stage E's union certificate never removes a voxel that holds a free position, however close
+/// to the figures: boxes around a point that two or three figures just miss (by 1e-12 to 1e-6)
+/// always stay. And it is not vacuous: around points they just cover, it removes boxes that no
+/// single figure blocks. Positions sampled in every removed box overlap some figure.
+#[test]
+fn the_union_certificate_never_removes_a_free_position() {
+    use polyrsa::kernel::{self, Precision};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5063);
+    let (mut kept_free, mut union_only) = (0, 0);
+    for shape in ["config5", "dimer_x05", "disk", "fibrinogen"] {
+        let c = config(shape, 10, 0);
+        let mut host = c.params();
+        for trial in 0..1500 {
+            let level = rng.random_range(6..22);
+            host.voxel_side = c.params().voxel_side / f64::from(1u32 << level);
+            host.voxel_angle = match host.split_angle {
+                0 => c.params().voxel_angle,
+                _ => c.params().voxel_angle / f64::from(1u32 << level),
+            };
+            let p = Double::kernel_params(&host);
+            let point = Figure {
+                x: rng.random_range(4.0..6.0),
+                y: rng.random_range(4.0..6.0),
+                angle: rng.random_range(0.0..host.angle_range),
+            };
+            let free = trial % 2 == 0;
+            // two or three figures around the point, from spread directions: a pocket
+            let count = rng.random_range(2..4);
+            let base = rng.random_range(0.0..std::f64::consts::TAU);
+            let figures: Vec<Figure> = (0..count)
+                .map(|k| {
+                    let depth = 10f64.powf(rng.random_range(-12.0..-6.0));
+                    let direction = base
+                        + std::f64::consts::TAU * f64::from(k) / f64::from(count)
+                        + rng.random_range(-0.3..0.3);
+                    let angle = rng.random_range(0.0..host.angle_range);
+                    figure_touching(
+                        &p,
+                        &point,
+                        direction,
+                        angle,
+                        if free { depth } else { -depth },
+                    )
+                })
+                .collect();
+            let grid = polyrsa::pipeline::grid_of::<Double>(&host, &figures).expect("grid");
+            // the fine voxel of the lattice that holds the point
+            let corner = |v: f64, side: f64| (v / side).floor() * side;
+            let voxel = Voxel {
+                x: corner(point.x, host.voxel_side),
+                y: corner(point.y, host.voxel_side),
+                angle: corner(point.angle, host.voxel_angle),
+            };
+            let blocked = kernel::voxel_union_blocked::<Double>(&p, &voxel, &figures, &grid);
+            let covers = |f: &Figure| kernel::figures_overlap(&p, f, &point);
+            if !figures.iter().any(covers) {
+                assert!(
+                    !blocked,
+                    "{shape}: removed {voxel:?} holding the free {point:?}"
+                );
+                kept_free += 1;
+                continue;
+            }
+            if !blocked {
+                continue;
+            }
+            if !figures
+                .iter()
+                .any(|f| kernel::voxel_blocked_by::<Double>(&p, &voxel, f))
+            {
+                union_only += 1;
+            }
+            for _ in 0..100 {
+                let sample = Figure {
+                    x: voxel.x + rng.random::<f64>() * host.voxel_side,
+                    y: voxel.y + rng.random::<f64>() * host.voxel_side,
+                    angle: voxel.angle + rng.random::<f64>() * host.voxel_angle,
+                };
+                assert!(
+                    figures
+                        .iter()
+                        .any(|f| kernel::figures_overlap(&p, f, &sample)),
+                    "{shape}: removed {voxel:?} holding the free {sample:?}"
+                );
+            }
+        }
+    }
+    assert!(kept_free > 2000, "{kept_free} free boxes tried");
+    assert!(
+        union_only > 100,
+        "{union_only} boxes removed by the union alone"
+    );
+}
+
 /// An `auto` K grows with the voxels (config::VOXELS_PER_ATTEMPT), so a thin shape, whose
 /// splits keep nearly every child, cannot pile up voxels that a fixed K of 4096 attempts
 /// barely samples (fibrinogen at 60^2 cells: 28M voxels after five splits, then 80 s an

@@ -57,7 +57,7 @@ fn the_spliced_source_holds_every_header_once_and_every_kernel() {
     }
     for kernel in polyrsa::backend::KERNELS {
         assert!(
-            source.contains(&format!("__global__ void {kernel}(")),
+            source.contains(&format!("RSA_KERNEL {kernel}(")),
             "{kernel}"
         );
     }

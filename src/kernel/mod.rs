@@ -36,7 +36,7 @@ pub mod single {
 
 /// The `__global__` kernels of stages.cu: the thesis pipeline's A, B, D, E, then the device
 /// pipeline's stage C, grid insertion, fused D + E and the scan.
-pub const KERNELS: [&str; 14] = [
+pub const KERNELS: [&str; 16] = [
     "rsa_generate",
     "rsa_reject_against_existing",
     "rsa_split_voxels",
@@ -51,6 +51,9 @@ pub const KERNELS: [&str; 14] = [
     "rsa_write_kept_voxels",
     "rsa_scan_tiles",
     "rsa_scan_add",
+    // stage E with the union test, launched while p.cover_depth > 0 (stages.cu)
+    "rsa_reject_voxels_covered",
+    "rsa_split_and_reject_voxels_covered",
 ];
 
 /// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
@@ -101,6 +104,27 @@ pub fn voxel_blocked_by<P: Precision>(
 ) -> bool {
     // SAFETY: plain reads of three valid structs; disk_count <= RSA_MAX_DISKS is checked at setup.
     unsafe { (P::HOST.voxel_blocked_by)(params, voxel, figure) != 0 }
+}
+
+/// Does stage E's certificate for the union of the figures of `grid` remove the voxel (of the
+/// fine size)? (the kernels' rsa_voxel_union_blocked, for tests)
+pub fn voxel_union_blocked<P: Precision>(
+    params: &P::Params,
+    voxel: &P::Voxel,
+    figures: &[P::Figure],
+    grid: &crate::grid::NeighbourGrid,
+) -> bool {
+    // SAFETY: the grid's lists index `figures` (the grid was built from them) and hold
+    // `params.cell_capacity` slots per cell, as the C function reads them.
+    unsafe {
+        (P::HOST.voxel_union_blocked)(
+            params,
+            voxel,
+            figures.as_ptr(),
+            grid.counts.as_ptr(),
+            grid.entries.as_ptr(),
+        ) != 0
+    }
 }
 
 /// The kernels' own sine and cosine, in the build's precision (for tests).

@@ -167,6 +167,13 @@ pub struct HostKernels<P: Precision> {
     pub figure_cell: unsafe extern "C" fn(*const P::Params, *const P::Figure) -> u32,
     pub voxel_blocked_by:
         unsafe extern "C" fn(*const P::Params, *const P::Voxel, *const P::Figure) -> i32,
+    pub voxel_union_blocked: unsafe extern "C" fn(
+        *const P::Params,
+        *const P::Voxel,
+        *const P::Figure,
+        *const u32,
+        *const u32,
+    ) -> i32,
     pub sincos: unsafe extern "C" fn(P::Real, *mut P::Real, *mut P::Real),
 }
 
@@ -384,6 +391,14 @@ macro_rules! host_kernels {
                     voxel: *const Voxel,
                     figure: *const Figure,
                 ) -> i32;
+                #[link_name = concat!($prefix, "voxel_union_blocked")]
+                fn voxel_union_blocked(
+                    p: *const Params,
+                    voxel: *const Voxel,
+                    figures: *const Figure,
+                    cell_counts: *const u32,
+                    cell_entries: *const u32,
+                ) -> i32;
                 #[link_name = concat!($prefix, "sincos")]
                 fn sincos(angle: real, sine: *mut real, cosine: *mut real);
             }
@@ -404,6 +419,7 @@ macro_rules! host_kernels {
                 overlaps_placed,
                 figure_cell,
                 voxel_blocked_by,
+                voxel_union_blocked,
                 sincos,
             };
         }
