@@ -5,6 +5,7 @@
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Figure;
@@ -246,11 +247,33 @@ pub fn read_results(path: &Path) -> Result<ResultsFile> {
 /// packing.csv: `x,y,angle,time`, one placed figure per row in placement order, world
 /// coordinates, angle in radians, dimensionless time of placement. Numbers are written in the
 /// shortest form that reads back to the same bits.
+///
+/// Formatting the numbers is most of the cost (64,000 rows: about 35 ms on one core), so the
+/// rows are formatted in parallel, a window at a time (bounded memory), and written in order.
 pub fn write_packing(path: &Path, figures: &[Figure], times: &[f64]) -> Result<()> {
+    const ROWS_PER_TASK: usize = 8192;
+    const ROWS_PER_WINDOW: usize = 64 * ROWS_PER_TASK;
+    let format = |(figures, times): (&[Figure], &[f64])| {
+        let mut text = Vec::with_capacity(figures.len() * 80);
+        for (f, t) in figures.iter().zip(times) {
+            writeln!(text, "{},{},{},{}", f.x, f.y, f.angle, t)?;
+        }
+        Ok(text)
+    };
     write_atomic_with(path, &mut |out| {
         out.write_all(b"x,y,angle,time\n")?;
-        for (f, t) in figures.iter().zip(times) {
-            writeln!(out, "{},{},{},{}", f.x, f.y, f.angle, t)?;
+        for (figures, times) in figures
+            .chunks(ROWS_PER_WINDOW)
+            .zip(times.chunks(ROWS_PER_WINDOW))
+        {
+            let texts: std::io::Result<Vec<Vec<u8>>> = figures
+                .par_chunks(ROWS_PER_TASK)
+                .zip(times.par_chunks(ROWS_PER_TASK))
+                .map(format)
+                .collect();
+            for text in texts? {
+                out.write_all(&text)?;
+            }
         }
         Ok(())
     })
