@@ -372,7 +372,7 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges
     /* A pair (i, j) can only block when disk j's centre is within r_i + r_j of the centre of
      * disk i's range box; disk j lies within R - r_j of the figure's centre, so only virtual
      * disks whose box centre is within R + r_i of the figure's centre can take part. */
-    uint32_t near[RSA_MAX_DISKS];
+    uint32_t near[RSA_LOCAL_DISKS];
     uint32_t near_count = 0;
     for (uint32_t u = 0; u < usable_count; ++u) {
         uint32_t i = usable[u];

@@ -45,10 +45,18 @@ typedef double real;
 
 /* Every kernel launch uses blocks of this many threads (thesis 4.1.2). */
 #define RSA_BLOCK_SIZE 512
-/* Deepest virtual subdivision of stage E's union test (8^depth sub-voxels at most). */
-#define RSA_MAX_COVER_DEPTH 3
+/* Cap of Params.cover_depth: stage E's union test, and at most 3 levels of sub-voxels
+ * (8^3 at most per voxel) for the splits the voxel cap refused. */
+#define RSA_MAX_COVER_DEPTH 4
 /* Largest polydisk the kernels accept (Params carries the disks by value). */
 #define RSA_MAX_DISKS 64
+/* The disks the per-thread arrays of stage E hold (at least the shape's): the GPU build is
+ * compiled for the shape's size class (-DRSA_LOCAL_DISKS=4, 16 or 64), since arrays of 64
+ * entries make a 2.6 KB stack frame per thread, which the driver reserves for every resident
+ * thread of the device. The host build keeps RSA_MAX_DISKS. */
+#ifndef RSA_LOCAL_DISKS
+#define RSA_LOCAL_DISKS RSA_MAX_DISKS
+#endif
 
 /* A placed or candidate shape ("figure" in the thesis code): centre and orientation. What became
  * of a candidate is kept beside it, in a status array (RSA_CANDIDATE_*), so the candidate itself
@@ -89,8 +97,9 @@ typedef struct Params {
     uint32_t first_figure;
     /* voxels [0, fine_voxels) have the fine size, the rest are twice as large (see Voxel) */
     uint32_t fine_voxels;
-    /* stage E also removes a voxel whose sub-voxels, this many levels down, are each blocked by
-     * one figure (0: the thesis's single-figure test only); see rsa_voxel_covered */
+    /* 0 while splits pay: the thesis's single-figure test only. Above 0, stage E also removes
+     * a voxel that two or three figures cover together, and from 2 on tests its sub-voxels
+     * cover_depth - 1 levels down (pipeline.rs, cover_depth); see rsa_voxel_covered */
     uint32_t cover_depth;
     /* 1: a split halves the angle too (8 children); 0: the shape looks the same at every angle
      * (a centred disk, concentric disks), so the angle is never split (4 children) */

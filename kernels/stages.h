@@ -224,8 +224,8 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     corner.angle = box->angle;
 #endif
     /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
-    DiskRange ranges[RSA_MAX_DISKS];
-    uint32_t usable[RSA_MAX_DISKS];
+    DiskRange ranges[RSA_LOCAL_DISKS];
+    uint32_t usable[RSA_LOCAL_DISKS];
     uint32_t usable_count = 0;
     int ranges_ready = 0;
     uint32_t home = rsa_box_cell(p, box);
@@ -420,20 +420,23 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
 }
 
 /* Stage E with the union of nearby figures. The single-figure test is conservative by about a
- * voxel's size, so where the voxel cap stops the splits, voxels that several figures cover
- * together would stay for ever. So a voxel is also removed when every sub-voxel, down to
- * p->cover_depth levels of halving, is blocked by one figure (any figure; different ones for
- * different sub-voxels): their union covers it, and no insertion can ever succeed in it. This
- * never removes free space. Depth first, stopping at the first sub-voxel left uncovered at the
- * deepest level. */
+ * voxel's size, so voxels that several figures cover together would stay for ever where the
+ * splits stop paying. With p->cover_depth > 0 a voxel also goes when the certificate for two or
+ * three figures together removes it (rsa_voxel_union_blocked); and with cover_depth d > 1
+ * (splits the voxel cap refused), when every sub-voxel d - 1 levels of halving down goes by
+ * one figure or by the certificate: their union covers it, and no insertion can ever succeed
+ * in it. This never removes free space. Depth first, stopping at the first sub-voxel left
+ * uncovered at the deepest level. While cover_depth is 0 (splits still pay) the kernels
+ * launch the single-figure test alone (rsa_voxel_gone). */
 RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
                                          const Figure *figures, const uint32_t *cell_counts,
                                          const uint32_t *cell_entries, uint32_t first_figure)
 {
     if (rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure)) return 1;
-    uint32_t depth = p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH;
-    if (depth == 0 || rsa_box_finest(p, box)) return 0;
+    if (p->cover_depth == 0 || rsa_box_finest(p, box)) return 0;
     if (rsa_voxel_union_blocked(p, box, figures, cell_counts, cell_entries)) return 1;
+    uint32_t depth = (p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH) - 1u;
+    if (depth == 0) return 0;
     VoxelBox parents[RSA_MAX_COVER_DEPTH];
     uint32_t next[RSA_MAX_COVER_DEPTH];
     uint32_t level = 0;

@@ -98,18 +98,19 @@ impl Split {
     }
 }
 
-/// Stage E's cover depth (rsa_voxel_covered) after this iteration's split decision. It looks
-/// one level deeper each time splitting stops paying: when the voxel cap refuses a split, and
-/// when a split comes after an iteration that placed nothing at all (voxels left only in
-/// slivers that several figures cover together, which splitting alone resolves only after the
-/// count has grown fourfold per split); up to RSA_MAX_COVER_DEPTH. It is back to none once a
-/// split follows an iteration that placed something. So a run under any cap keeps making
-/// progress, and slivers go without a flood of voxels.
+/// Stage E's cover depth (rsa_voxel_covered) after this iteration's split decision. A split
+/// after an iteration that placed nothing at all (voxels left only in slivers that several
+/// figures cover together, which splitting alone resolves only after the count has doubled per
+/// split for as many splits as the sliver is thin) turns on the union test (1); each split the
+/// voxel cap refuses looks one level of sub-voxels deeper, up to RSA_MAX_COVER_DEPTH. It is
+/// back to 0 once a split follows an iteration that placed something. So a run under any cap
+/// keeps making progress and slivers go without a flood of voxels, while a productive packing
+/// pays for the single-figure test only.
 pub fn cover_depth(previous: u32, split: SplitOutcome, accepted: u64) -> u32 {
-    let deeper = (previous + 1).min(RSA_MAX_COVER_DEPTH);
     match split {
         SplitOutcome::Done if accepted > 0 => 0,
-        SplitOutcome::Done | SplitOutcome::Refused => deeper,
+        SplitOutcome::Done => previous.max(1),
+        SplitOutcome::Refused => (previous + 1).min(RSA_MAX_COVER_DEPTH),
         SplitOutcome::NotAsked => previous,
     }
 }

@@ -172,8 +172,9 @@ fn nvrtc_compiles_the_kernels() {
     for arch in ["compute_61", "compute_80", "compute_89", "compute_90"] {
         for precision in [PrecisionKind::F64, PrecisionKind::F32] {
             let what = format!("{arch} {}", precision.name());
-            let ptx =
-                cuda::compile_kernels(arch, precision).unwrap_or_else(|e| panic!("{what}: {e}"));
+            // the widest build (a shape of 64 disks); the narrower ones differ in array sizes only
+            let build = cuda::Build::new(precision, polyrsa::backend::RSA_MAX_DISKS);
+            let ptx = cuda::compile_kernels(arch, build).unwrap_or_else(|e| panic!("{what}: {e}"));
             let text = ptx.to_src();
             for kernel in polyrsa::backend::KERNELS {
                 assert!(

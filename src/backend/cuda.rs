@@ -17,7 +17,7 @@ use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 use super::ptx_cache::{self, CacheOutcome};
 use super::{
     cpu, kernel_source, Backend, PackingState, Params, ThesisStages, KERNELS, RSA_BLOCK_SIZE,
-    RSA_ERROR_CELL_FULL,
+    RSA_ERROR_CELL_FULL, RSA_MAX_DISKS,
 };
 use crate::engine::StageTimes;
 use crate::error::{Error, Result};
@@ -61,18 +61,43 @@ pub fn nvrtc_present() -> bool {
     unsafe { cudarc::nvrtc::sys::is_culib_present() }
 }
 
-/// The NVRTC options that select a build of the kernels (beside the architecture and
-/// --fmad=false): the single build defines RSA_SINGLE (kernels/rsa.h).
-fn precision_options(precision: PrecisionKind) -> Vec<String> {
-    match precision {
-        PrecisionKind::F64 => Vec::new(),
-        PrecisionKind::F32 => vec!["-DRSA_SINGLE".to_string()],
+/// One build of the kernels: the precision, and the disks the per-thread arrays of stage E
+/// hold (RSA_LOCAL_DISKS, kernels/rsa.h): a size class of at least the shape's disks, since
+/// arrays for 64 disks make a 2.6 KB stack frame per thread, reserved for every thread the
+/// device can hold (192 bytes for the class of 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Build {
+    pub precision: PrecisionKind,
+    pub local_disks: u32,
+}
+
+impl Build {
+    /// The build for a shape of `disk_count` disks: the smallest class that holds them.
+    pub fn new(precision: PrecisionKind, disk_count: u32) -> Build {
+        let local_disks = [4, 16, RSA_MAX_DISKS]
+            .into_iter()
+            .find(|&class| disk_count <= class)
+            .unwrap_or(RSA_MAX_DISKS);
+        Build {
+            precision,
+            local_disks,
+        }
+    }
+
+    /// The NVRTC options that select it (beside the architecture and --fmad=false): the single
+    /// build defines RSA_SINGLE (kernels/rsa.h).
+    fn options(&self) -> Vec<String> {
+        let mut options = vec![format!("-DRSA_LOCAL_DISKS={}", self.local_disks)];
+        if self.precision == PrecisionKind::F32 {
+            options.push("-DRSA_SINGLE".to_string());
+        }
+        options
     }
 }
 
-/// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90") in `precision`, FMA
+/// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90") as `build`, FMA
 /// contraction off so that results match the host build bit for bit. Needs libnvrtc, not a GPU.
-pub fn compile_kernels(arch: &'static str, precision: PrecisionKind) -> Result<Ptx> {
+pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
     if !nvrtc_present() {
         return Err(Error::Runtime(NVRTC_MISSING.into()));
     }
@@ -80,13 +105,13 @@ pub fn compile_kernels(arch: &'static str, precision: PrecisionKind) -> Result<P
         arch: Some(arch),
         fmad: Some(false),
         name: Some("stages.cu".into()),
-        options: precision_options(precision),
+        options: build.options(),
         ..Default::default()
     };
     compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
         Error::Runtime(format!(
             "NVRTC could not compile kernels/stages.cu ({}): {e}",
-            precision.name()
+            build.precision.name()
         ))
     })
 }
@@ -98,10 +123,10 @@ fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '
 /// The kernels for `arch` in `precision`, from the on-disk cache when a sound entry exists for
 /// exactly this source, these options, this architecture and this polyrsa (a damaged entry is
 /// rebuilt).
-fn cached_kernels(arch: &'static str, precision: PrecisionKind) -> Result<Ptx> {
+fn cached_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
     let source = kernel_source();
     let dir = ptx_cache::default_dir();
-    let options = precision_options(precision).join(" ");
+    let options = build.options().join(" ");
     let key = [
         source.as_str(),
         "--fmad=false",
@@ -110,7 +135,7 @@ fn cached_kernels(arch: &'static str, precision: PrecisionKind) -> Result<Ptx> {
         env!("CARGO_PKG_VERSION"),
     ];
     let (ptx, outcome) = ptx_cache::cached_ptx(dir.as_deref(), &key, || {
-        compile_kernels(arch, precision).map(|ptx| ptx.to_src())
+        compile_kernels(arch, build).map(|ptx| ptx.to_src())
     })?;
     if outcome == CacheOutcome::Uncached {
         if let Some(dir) = dir {
@@ -299,9 +324,8 @@ pub struct CudaBackend {
     arch: &'static str,
     /// the compute capability, for `--precision auto`
     capability: (u32, u32),
-    /// each build's kernels, compiled (or read from the cache) when first asked for
-    double: Option<Kernels>,
-    single: Option<Kernels>,
+    /// each build's kernels, compiled (or read from the cache) when a pipeline first needs them
+    loaded: Vec<(Build, Kernels)>,
 }
 
 /// How many CUDA devices the driver lists (0 when the libraries are missing).
@@ -318,13 +342,13 @@ pub fn device_count() -> Result<u32> {
 }
 
 impl CudaBackend {
-    /// Opens device 0 and loads the kernels of its `auto` precision.
+    /// Opens device 0 (the kernels are loaded when a pipeline first needs them).
     pub fn new() -> Result<Self> {
         CudaBackend::on_device(0)
     }
 
-    /// Opens device `ordinal` and loads the kernels of its `auto` precision. Every missing piece
-    /// is an error that names it, never a panic.
+    /// Opens device `ordinal`; the kernels are loaded when a pipeline first needs them. Every
+    /// missing piece is an error that names it, never a panic.
     pub fn on_device(ordinal: u32) -> Result<Self> {
         // SAFETY: only tries to dlopen the libraries.
         if !unsafe { cudarc::driver::sys::is_culib_present() } {
@@ -360,30 +384,22 @@ impl CudaBackend {
             .compute_capability()
             .map_err(driver_error("device query"))?;
         let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
-        let mut backend = CudaBackend {
+        Ok(CudaBackend {
             device_name: format!("{device_name} (sm_{major}{minor}, device {ordinal})"),
             stream: context.default_stream(),
             context,
             arch,
             capability: (major as u32, minor as u32),
-            double: None,
-            single: None,
-        };
-        backend.load(backend.auto_precision())?;
-        crate::trace("kernels loaded");
-        Ok(backend)
+            loaded: Vec::new(),
+        })
     }
 
-    /// Makes the kernels of `precision` ready (NVRTC or the cache, then the module load).
-    fn load(&mut self, precision: PrecisionKind) -> Result<()> {
-        let slot = match precision {
-            PrecisionKind::F64 => &mut self.double,
-            PrecisionKind::F32 => &mut self.single,
-        };
-        if slot.is_some() {
+    /// Makes the kernels of `build` ready (NVRTC or the cache, then the module load).
+    fn load(&mut self, build: Build) -> Result<()> {
+        if self.loaded.iter().any(|(b, _)| *b == build) {
             return Ok(());
         }
-        let ptx = cached_kernels(self.arch, precision)?;
+        let ptx = cached_kernels(self.arch, build)?;
         crate::trace("kernels read or compiled");
         let module = self
             .context
@@ -394,7 +410,7 @@ impl CudaBackend {
                 .load_function(KERNELS[index])
                 .map_err(driver_error("kernel lookup"))
         };
-        *slot = Some(Kernels {
+        let kernels = Kernels {
             generate: function(0)?,
             reject_against_existing: function(1)?,
             split_voxels: function(2)?,
@@ -411,17 +427,21 @@ impl CudaBackend {
             scan_add: function(13)?,
             reject_voxels_covered: function(14)?,
             split_and_reject_voxels_covered: function(15)?,
-        });
+        };
+        self.loaded.push((build, kernels));
+        crate::trace("kernels loaded");
         Ok(())
     }
 
-    /// The kernels of build P ([`CudaBackend::load`] made them ready before any pipeline).
-    fn kernels<P: Precision>(&self) -> Result<&Kernels> {
-        match P::KIND {
-            PrecisionKind::F64 => self.double.as_ref(),
-            PrecisionKind::F32 => self.single.as_ref(),
-        }
-        .ok_or_else(|| Error::Runtime(format!("the {} kernels are not loaded", P::KIND.name())))
+    /// The kernels of precision P for a shape of `disk_count` disks ([`CudaBackend::load`] made
+    /// them ready before any pipeline).
+    fn kernels<P: Precision>(&self, disk_count: u32) -> Result<&Kernels> {
+        let build = Build::new(P::KIND, disk_count);
+        self.loaded
+            .iter()
+            .find(|(b, _)| *b == build)
+            .map(|(_, kernels)| kernels)
+            .ok_or_else(|| Error::Runtime(format!("the {} kernels are not loaded", P::KIND.name())))
     }
 
     fn sync(&self) -> Result<()> {
@@ -472,10 +492,9 @@ impl CudaBackend {
             .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
         let count32 = count as u32;
         // integer kernels, the same in both builds: whichever is loaded
-        let k = self
-            .double
-            .as_ref()
-            .or(self.single.as_ref())
+        let (_, k) = self
+            .loaded
+            .first()
             .ok_or_else(|| Error::Runtime("no kernels are loaded".into()))?;
         launch!(
             self.stream,
@@ -533,7 +552,7 @@ impl Backend for CudaBackend {
         params: Params,
         start: Option<Resident>,
     ) -> Result<Box<dyn Pipeline + '_>> {
-        self.load(precision)?;
+        self.load(Build::new(precision, params.disk_count))?;
         let backend = &*self;
         Ok(match (kind, precision) {
             (PipelineKind::Device, PrecisionKind::F64) => {
@@ -543,12 +562,12 @@ impl Backend for CudaBackend {
                 Box::new(CudaDevicePipeline::<Single>::new(backend, params, start)?)
             }
             (PipelineKind::Thesis, PrecisionKind::F64) => Box::new(ThesisPipeline::<Double>::new(
-                Box::new(CudaThesisStages::new(backend)?),
+                Box::new(CudaThesisStages::new(backend, params.disk_count)?),
                 params,
                 start,
             )?),
             (PipelineKind::Thesis, PrecisionKind::F32) => Box::new(ThesisPipeline::<Single>::new(
-                Box::new(CudaThesisStages::new(backend)?),
+                Box::new(CudaThesisStages::new(backend, params.disk_count)?),
                 params,
                 start,
             )?),
@@ -573,10 +592,10 @@ pub struct CudaThesisStages<'a, P: DevicePrecision> {
 }
 
 impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
-    fn new(backend: &'a CudaBackend) -> Result<Self> {
+    fn new(backend: &'a CudaBackend, disk_count: u32) -> Result<Self> {
         Ok(CudaThesisStages {
             backend,
-            kernels: backend.kernels::<P>()?,
+            kernels: backend.kernels::<P>(disk_count)?,
             figures: None,
             cell_counts: None,
             cell_entries: None,
@@ -845,7 +864,7 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
         };
         Ok(CudaDevicePipeline {
             backend,
-            kernels: backend.kernels::<P>()?,
+            kernels: backend.kernels::<P>(params.disk_count)?,
             params,
             kernel_params: P::kernel_params(&params),
             figure_count,

@@ -5,8 +5,9 @@
 
 pub const RSA_CELL_RELATIVE: u32 = 0;
 pub const RSA_BLOCK_SIZE: u32 = 512;
-pub const RSA_MAX_COVER_DEPTH: u32 = 3;
+pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
+pub const RSA_LOCAL_DISKS: u32 = 64;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
 pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
