@@ -3,7 +3,7 @@
 #define __global__
 #define __device__
 #define __host__
-#define __launch_bounds__(threads)
+#define __launch_bounds__(...)
 struct rsa_shim_dim3 { unsigned int x, y, z; };
 static rsa_shim_dim3 blockIdx, blockDim, threadIdx;
 #include <math.h>

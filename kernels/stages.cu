@@ -6,10 +6,12 @@
 
 #define RSA_ITEM (blockIdx.x * blockDim.x + threadIdx.x)
 
-/* Every kernel is launched in RSA_BLOCK_SIZE-thread blocks: the bound lets the compiler keep
- * each thread within the registers such a block may have (65536 / 512 = 128), spilling if it
- * must, where an unbounded kernel fails to launch ("too many resources requested"). */
-#define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE)
+/* Every kernel is launched in RSA_BLOCK_SIZE-thread blocks: the bound keeps each thread within
+ * the registers one such block may have (65536 / 512 = 128), spilling if it must, where an
+ * unbounded kernel fails to launch ("too many resources requested"). The 1 (one block per SM
+ * suffices) matters: without it ptxas held stage B and E to 64 registers and spilled (sm_90:
+ * rsa_reject_voxels 64 registers and 36 bytes of spills, with it 95 and none). */
+#define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE, 1)
 
 /* ---- the thesis pipeline: A, B, D, E (C and E-squash run on the host) ---- */
 
