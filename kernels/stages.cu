@@ -8,10 +8,12 @@
 
 /* Every kernel is launched in RSA_BLOCK_SIZE-thread blocks: the bound keeps each thread within
  * the registers one such block may have (65536 / 512 = 128), spilling if it must, where an
- * unbounded kernel fails to launch ("too many resources requested"). The 1 (one block per SM
- * suffices) matters: without it ptxas held stage B and E to 64 registers and spilled (sm_90:
- * rsa_reject_voxels 64 registers and 36 bytes of spills, with it 95 and none). */
-#define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE, 1)
+ * unbounded kernel fails to launch ("too many resources requested"). ptxas then holds stages B
+ * and E to 64 registers (sm_90: rsa_reject_voxels spills 36 bytes), two blocks per SM;
+ * __launch_bounds__(512, 1) gives them 86-111 registers without spills, one block per SM, and
+ * measured slower on an H100 (1000^2 cells 0.242 s against 0.197 s, 3162^2 2.57 s against
+ * 2.17 s: results/h100-device-pipeline/2026-12-13-h100-bounds). */
+#define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE)
 
 /* ---- the thesis pipeline: A, B, D, E (C and E-squash run on the host) ---- */
 
