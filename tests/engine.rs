@@ -411,6 +411,29 @@ fn the_three_figure_sliver_of_config5_seed_5063_goes_within_twice_the_median_pea
     );
 }
 
+/// Stage E's cover depth: 0 while splits pay (single-figure kernels only); 1, the union
+/// certificate, after a split that placed nothing; one more level of sub-voxels per split the
+/// voxel cap refused, up to RSA_MAX_COVER_DEPTH; back to 0 after a split that placed something.
+#[test]
+fn the_cover_depth_turns_the_union_test_on_and_sub_voxels_only_for_refused_splits() {
+    use polyrsa::backend::RSA_MAX_COVER_DEPTH;
+    use polyrsa::pipeline::{cover_depth, SplitOutcome};
+    assert_eq!(cover_depth(0, SplitOutcome::NotAsked, 0), 0);
+    assert_eq!(cover_depth(0, SplitOutcome::Done, 5), 0);
+    assert_eq!(cover_depth(0, SplitOutcome::Done, 0), 1);
+    assert_eq!(
+        cover_depth(1, SplitOutcome::Done, 0),
+        1,
+        "unproductive splits: no sub-voxels"
+    );
+    assert_eq!(cover_depth(1, SplitOutcome::Refused, 0), 2);
+    assert_eq!(cover_depth(3, SplitOutcome::Done, 0), 3);
+    let capped = (0..10).fold(0, |d, _| cover_depth(d, SplitOutcome::Refused, 7));
+    assert_eq!(capped, RSA_MAX_COVER_DEPTH);
+    assert_eq!(cover_depth(capped, SplitOutcome::NotAsked, 0), capped);
+    assert_eq!(cover_depth(capped, SplitOutcome::Done, 1), 0);
+}
+
 /// A figure of `shape` at angle `angle` whose zone just reaches `point` (x, y, angle) from
 /// `direction`, moved out by `clearance` (negative: in), found by bisection on the distance
 /// with the kernels' own overlap test.
