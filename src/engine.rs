@@ -443,6 +443,24 @@ impl<'a> Packing<'a> {
         Ok(())
     }
 
+    /// A packing that has not begun, as [`crate::state::write_start`] stores it: no arrays come
+    /// down from the pipeline (no figures yet; the voxels are the configuration's initial ones).
+    pub fn starting_outcome(&self) -> Outcome {
+        Outcome {
+            params: *self.pipeline.params(),
+            figures: Vec::new(),
+            times: Vec::new(),
+            iterations: Vec::new(),
+            stop: StopReason::Interrupted,
+            total_seconds: 0.0,
+            splits_refused: 0,
+            remaining_voxels: Vec::new(),
+            single: None,
+            backend: self.backend,
+            device: self.device.clone(),
+        }
+    }
+
     /// The result so far, as a run stopping now for `stop` would report it (also for a state
     /// file written while the packing goes on): the arrays come down from the pipeline.
     pub fn outcome_so_far(&mut self, stop: StopReason) -> Result<Outcome> {

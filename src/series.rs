@@ -460,14 +460,10 @@ impl Plan {
         let packing = match saved {
             Some(saved) => engine::Packing::from_outcome(&config, saved.outcome, backend)?,
             None => match engine::Packing::new(&config, backend) {
-                Ok(mut packing) => {
+                Ok(packing) => {
                     // so that even a crash (no chance to save) leaves a state to start again from
-                    state::write_state(
-                        &state_path,
-                        &config,
-                        &self.series,
-                        &packing.outcome_so_far(StopReason::Interrupted)?,
-                    )?;
+                    let start = packing.starting_outcome();
+                    state::write_start(&state_path, &config, &self.series, &start)?;
                     packing
                 }
                 Err(Error::Runtime(message)) => {

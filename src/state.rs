@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use crate::backend::{Figure, Params, Voxel};
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
-use crate::kernel::{single, Precision, PrecisionKind, Single, SingleArrays};
+use crate::kernel::{self, single, Double, Precision, PrecisionKind, Single, SingleArrays};
 use crate::pipeline::PipelineKind;
 use crate::shape::{Disk, Shape};
 
@@ -108,6 +108,10 @@ struct Header {
     backend: String,
     device: String,
     iterations: Vec<IterationRecord>,
+    /// the starting state (write_start): no figures, and the configuration's initial voxels,
+    /// which are not stored (reading makes them again, as a fresh packing does)
+    #[serde(default)]
+    start: bool,
 }
 
 /// The state file of the packing with `seed` in a folder (the packing.csv naming).
@@ -238,6 +242,29 @@ fn put_f64s(out: &mut impl Write, values: impl Iterator<Item = f64>) -> std::io:
 
 /// Writes the state file atomically (temporary file, then rename).
 pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outcome) -> Result<()> {
+    write(path, config, series, outcome, false)
+}
+
+/// The state file of a packing that has not begun (`Packing::starting_outcome`: no arrays), so
+/// that even a crash before the first checkpoint leaves a state to resume from. It stores no
+/// voxels: they are the configuration's initial ones, which reading makes again. (Storing them
+/// took 1.6 ms of the thesis case's 10 ms and 0.5 s of a 3162^2 packing's 2 s on an H100.)
+pub fn write_start(path: &Path, config: &Config, series: &Series, outcome: &Outcome) -> Result<()> {
+    if !outcome.iterations.is_empty() || !outcome.figures.is_empty() {
+        return Err(Error::Runtime(
+            "a starting state has no iterations and no figures".into(),
+        ));
+    }
+    write(path, config, series, outcome, true)
+}
+
+fn write(
+    path: &Path,
+    config: &Config,
+    series: &Series,
+    outcome: &Outcome,
+    start: bool,
+) -> Result<()> {
     let header = Header {
         format: FORMAT,
         version: format!("polyrsa {}", env!("CARGO_PKG_VERSION")),
@@ -265,10 +292,15 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
         fine_voxels: outcome.params.fine_voxels,
         cover_depth: outcome.params.cover_depth,
         figure_count: outcome.figures.len() as u64,
-        voxel_count: outcome.remaining_voxels.len() as u64,
+        voxel_count: if start {
+            0
+        } else {
+            outcome.remaining_voxels.len() as u64
+        },
         backend: outcome.backend.to_string(),
         device: outcome.device.clone(),
         iterations: outcome.iterations.clone(),
+        start,
     };
     let header = serde_json::to_vec(&header).map_err(|e| Error::Runtime(e.to_string()))?;
     crate::results::write_atomic_with(path, &mut |file| {
@@ -471,8 +503,20 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     params.voxel_angle = header.voxel_angle;
     params.fine_voxels = header.fine_voxels;
     params.cover_depth = header.cover_depth;
+    if header.start
+        && (header.figure_count != 0 || header.voxel_count != 0 || !header.iterations.is_empty())
+    {
+        return Err(bad(
+            "a starting state with figures, voxels or iterations".into()
+        ));
+    }
+    let cells = config.cells_x as usize * config.cells_y as usize;
     let single = match config.precision {
         PrecisionKind::F64 => None,
+        PrecisionKind::F32 if header.start => Some(SingleArrays {
+            figures: Vec::new(),
+            voxels: kernel::initial_voxels::<Single>(&Single::kernel_params(&params), cells),
+        }),
         PrecisionKind::F32 => {
             Some(single_arrays(&config, &figure_values, &voxel_values).map_err(bad)?)
         }
@@ -487,14 +531,17 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
                     angle: v[2],
                 })
                 .collect(),
-            voxel_values
-                .chunks_exact(3)
-                .map(|v| Voxel {
-                    x: v[0],
-                    y: v[1],
-                    angle: v[2],
-                })
-                .collect(),
+            match header.start {
+                true => kernel::initial_voxels::<Double>(&params, cells),
+                false => voxel_values
+                    .chunks_exact(3)
+                    .map(|v| Voxel {
+                        x: v[0],
+                        y: v[1],
+                        angle: v[2],
+                    })
+                    .collect(),
+            },
         ),
         Some(single) => (
             single

@@ -418,6 +418,57 @@ fn assert_same_outcome(a: &Outcome, b: &Outcome, what: &str) {
     assert_eq!(a.params.voxel_side.to_bits(), b.params.voxel_side.to_bits());
 }
 
+/// The starting state (written before the first iteration, so that a crash leaves something to
+/// resume) stores no voxels: reading makes the configuration's initial ones again, in either
+/// precision, and the resumed packing is the uninterrupted one, bit for bit.
+#[test]
+fn the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing() {
+    use polyrsa::kernel::PrecisionKind;
+    let dir = scratch("start-state");
+    std::fs::create_dir_all(&dir).unwrap();
+    let series = Series {
+        first_seed: 4,
+        collectors: 1,
+    };
+    for precision in [PrecisionKind::F64, PrecisionKind::F32] {
+        let c = Config {
+            precision,
+            ..config("dimer_x05", 24, 4)
+        };
+        let mut backend = CpuBackend::new();
+        let mut packing = engine::Packing::new(&c, &mut backend).unwrap();
+        let path = dir.join("state.bin");
+        state::write_start(&path, &c, &series, &packing.starting_outcome()).unwrap();
+        assert!(
+            std::fs::metadata(&path).unwrap().len() < 4096,
+            "{precision:?}: voxels were stored"
+        );
+        let stored = packing.outcome_so_far(StopReason::Interrupted).unwrap();
+        let saved = state::read_state(&path).unwrap();
+        assert_eq!(saved.outcome.remaining_voxels.len(), 24 * 24);
+        let bits = |o: &Outcome| {
+            o.remaining_voxels
+                .iter()
+                .map(|v| (v.x.to_bits(), v.y.to_bits(), v.angle.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&saved.outcome), bits(&stored), "{precision:?}");
+        assert_eq!(
+            saved
+                .outcome
+                .single
+                .as_ref()
+                .map(|s| format!("{:?}", s.voxels)),
+            stored.single.as_ref().map(|s| format!("{:?}", s.voxels)),
+            "{precision:?}: the f32 arrays"
+        );
+        let resumed =
+            engine::resume(&c, saved.outcome, &mut CpuBackend::new(), None, &mut |_| {}).unwrap();
+        assert!(resumed.saturated());
+        assert_same_outcome(&common::pack(&c), &resumed, "resumed from the start");
+    }
+}
+
 /// A format-3 state file made format 2: the header says 2 and the last 8 bytes hold FNV-1a 64
 /// of all before them (computed here, not by polyrsa).
 fn format_2_of(format_3: &[u8]) -> Vec<u8> {
