@@ -16,8 +16,10 @@
 //! figures                         figure_count x (x, y, angle) f64
 //! placement times                 figure_count x f64
 //! voxels                          voxel_count x (x, y, angle) f64
-//! checksum                        u64, FNV-1a 64 of every byte before it
+//! checksum                        u64, CRC-32 (format 3) or FNV-1a 64 (format 2) of all before it
 //! ```
+//! The starting state (header `start`, written before the first iteration) has no arrays: no
+//! figures yet, and its voxels are the configuration's initial ones, which reading makes again.
 //! The arrays are raw f64 bits (a packing's voxels reach 10^7 and more; text would triple them).
 //! An f32 run (header `precision`) stores its own cell-relative arrays instead, each figure and
 //! voxel as (cell, x, y, angle): the cell index and the f32 fractions, exact as f64, so that it
