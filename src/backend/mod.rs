@@ -153,9 +153,12 @@ pub fn workers(
         )),
         (_, None) => Ok(vec![backend]),
         (_, Some(devices)) => {
-            // the backend that chose the configuration is device 0's; every worker opens its own
+            // every worker opens its own backend; the one that chose the configuration (device
+            // 0's) goes only after them: the backends of a device share its primary context,
+            // which dropping it first would tear down and make again
+            let workers = gpu_workers(devices);
             drop(backend);
-            gpu_workers(devices)
+            workers
         }
     }
 }
