@@ -470,9 +470,8 @@ impl Plan {
                     // the device failed before the packing began: its starting state (the same
                     // on every backend) goes to disk all the same, so that --resume makes it
                     let mut cpu = crate::backend::cpu::CpuBackend::new();
-                    let mut start = engine::Packing::new(&config, &mut cpu)?;
-                    let outcome = start.outcome_so_far(StopReason::Interrupted)?;
-                    state::write_state(&state_path, &config, &self.series, &outcome)?;
+                    let start = engine::Packing::new(&config, &mut cpu)?.starting_outcome();
+                    state::write_start(&state_path, &config, &self.series, &start)?;
                     return Err(Error::Runtime(format!(
                         "seed {seed}: {message}\nthe packing did not start; its starting state is \
                          in {}: continue with polyrsa run --resume {} --backend cuda (or cpu)",

@@ -33,8 +33,8 @@ use serde::{Deserialize, Serialize};
 use crate::backend::{Figure, Params, Voxel};
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
-use crate::kernel::{self, single, Double, Precision, PrecisionKind, Single, SingleArrays};
-use crate::pipeline::PipelineKind;
+use crate::kernel::{single, Double, Precision, PrecisionKind, Single, SingleArrays};
+use crate::pipeline::{start_arrays, PipelineKind};
 use crate::shape::{Disk, Shape};
 
 const MAGIC: &[u8; 17] = b"polyrsa state v2\n";
@@ -252,9 +252,12 @@ pub fn write_state(path: &Path, config: &Config, series: &Series, outcome: &Outc
 /// voxels: they are the configuration's initial ones, which reading makes again. (Storing them
 /// took 1.6 ms of the thesis case's 10 ms and 0.5 s of a 3162^2 packing's 2 s on an H100.)
 pub fn write_start(path: &Path, config: &Config, series: &Series, outcome: &Outcome) -> Result<()> {
-    if !outcome.iterations.is_empty() || !outcome.figures.is_empty() {
+    if !outcome.iterations.is_empty()
+        || !outcome.figures.is_empty()
+        || !outcome.remaining_voxels.is_empty()
+    {
         return Err(Error::Runtime(
-            "a starting state has no iterations and no figures".into(),
+            "a starting state has no iterations and no arrays".into(),
         ));
     }
     write(path, config, series, outcome, true)
@@ -294,11 +297,7 @@ fn write(
         fine_voxels: outcome.params.fine_voxels,
         cover_depth: outcome.params.cover_depth,
         figure_count: outcome.figures.len() as u64,
-        voxel_count: if start {
-            0
-        } else {
-            outcome.remaining_voxels.len() as u64
-        },
+        voxel_count: outcome.remaining_voxels.len() as u64,
         backend: outcome.backend.to_string(),
         device: outcome.device.clone(),
         iterations: outcome.iterations.clone(),
@@ -512,13 +511,9 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
             "a starting state with figures, voxels or iterations".into()
         ));
     }
-    let cells = config.cells_x as usize * config.cells_y as usize;
     let single = match config.precision {
         PrecisionKind::F64 => None,
-        PrecisionKind::F32 if header.start => Some(SingleArrays {
-            figures: Vec::new(),
-            voxels: kernel::initial_voxels::<Single>(&Single::kernel_params(&params), cells),
-        }),
+        PrecisionKind::F32 if header.start => Some(start_arrays::<Single>(&params, None)?.0),
         PrecisionKind::F32 => {
             Some(single_arrays(&config, &figure_values, &voxel_values).map_err(bad)?)
         }
@@ -534,7 +529,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
                 })
                 .collect(),
             match header.start {
-                true => kernel::initial_voxels::<Double>(&params, cells),
+                true => start_arrays::<Double>(&params, None)?.0.voxels,
                 false => voxel_values
                     .chunks_exact(3)
                     .map(|v| Voxel {
