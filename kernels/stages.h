@@ -474,8 +474,8 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_gone(const Params *p, const VoxelBox *box, cons
 
 /* Stage D and E fused (device pipeline): voxel `index` is split if it lies in [split_begin,
  * split_end), and its children are tested before anything is written; otherwise it is tested
- * against the figures from p->first_figure on (`cover`: rsa_voxel_gone). Returns the bit mask of what survives (bit k:
- * child k; bit 0 alone for an unsplit voxel). The survivors' count, scanned, gives where
+ * against the figures from p->first_figure on (`cover`: rsa_voxel_gone). Returns the bit mask
+ * of what survives (bit k: child k; bit 0 alone for an unsplit voxel). The survivors' count, scanned, gives where
  * rsa_write_voxels puts them: the same order as split, then squash. */
 RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel *voxels,
                                                    uint32_t index, uint32_t split_begin,
