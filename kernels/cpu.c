@@ -108,13 +108,8 @@ void RSA_CPU(split_and_reject_voxels)(const Params *p, const Voxel *voxels, uint
                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
                                      uint32_t first, uint32_t count, uint8_t *keep, uint32_t *kept)
 {
-    RSA_RANGE {
-        uint32_t mask = rsa_split_and_reject_voxel(p, voxels, item, split_begin, split_end,
-                                                   figures, cell_counts, cell_entries,
-                                                   p->cover_depth != 0);
-        keep[item] = (uint8_t)mask;
-        kept[item] = rsa_mask_count(mask);
-    }
+    RSA_RANGE rsa_keep_voxel(p, voxels, item, split_begin, split_end, figures, cell_counts,
+                             cell_entries, p->cover_depth != 0, keep, kept);
 }
 
 void RSA_CPU(write_kept_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,

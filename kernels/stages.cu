@@ -128,7 +128,23 @@ RSA_KERNEL rsa_count_placed_figures(Params p, const Figure *candidates,
     if (item < count) rsa_count_placed(&p, candidates, status, item, cell_counts);
 }
 
-/* keep masks and survivor counts (and a 0 after the last count, for the scan); twice, as E */
+/* keep masks and survivor counts, and the 0 after the last count that the scan needs, over
+ * voxel_count + 1 items */
+static __device__ void keep_voxels(const Params &p, const Voxel *voxels, uint32_t voxel_count,
+                                   uint32_t split_begin, uint32_t split_end,
+                                   const Figure *figures, const uint32_t *cell_counts,
+                                   const uint32_t *cell_entries, int cover, uint8_t *keep,
+                                   uint32_t *kept)
+{
+    uint32_t index = RSA_ITEM;
+    if (index < voxel_count)
+        rsa_keep_voxel(&p, voxels, index, split_begin, split_end, figures, cell_counts,
+                       cell_entries, cover, keep, kept);
+    else if (index == voxel_count)
+        kept[index] = 0;
+}
+
+/* twice, as E: without and with the union test */
 RSA_KERNEL rsa_split_and_reject_voxels(Params p, const Voxel *voxels,
                                        uint32_t voxel_count, uint32_t split_begin,
                                        uint32_t split_end, const Figure *figures,
@@ -136,8 +152,8 @@ RSA_KERNEL rsa_split_and_reject_voxels(Params p, const Voxel *voxels,
                                        const uint32_t *cell_entries,
                                        uint8_t *keep, uint32_t *kept)
 {
-    rsa_keep_voxel(&p, voxels, voxel_count, RSA_ITEM, split_begin, split_end, figures,
-                   cell_counts, cell_entries, 0, keep, kept);
+    keep_voxels(p, voxels, voxel_count, split_begin, split_end, figures, cell_counts,
+                cell_entries, 0, keep, kept);
 }
 
 RSA_KERNEL rsa_split_and_reject_voxels_covered(Params p, const Voxel *voxels,
@@ -147,8 +163,8 @@ RSA_KERNEL rsa_split_and_reject_voxels_covered(Params p, const Voxel *voxels,
                                                const uint32_t *cell_entries,
                                                uint8_t *keep, uint32_t *kept)
 {
-    rsa_keep_voxel(&p, voxels, voxel_count, RSA_ITEM, split_begin, split_end, figures,
-                   cell_counts, cell_entries, 1, keep, kept);
+    keep_voxels(p, voxels, voxel_count, split_begin, split_end, figures, cell_counts,
+                cell_entries, 1, keep, kept);
 }
 
 RSA_KERNEL rsa_write_kept_voxels(Params p, const Voxel *voxels,

@@ -510,22 +510,17 @@ RSA_HOSTDEVICE void rsa_reject_voxel(const Params *p, const Voxel *voxels, uint3
     rejected[index] = rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure, cover);
 }
 
-/* Fused D + E for item `index` of a launch over voxel_count + 1: the keep mask and the
- * survivors' count of voxel `index`, and the 0 after the last count that the scan needs. */
-RSA_HOSTDEVICE void rsa_keep_voxel(const Params *p, const Voxel *voxels, uint32_t voxel_count,
-                                   uint32_t index, uint32_t split_begin, uint32_t split_end,
+/* Fused D + E for voxel `index`: its keep mask and its survivors' count. */
+RSA_HOSTDEVICE void rsa_keep_voxel(const Params *p, const Voxel *voxels, uint32_t index,
+                                   uint32_t split_begin, uint32_t split_end,
                                    const Figure *figures, const uint32_t *cell_counts,
                                    const uint32_t *cell_entries, int cover, uint8_t *keep,
                                    uint32_t *kept)
 {
-    if (index < voxel_count) {
-        uint32_t mask = rsa_split_and_reject_voxel(p, voxels, index, split_begin, split_end,
-                                                   figures, cell_counts, cell_entries, cover);
-        keep[index] = (uint8_t)mask;
-        kept[index] = rsa_mask_count(mask);
-    } else if (index == voxel_count) {
-        kept[index] = 0;
-    }
+    uint32_t mask = rsa_split_and_reject_voxel(p, voxels, index, split_begin, split_end, figures,
+                                               cell_counts, cell_entries, cover);
+    keep[index] = (uint8_t)mask;
+    kept[index] = rsa_mask_count(mask);
 }
 
 /* Writes voxel `index`'s survivors (its `keep` mask from rsa_split_and_reject_voxel) from
