@@ -10,6 +10,8 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use crate::backend::{
     Figure, PackingState, Params, ThesisStages, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_NEW,
     RSA_CANDIDATE_UNDECIDED, RSA_MAX_COVER_DEPTH,
@@ -226,6 +228,8 @@ pub struct ThesisPipeline<'a, P: Precision> {
     stages: Box<dyn ThesisStages<P> + 'a>,
     state: PackingState<P>,
     times: Vec<f64>,
+    /// the squash's output, swapped with `state.voxels` (both keep their memory)
+    squashed: Vec<P::Voxel>,
 }
 
 impl<'a, P: Precision> ThesisPipeline<'a, P> {
@@ -250,6 +254,7 @@ impl<'a, P: Precision> ThesisPipeline<'a, P> {
             stages,
             state,
             times,
+            squashed: Vec::new(),
         })
     }
 }
@@ -301,7 +306,7 @@ impl<P: Precision> Pipeline for ThesisPipeline<'_, P> {
 
         let clock = Instant::now();
         backend.reject_voxels(state)?;
-        squash_voxels(state, fine_end as usize);
+        squash_voxels(state, &mut self.squashed, fine_end as usize);
         backend.voxels_squashed(state)?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {
@@ -391,18 +396,44 @@ fn reject_against_new<P: Precision>(
 }
 
 /// Host E-squash: drop the marked voxels, keeping the survivors in order; those of the first
-/// `fine_end` that survive are the fine ones.
-fn squash_voxels<P: Precision>(state: &mut PackingState<P>, fine_end: usize) {
+/// `fine_end` that survive are the fine ones. On all cores: each part of the array writes its
+/// survivors into `spare` after those of the parts before it, and the two arrays swap.
+fn squash_voxels<P: Precision>(
+    state: &mut PackingState<P>,
+    spare: &mut Vec<P::Voxel>,
+    fine_end: usize,
+) {
+    const PART: usize = 1 << 16;
     let marks = &state.voxel_rejected;
+    let survivors = |marks: &[u8]| marks.iter().filter(|&&m| m == 0).count();
     let fine = marks[..fine_end.min(marks.len())]
-        .iter()
-        .filter(|&&m| m == 0)
-        .count();
-    let mut index = 0;
-    state.voxels.retain(|_| {
-        let keep = marks[index] == 0;
-        index += 1;
-        keep
-    });
+        .par_chunks(PART)
+        .map(survivors)
+        .sum::<usize>();
+    let counts: Vec<usize> = marks.par_chunks(PART).map(survivors).collect();
+    spare.clear();
+    spare.par_extend(rayon::iter::repeat_n(
+        P::Voxel::default(),
+        counts.iter().sum(),
+    ));
+    let mut parts = Vec::with_capacity(counts.len());
+    let mut rest = &mut spare[..];
+    for &count in &counts {
+        let (part, tail) = rest.split_at_mut(count);
+        parts.push(part);
+        rest = tail;
+    }
+    state
+        .voxels
+        .par_chunks(PART)
+        .zip(marks.par_chunks(PART))
+        .zip(parts)
+        .for_each(|((voxels, marks), part)| {
+            let kept = voxels.iter().zip(marks).filter(|(_, &m)| m == 0);
+            for (slot, (voxel, _)) in part.iter_mut().zip(kept) {
+                *slot = *voxel;
+            }
+        });
+    std::mem::swap(&mut state.voxels, spare);
     state.params.fine_voxels = fine as u32;
 }

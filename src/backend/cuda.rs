@@ -10,9 +10,10 @@ use std::sync::Arc;
 use cudarc::driver::sys::CUevent_flags;
 use cudarc::driver::{
     CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DeviceRepr, LaunchConfig,
-    PushKernelArg, ValidAsZeroBits,
+    PinnedHostSlice, PushKernelArg, ValidAsZeroBits,
 };
 use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
+use rayon::prelude::*;
 
 use super::ptx_cache::{self, CacheOutcome};
 use super::{
@@ -289,6 +290,98 @@ fn download_into<T: DeviceRepr + Default + Clone>(
     }
     stream.synchronize().map_err(driver_error("synchronize"))?;
     Ok(())
+}
+
+/// Page-locked host memory that one of the thesis stages' arrays crosses the bus through, every
+/// iteration. The driver copies pageable memory through a small pinned buffer of its own: on an
+/// H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s both ways from pinned memory (144 MiB,
+/// results/h100-device-pipeline/2026-12-13-h200-diag). The copies between this memory and the
+/// host's arrays run on all cores. It grows by half again as the array does; where the host
+/// cannot lock more memory, the copies go pageable.
+struct Staging<T> {
+    pinned: Option<PinnedHostSlice<T>>,
+    unavailable: bool,
+}
+
+impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> {
+    fn new() -> Self {
+        Staging {
+            pinned: None,
+            unavailable: false,
+        }
+    }
+
+    /// At least `len` elements of pinned memory, or None: copy pageable memory instead.
+    fn reserve(&mut self, context: &Arc<CudaContext>, len: usize) -> Option<&mut [T]> {
+        if self.unavailable {
+            return None;
+        }
+        if self.pinned.as_ref().is_none_or(|p| p.len() < len) {
+            self.pinned = None; // free the old one first: the host may not lock both
+            let want = (len + len / 2).max(1);
+            // SAFETY: T is plain data, and the memory is zeroed before any slice of it is made.
+            let allocated =
+                unsafe { context.alloc_pinned_with_flags::<T>(want, 0) }.and_then(|mut p| {
+                    unsafe { std::ptr::write_bytes(p.as_mut_ptr()?, 0, want) };
+                    Ok(p)
+                });
+            match allocated {
+                Ok(p) => self.pinned = Some(p),
+                Err(_) => {
+                    self.unavailable = true;
+                    return None;
+                }
+            }
+        }
+        let slice = self.pinned.as_mut()?.as_mut_slice().ok()?;
+        Some(&mut slice[..len])
+    }
+
+    /// `out` becomes the first `len` elements of `slice`.
+    fn download(
+        &mut self,
+        stream: &Arc<CudaStream>,
+        slice: &CudaSlice<T>,
+        len: usize,
+        out: &mut Vec<T>,
+    ) -> Result<()> {
+        let Some(staged) = self.reserve(stream.context(), len) else {
+            return download_into(stream, slice, len, out);
+        };
+        if len > 0 {
+            stream
+                .memcpy_dtoh(&slice.slice(..len), staged)
+                .map_err(driver_error("download"))?;
+        }
+        stream.synchronize().map_err(driver_error("synchronize"))?;
+        out.clear();
+        out.par_extend(staged.par_iter().copied());
+        Ok(())
+    }
+
+    /// `target[..data.len()]` becomes `data`.
+    fn upload(
+        &mut self,
+        stream: &Arc<CudaStream>,
+        data: &[T],
+        target: &mut CudaSlice<T>,
+    ) -> Result<()> {
+        let mut target = target.slice_mut(..data.len());
+        match self.reserve(stream.context(), data.len()) {
+            Some(staged) => {
+                const PART: usize = 1 << 16;
+                staged
+                    .par_chunks_mut(PART)
+                    .zip(data.par_chunks(PART))
+                    .for_each(|(to, from)| to.copy_from_slice(from));
+                stream.memcpy_htod(&*staged, &mut target)
+            }
+            None => stream.memcpy_htod(data, &mut target),
+        }
+        .map_err(driver_error("upload"))?;
+        // the next copy writes the staging memory again
+        stream.synchronize().map_err(driver_error("synchronize"))
+    }
 }
 
 /// Bytes of freed GPU memory the stream-ordered allocator keeps for the next allocations.
@@ -589,6 +682,11 @@ pub struct CudaThesisStages<'a, P: DevicePrecision> {
     candidates: Option<CudaSlice<P::Figure>>,
     status: Option<CudaSlice<u32>>,
     rejected: Option<CudaSlice<u8>>,
+    /// the host sides of the copies: candidates, the u32 arrays (status and grid), voxels, marks
+    staged_figures: Staging<P::Figure>,
+    staged_words: Staging<u32>,
+    staged_voxels: Staging<P::Voxel>,
+    staged_marks: Staging<u8>,
 }
 
 impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
@@ -605,6 +703,10 @@ impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
             candidates: None,
             status: None,
             rejected: None,
+            staged_figures: Staging::new(),
+            staged_words: Staging::new(),
+            staged_voxels: Staging::new(),
+            staged_marks: Staging::new(),
         })
     }
 }
@@ -657,13 +759,13 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
                 buffer_mut(&mut self.status)?,
             ]
         )?;
-        download_into(
+        self.staged_figures.download(
             &stream,
             buffer(&self.candidates)?,
             count,
             &mut state.candidates,
         )?;
-        download_into(
+        self.staged_words.download(
             &stream,
             buffer(&self.status)?,
             count,
@@ -687,20 +789,13 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
                 .map_err(driver_error("upload of figures"))?;
         }
         ensure(&stream, &mut self.cell_counts, state.grid.counts.len())?;
-        stream
-            .memcpy_htod(
-                &state.grid.counts[..],
-                &mut buffer_mut(&mut self.cell_counts)?.slice_mut(..state.grid.counts.len()),
-            )
-            .map_err(driver_error("upload of grid"))?;
+        let counts = buffer_mut(&mut self.cell_counts)?;
+        self.staged_words
+            .upload(&stream, &state.grid.counts, counts)?;
         ensure(&stream, &mut self.cell_entries, state.grid.entries.len())?;
-        stream
-            .memcpy_htod(
-                &state.grid.entries[..],
-                &mut buffer_mut(&mut self.cell_entries)?.slice_mut(..state.grid.entries.len()),
-            )
-            .map_err(driver_error("upload of grid"))?;
-        self.backend.sync()
+        let entries = buffer_mut(&mut self.cell_entries)?;
+        self.staged_words
+            .upload(&stream, &state.grid.entries, entries)
     }
 
     fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()> {
@@ -753,14 +848,12 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
             ]
         )?;
         // the thesis squashes on the host: voxels and marks come back
-        download_into(&stream, buffer(&self.voxels)?, count, &mut state.voxels)?;
-        download_into(
-            &stream,
-            buffer(&self.rejected)?,
-            count,
-            &mut state.voxel_rejected,
-        )?;
-        Ok(())
+        let voxels = buffer(&self.voxels)?;
+        self.staged_voxels
+            .download(&stream, voxels, count, &mut state.voxels)?;
+        let marks = buffer(&self.rejected)?;
+        self.staged_marks
+            .download(&stream, marks, count, &mut state.voxel_rejected)
     }
 
     fn voxels_squashed(&mut self, state: &PackingState<P>) -> Result<()> {
@@ -768,12 +861,8 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
         let count = state.voxels.len();
         if count > 0 {
             ensure(&stream, &mut self.voxels, count)?;
-            stream
-                .memcpy_htod(
-                    &state.voxels[..],
-                    &mut buffer_mut(&mut self.voxels)?.slice_mut(..count),
-                )
-                .map_err(driver_error("upload of voxels"))?;
+            let voxels = buffer_mut(&mut self.voxels)?;
+            self.staged_voxels.upload(&stream, &state.voxels, voxels)?;
         }
         self.voxel_count = count;
         self.backend.sync()
