@@ -369,6 +369,75 @@ fn the_series_api_interrupts_resumes_and_refuses_like_the_cli() {
     assert!(Plan::resume(&parted, Limits::default()).unwrap().is_none());
 }
 
+/// A backend whose device is lost before any packing begins: `pipeline` fails as a lost GPU's
+/// does (a runtime error), everything else is the CPU's.
+struct LostDevice(CpuBackend);
+
+impl polyrsa::Backend for LostDevice {
+    fn name(&self) -> &'static str {
+        "cuda"
+    }
+    fn device(&self) -> String {
+        "a lost device".into()
+    }
+    fn free_memory(&self) -> Option<u64> {
+        self.0.free_memory()
+    }
+    fn auto_precision(&self) -> polyrsa::kernel::PrecisionKind {
+        self.0.auto_precision()
+    }
+    fn pipeline(
+        &mut self,
+        _kind: polyrsa::pipeline::PipelineKind,
+        _precision: polyrsa::kernel::PrecisionKind,
+        _params: polyrsa::backend::Params,
+        _start: Option<polyrsa::pipeline::Resident>,
+    ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
+        Err(polyrsa::Error::Runtime(
+            "CUDA_ERROR_DEVICE_UNAVAILABLE".into(),
+        ))
+    }
+}
+
+#[test]
+fn a_device_that_fails_before_the_packing_leaves_a_starting_state_that_resumes() {
+    use polyrsa::series::{End, Limits, Options, Plan};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let stop = Arc::new(AtomicBool::new(false));
+    let base = config("dimer_x05", 16, 3);
+    let whole = scratch("lost-device-whole");
+    let plan = Plan::fresh(base.clone(), 1, &whole, false).unwrap();
+    let mut cpu: Vec<Box<dyn polyrsa::Backend>> = vec![Box::new(CpuBackend::new())];
+    assert!(matches!(
+        plan.run(&mut cpu, &Options::default(), &stop),
+        Ok(End::Finished(_))
+    ));
+
+    let lost = scratch("lost-device");
+    let plan = Plan::fresh(base, 1, &lost, false).unwrap();
+    let mut workers: Vec<Box<dyn polyrsa::Backend>> = vec![Box::new(LostDevice(CpuBackend::new()))];
+    let error = plan
+        .run(&mut workers, &Options::default(), &stop)
+        .err()
+        .unwrap();
+    let message = error.to_string();
+    assert!(
+        message.contains("CUDA_ERROR_DEVICE_UNAVAILABLE"),
+        "{message}"
+    );
+    assert!(message.contains("--resume"), "{message}");
+    assert_eq!(state_files(&lost), vec![lost.join("state.bin")]);
+    assert!(!lost.join("packing.csv").exists());
+
+    let plan = Plan::resume(&lost, Limits::default()).unwrap().unwrap();
+    assert!(
+        matches!(plan.run(&mut cpu, &Options::default(), &stop), Ok(End::Finished(s)) if s.complete())
+    );
+    assert_same_packing(&whole, &lost, "packing.csv");
+    assert!(state_files(&lost).is_empty());
+}
+
 /// The library's resume: stop at every iteration in turn, resume, get the same outcome bits.
 #[test]
 fn engine_resume_from_every_iteration_matches_an_uninterrupted_run() {

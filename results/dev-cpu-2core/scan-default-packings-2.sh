@@ -3,12 +3,13 @@
 # 6): a packing is an outlier if it is not saturated or its peak voxel count passes twice the
 # median. Fast shapes 1000 seeds at 20^2 cells, slow ones fewer at smaller worlds; --max-seconds
 # 30 stops a stalled packing (it then shows as unsaturated). Writes scan-default-packings-2.txt.
-# $SCAN_DIR and $SHAPES (shape:world:packings ...) override where it works and what it scans.
+# $SCAN_DIR and $SHAPES (shape:world:packings ...) override where it works and what it scans,
+# $BACKEND (default cpu) where the packings run, $SEED (default 5000) the first seed.
 B=${1:-target/release/polyrsa}; R=${SCAN_DIR:-/tmp/scan2}; rm -rf $R; mkdir -p $R
 for s in ${SHAPES:-disk:20:1000 dimer_x01:20:1000 dimer_x05:20:1000 dimer_x09:20:1000 config1:20:1000 config2:20:1000 \
          config4:20:1000 config5:20:1000 config3:15:200 config6:15:200 config7:15:200 fibrinogen:10:200}; do
   IFS=: read shape world n <<< "$s"
-  $B run --backend cpu --shape $shape --world $world --collectors $n --seed 5000 --max-seconds 30 --quiet --out $R/$shape > /dev/null 2>&1
+  $B run --backend ${BACKEND:-cpu} --shape $shape --world $world --collectors $n --seed ${SEED:-5000} --max-seconds 30 --quiet --out $R/$shape > /dev/null 2>&1
 done
 python3 - "$R" <<'PY'
 import json, glob, statistics, sys
