@@ -395,9 +395,17 @@ fn reject_against_new<P: Precision>(
     Ok(())
 }
 
+/// The voxels whose mark is 0, in order.
+fn kept<'a, V: Copy>(voxels: &'a [V], marks: &'a [u8]) -> impl Iterator<Item = V> + 'a {
+    let pairs = voxels.iter().zip(marks).filter(|(_, &m)| m == 0);
+    pairs.map(|(voxel, _)| *voxel)
+}
+
 /// Host E-squash: drop the marked voxels, keeping the survivors in order; those of the first
-/// `fine_end` that survive are the fine ones. On all cores: each part of the array writes its
-/// survivors into `spare` after those of the parts before it, and the two arrays swap.
+/// `fine_end` that survive are the fine ones. The survivors go into `spare`, and the two arrays
+/// swap. Above PART voxels on all cores: each part of the array writes its survivors after
+/// those of the parts before it. (Below it, waking the cores costs more than the work: the
+/// thesis pipeline's small packings measured slower with every squash in parallel.)
 fn squash_voxels<P: Precision>(
     state: &mut PackingState<P>,
     spare: &mut Vec<P::Voxel>,
@@ -406,34 +414,34 @@ fn squash_voxels<P: Precision>(
     const PART: usize = 1 << 16;
     let marks = &state.voxel_rejected;
     let survivors = |marks: &[u8]| marks.iter().filter(|&&m| m == 0).count();
-    let fine = marks[..fine_end.min(marks.len())]
-        .par_chunks(PART)
-        .map(survivors)
-        .sum::<usize>();
-    let counts: Vec<usize> = marks.par_chunks(PART).map(survivors).collect();
+    let fine_marks = &marks[..fine_end.min(marks.len())];
     spare.clear();
-    spare.par_extend(rayon::iter::repeat_n(
-        P::Voxel::default(),
-        counts.iter().sum(),
-    ));
-    let mut parts = Vec::with_capacity(counts.len());
-    let mut rest = &mut spare[..];
-    for &count in &counts {
-        let (part, tail) = rest.split_at_mut(count);
-        parts.push(part);
-        rest = tail;
-    }
-    state
-        .voxels
-        .par_chunks(PART)
-        .zip(marks.par_chunks(PART))
-        .zip(parts)
-        .for_each(|((voxels, marks), part)| {
-            let kept = voxels.iter().zip(marks).filter(|(_, &m)| m == 0);
-            for (slot, (voxel, _)) in part.iter_mut().zip(kept) {
-                *slot = *voxel;
-            }
-        });
+    let fine = if marks.len() <= PART {
+        spare.extend(kept(&state.voxels, marks));
+        survivors(fine_marks)
+    } else {
+        let counts: Vec<usize> = marks.par_chunks(PART).map(survivors).collect();
+        let total = counts.iter().sum();
+        spare.par_extend(rayon::iter::repeat_n(P::Voxel::default(), total));
+        let mut parts = Vec::with_capacity(counts.len());
+        let mut rest = &mut spare[..];
+        for &count in &counts {
+            let (part, tail) = rest.split_at_mut(count);
+            parts.push(part);
+            rest = tail;
+        }
+        state
+            .voxels
+            .par_chunks(PART)
+            .zip(marks.par_chunks(PART))
+            .zip(parts)
+            .for_each(|((voxels, marks), part)| {
+                for (slot, voxel) in part.iter_mut().zip(kept(voxels, marks)) {
+                    *slot = voxel;
+                }
+            });
+        fine_marks.par_chunks(PART).map(survivors).sum()
+    };
     std::mem::swap(&mut state.voxels, spare);
     state.params.fine_voxels = fine as u32;
 }

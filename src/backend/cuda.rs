@@ -293,11 +293,17 @@ fn download_into<T: DeviceRepr + Default + Clone>(
 }
 
 /// Page-locked host memory that one of the thesis stages' arrays crosses the bus through, every
-/// iteration. The driver copies pageable memory through a small pinned buffer of its own: on an
-/// H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s both ways from pinned memory (144 MiB,
-/// results/h100-device-pipeline/2026-12-13-h200-diag). The copies between this memory and the
-/// host's arrays run on all cores. It grows by half again as the array does; where the host
-/// cannot lock more memory, the copies go pageable.
+/// iteration, once it is at least [`STAGED_BYTES`]. The driver copies pageable memory through a
+/// small pinned buffer of its own: on an H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s
+/// both ways from pinned memory (144 MiB, results/h100-device-pipeline/2026-12-13-h200-diag).
+/// The copies between this memory and the host's arrays run on all cores. It grows by half
+/// again as the array does; where the host cannot lock more memory, the copies go pageable.
+/// Arrays below this many bytes cross pageable: staged, the thesis pipeline's small packings
+/// were up to 2x slower on an H200 (bench sweep, worlds 25^2 and 50^2: the staging and the
+/// wake-ups of the cores for the copies cost more than a pageable copy of a few hundred KB),
+/// while its 7M-voxel arrays went 2.45x faster.
+const STAGED_BYTES: usize = 2 << 20;
+
 struct Staging<T> {
     pinned: Option<PinnedHostSlice<T>>,
     unavailable: bool,
@@ -313,7 +319,7 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
 
     /// At least `len` elements of pinned memory, or None: copy pageable memory instead.
     fn reserve(&mut self, context: &Arc<CudaContext>, len: usize) -> Option<&mut [T]> {
-        if self.unavailable {
+        if self.unavailable || len * std::mem::size_of::<T>() < STAGED_BYTES {
             return None;
         }
         if self.pinned.as_ref().is_none_or(|p| p.len() < len) {
@@ -367,18 +373,19 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
         target: &mut CudaSlice<T>,
     ) -> Result<()> {
         let mut target = target.slice_mut(..data.len());
-        match self.reserve(stream.context(), data.len()) {
-            Some(staged) => {
-                const PART: usize = 1 << 16;
-                staged
-                    .par_chunks_mut(PART)
-                    .zip(data.par_chunks(PART))
-                    .for_each(|(to, from)| to.copy_from_slice(from));
-                stream.memcpy_htod(&*staged, &mut target)
-            }
-            None => stream.memcpy_htod(data, &mut target),
-        }
-        .map_err(driver_error("upload"))?;
+        let Some(staged) = self.reserve(stream.context(), data.len()) else {
+            return stream
+                .memcpy_htod(data, &mut target)
+                .map_err(driver_error("upload"));
+        };
+        const PART: usize = 1 << 16;
+        staged
+            .par_chunks_mut(PART)
+            .zip(data.par_chunks(PART))
+            .for_each(|(to, from)| to.copy_from_slice(from));
+        stream
+            .memcpy_htod(&*staged, &mut target)
+            .map_err(driver_error("upload"))?;
         // the next copy writes the staging memory again
         stream.synchronize().map_err(driver_error("synchronize"))
     }
@@ -795,7 +802,8 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
         ensure(&stream, &mut self.cell_entries, state.grid.entries.len())?;
         let entries = buffer_mut(&mut self.cell_entries)?;
         self.staged_words
-            .upload(&stream, &state.grid.entries, entries)
+            .upload(&stream, &state.grid.entries, entries)?;
+        self.backend.sync()
     }
 
     fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()> {
