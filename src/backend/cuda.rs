@@ -292,18 +292,18 @@ fn download_into<T: DeviceRepr + Default + Clone>(
     Ok(())
 }
 
-/// Page-locked host memory that one of the thesis stages' arrays crosses the bus through, every
-/// iteration, once it is at least [`STAGED_BYTES`]. The driver copies pageable memory through a
-/// small pinned buffer of its own: on an H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s
-/// both ways from pinned memory (144 MiB, results/h100-device-pipeline/2026-12-13-h200-diag).
-/// The copies between this memory and the host's arrays run on all cores. It grows by half
-/// again as the array does; where the host cannot lock more memory, the copies go pageable.
 /// Arrays below this many bytes cross pageable: staged, the thesis pipeline's small packings
 /// were up to 2x slower on an H200 (bench sweep, worlds 25^2 and 50^2: the staging and the
 /// wake-ups of the cores for the copies cost more than a pageable copy of a few hundred KB),
 /// while its 7M-voxel arrays went 2.45x faster.
 const STAGED_BYTES: usize = 2 << 20;
 
+/// Page-locked host memory that one of the thesis stages' arrays crosses the bus through, every
+/// iteration, once it is at least [`STAGED_BYTES`]. The driver copies pageable memory through a
+/// small pinned buffer of its own: on an H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s
+/// both ways from pinned memory (144 MiB, results/h100-device-pipeline/2026-12-13-h200-diag).
+/// The copies between this memory and the host's arrays run on all cores. It grows by half
+/// again as the array does; where the host cannot lock more memory, the copies go pageable.
 struct Staging<T> {
     pinned: Option<PinnedHostSlice<T>>,
     unavailable: bool,
