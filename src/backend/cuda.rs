@@ -324,7 +324,7 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
         }
         if self.pinned.as_ref().is_none_or(|p| p.len() < len) {
             self.pinned = None; // free the old one first: the host may not lock both
-            let want = (len + len / 2).max(1);
+            let want = len + len / 2;
             // SAFETY: T is plain data, and the memory is zeroed before any slice of it is made.
             let allocated =
                 unsafe { context.alloc_pinned_with_flags::<T>(want, 0) }.and_then(|mut p| {
@@ -354,11 +354,9 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
         let Some(staged) = self.reserve(stream.context(), len) else {
             return download_into(stream, slice, len, out);
         };
-        if len > 0 {
-            stream
-                .memcpy_dtoh(&slice.slice(..len), staged)
-                .map_err(driver_error("download"))?;
-        }
+        stream
+            .memcpy_dtoh(&slice.slice(..len), staged)
+            .map_err(driver_error("download"))?;
         stream.synchronize().map_err(driver_error("synchronize"))?;
         out.clear();
         out.par_extend(staged.par_iter().copied());
