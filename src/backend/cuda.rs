@@ -298,15 +298,30 @@ fn download_into<T: DeviceRepr + Default + Clone>(
 /// while its 7M-voxel arrays went 2.45x faster.
 const STAGED_BYTES: usize = 2 << 20;
 
+/// Locking host memory costs about as much as 8 pageable copies of it save by being staged. On
+/// an H100, growing the staging memory to 288 MB took about 150 ms (0.5 ms per MB); a staged
+/// copy of 37 MB took 0.054 ms per MB there (results/h100-device-pipeline/2026-12-14-h100-small),
+/// a pageable one 0.083 down and 0.15 up on an H200 (2026-12-13-h200-diag).
+const PIN_COST_IN_COPIES: usize = 8;
+
 /// Page-locked host memory that one of the thesis stages' arrays crosses the bus through, every
 /// iteration, once it is at least [`STAGED_BYTES`]. The driver copies pageable memory through a
 /// small pinned buffer of its own: on an H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s
 /// both ways from pinned memory (144 MiB, results/h100-device-pipeline/2026-12-13-h200-diag).
 /// The copies between this memory and the host's arrays run on all cores. It grows by half
-/// again as the array does; where the host cannot lock more memory, the copies go pageable.
+/// again as the array does, but only once the pageable copies since it last grew have cost what
+/// locking the memory does (the ski-rental rule: at most twice the best choice in hindsight).
+/// Locking at every growth made the short packings slower: a 50^2 packing whose voxels grew
+/// from 20,000 to 8M spent 367 ms of its 434 locking memory. With the rule it took 0.21 s
+/// against 0.32 s, while long packings that lock late paid 7-11% more (100^2, K 512, T 0.1:
+/// 0.92 s against 0.86 s; 1000^2 with the defaults: 2.80 s against 2.52 s; H100,
+/// results/h100-device-pipeline/2026-12-14-h100-rental). Where the host cannot lock more
+/// memory, the copies go pageable.
 struct Staging<T> {
     pinned: Option<PinnedHostSlice<T>>,
     unavailable: bool,
+    /// bytes copied pageable since the pinned memory last grew
+    pageable_bytes: usize,
 }
 
 impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> {
@@ -314,17 +329,25 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
         Staging {
             pinned: None,
             unavailable: false,
+            pageable_bytes: 0,
         }
     }
 
     /// At least `len` elements of pinned memory, or None: copy pageable memory instead.
     fn reserve(&mut self, context: &Arc<CudaContext>, len: usize) -> Option<&mut [T]> {
-        if self.unavailable || len * std::mem::size_of::<T>() < STAGED_BYTES {
+        let bytes = len * std::mem::size_of::<T>();
+        if self.unavailable || bytes < STAGED_BYTES {
             return None;
         }
         if self.pinned.as_ref().is_none_or(|p| p.len() < len) {
-            self.pinned = None; // free the old one first: the host may not lock both
             let want = len + len / 2;
+            if self.pageable_bytes < PIN_COST_IN_COPIES * want * std::mem::size_of::<T>() {
+                self.pageable_bytes += bytes;
+                return None;
+            }
+            self.pageable_bytes = 0;
+            // free the old one first: the host may not lock both
+            self.pinned = None;
             // SAFETY: T is plain data, and the memory is zeroed before any slice of it is made.
             let allocated =
                 unsafe { context.alloc_pinned_with_flags::<T>(want, 0) }.and_then(|mut p| {
