@@ -155,34 +155,21 @@ struct Kernels {
     generate: CudaFunction,
     reject_against_existing: CudaFunction,
     split_voxels: CudaFunction,
-    reject_voxels: StageE,
+    reject_voxels: CudaFunction,
     count_buckets: CudaFunction,
     fill_buckets: CudaFunction,
     resolve_candidates: CudaFunction,
     accepted_flags: CudaFunction,
     place_candidates: CudaFunction,
     count_placed: CudaFunction,
-    split_and_reject_voxels: StageE,
+    split_and_reject_voxels: CudaFunction,
     write_kept_voxels: CudaFunction,
     scan_tiles: CudaFunction,
     scan_add: CudaFunction,
-}
-
-/// A stage E kernel and its twin with the union test (p.cover_depth > 0): its own kernel, so
-/// that the common case keeps the registers of the single-figure test.
-struct StageE {
-    single: CudaFunction,
-    covered: CudaFunction,
-}
-
-impl StageE {
-    /// The kernel for this iteration's cover depth.
-    fn for_depth(&self, cover_depth: u32) -> &CudaFunction {
-        match cover_depth {
-            0 => &self.single,
-            _ => &self.covered,
-        }
-    }
+    /// stage E with the union test (p.cover_depth > 0): its own kernels, so that the common
+    /// case keeps the registers of the single-figure test
+    reject_voxels_covered: CudaFunction,
+    split_and_reject_voxels_covered: CudaFunction,
 }
 
 /// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
@@ -548,23 +535,19 @@ impl CudaBackend {
             generate: function(0)?,
             reject_against_existing: function(1)?,
             split_voxels: function(2)?,
-            reject_voxels: StageE {
-                single: function(3)?,
-                covered: function(14)?,
-            },
+            reject_voxels: function(3)?,
             count_buckets: function(4)?,
             fill_buckets: function(5)?,
             resolve_candidates: function(6)?,
             accepted_flags: function(7)?,
             place_candidates: function(8)?,
             count_placed: function(9)?,
-            split_and_reject_voxels: StageE {
-                single: function(10)?,
-                covered: function(15)?,
-            },
+            split_and_reject_voxels: function(10)?,
             write_kept_voxels: function(11)?,
             scan_tiles: function(12)?,
             scan_add: function(13)?,
+            reject_voxels_covered: function(14)?,
+            split_and_reject_voxels_covered: function(15)?,
         };
         self.loaded.push((build, kernels));
         crate::trace("kernels loaded");
@@ -875,7 +858,10 @@ impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
         let count = self.voxel_count;
         ensure(&stream, &mut self.rejected, count)?;
         let count32 = count as u32;
-        let kernel = kernels.reject_voxels.for_depth(state.params.cover_depth);
+        let kernel = match state.params.cover_depth {
+            0 => &kernels.reject_voxels,
+            _ => &kernels.reject_voxels_covered,
+        };
         launch!(
             stream,
             kernel,
@@ -1182,7 +1168,10 @@ impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
         ensure(stream, &mut self.spare, after)?;
         let p = &self.kernel_params;
         let (keep, kept) = (buffer_mut(&mut self.keep)?, buffer_mut(&mut self.kept)?);
-        let kernel = k.split_and_reject_voxels.for_depth(self.params.cover_depth);
+        let kernel = match self.params.cover_depth {
+            0 => &k.split_and_reject_voxels,
+            _ => &k.split_and_reject_voxels_covered,
+        };
         launch!(
             stream,
             kernel,
