@@ -24,7 +24,7 @@ for b in polyrsa polyrsa-6d79a57; do $B/$b run --backend cuda --world 10 --quiet
   python3 - <<'PY'
 import json, os, glob
 for f in sorted(glob.glob(os.environ['R'] + '/runs/tc-*.json')):
-    its = json.load(open(f))['iterations']
+    its = json.load(open(f))['runs'][0]['iterations']
     stages = ['generation', 'reject_vs_existing', 'reject_vs_new', 'split_voxels', 'reject_voxels', 'iteration']
     sums = {s: sum(it['timers'][s] for it in its) * 1e3 for s in stages}
     print(os.path.basename(f), len(its), 'iterations;', ', '.join('%s %.2f ms' % kv for kv in sums.items()))
@@ -37,23 +37,7 @@ PY
 } 2>&1 | tee $R/cases.txt
 for b in polyrsa-6d79a57 polyrsa; do p=$([ $b != polyrsa-6d79a57 ] && echo "--pipeline thesis"); s=$(date +%s)
   timeout 75 $B/$b bench sweep --backend cuda $p --trials 2 --out /tmp/sweep-$b > $R/sweep-$b.log 2>&1; echo "bench sweep $b rc=$? $(( $(date +%s) - s )) s"; cp /tmp/sweep-$b/runs.csv $R/sweep-$b.csv; done 2>&1 | tee $R/sweep.txt
-python3 - <<'PY' 2>&1 | tee -a $R/sweep.txt
-import csv, os, statistics
-def rows(name):
-    out = {}
-    for r in csv.DictReader(open(os.environ['R'] + f'/sweep-{name}.csv')):
-        out.setdefault((int(r['world']), r['added'], r['threshold']), []).append(float(r['seconds']))
-    return {k: statistics.mean(v) for k, v in out.items()}
-old, new = rows('polyrsa-6d79a57'), rows('polyrsa')
-common = sorted(set(old) & set(new)); ratio = sorted(new[k] / old[k] for k in common)
-print('thesis pipeline / 6d79a57, %d configurations: median %.3f, min %.3f, max %.3f, sum %.2f s against %.2f s, slower in %d' % (len(ratio), ratio[len(ratio)//2], ratio[0], ratio[-1], sum(new[k] for k in common), sum(old[k] for k in common), sum(r > 1 for r in ratio)))
-for w in sorted({k[0] for k in common}):
-    r = sorted(new[k] / old[k] for k in common if k[0] == w); print('  world %d: median %.3f, slower in %d of %d, sum %.2f s against %.2f s' % (w, r[len(r)//2], sum(x > 1 for x in r), len(r), sum(new[k] for k in common if k[0] == w), sum(old[k] for k in common if k[0] == w)))
-for name in ('polyrsa-6d79a57', 'polyrsa'):
-    runs = list(csv.DictReader(open(os.environ['R'] + f'/sweep-{name}.csv')))
-    stages = ['generation', 'reject_vs_existing', 'reject_vs_new', 'split_voxels', 'reject_voxels']
-    print('stage sums, %s: %s; iterations %d' % (name, ', '.join('%s %.2f s' % (st, sum(float(r[st]) for r in runs)) for st in stages), sum(int(r['iterations']) for r in runs)))
-PY
+python3 results/h100-device-pipeline/compare_sweeps.py $R/sweep-polyrsa-6d79a57.csv $R/sweep-polyrsa.csv 2>&1 | tee -a $R/sweep.txt
 for p in thesis device; do rm -rf /tmp/o; timeout 30 $B/polyrsa run --backend cuda --world 1000 --pipeline $p --quiet --out /tmp/o > /dev/null 2>&1; echo "world 1000 defaults, $p pipeline, polyrsa: rc=$? $(tt /tmp/o)"; done 2>&1 | tee $R/w1000.txt
 for b in polyrsa-6d79a57 polyrsa; do p=$([ $b != polyrsa-6d79a57 ] && echo "--pipeline thesis")
   timeout 25 $B/$b bench sizes --backend cuda $p --trials 1 --out /tmp/sizes-$b > $R/sizes-$b.log 2>&1; echo "bench sizes $b rc=$?"; cat $R/sizes-$b.log; done 2>&1 | tee $R/sizes.txt

@@ -7,10 +7,11 @@
 #      the sweep's slowest (world 100, K 512, T 0.1), each binary;
 #   3. bench sizes and bench sweep (trials 2) of the thesis pipeline, polyrsa against 6d79a57;
 #   4. the thesis pipeline at 1000^2 with the defaults, polyrsa against 47923ce.
-# Writes $OUT/rental.tgz.
+# Writes $OUT/rental.tgz. (The call that ran compared the sweeps with an inline copy of
+# compare_sweeps.py, without its stage sums.)
 export LD_LIBRARY_PATH=/usr/local/cuda/lib64:$LD_LIBRARY_PATH
 export POLYRSA_CACHE_DIR=/tmp/polyrsa-cache
-B=.device-bin; export R=/tmp/rental${TAG}; mkdir -p $R/runs; START=$(date +%s)
+B=.device-bin; R=/tmp/rental${TAG}; mkdir -p $R/runs; START=$(date +%s)
 trap 'rm -f $R/*/results.json; tar czf $OUT/rental${TAG}.tgz -C /tmp rental${TAG}' EXIT
 nvidia-smi --query-gpu=name,driver_version,persistence_mode --format=csv,noheader | tee $R/device.txt
 tt() { grep -o '"total_time": [0-9.e-]*' $1/results.json | tail -1; }
@@ -31,18 +32,6 @@ for b in polyrsa-6d79a57 polyrsa; do p=$([ $b != polyrsa-6d79a57 ] && echo "--pi
   timeout 25 $B/$b bench sizes --backend cuda $p --trials 1 --out $R/sizes-$b > $R/sizes-$b.log 2>&1; echo "bench sizes $b rc=$?"; cat $R/sizes-$b.log; done 2>&1 | tee $R/sizes.txt
 for b in polyrsa-6d79a57 polyrsa; do p=$([ $b != polyrsa-6d79a57 ] && echo "--pipeline thesis"); s=$(date +%s)
   timeout 120 $B/$b bench sweep --backend cuda $p --trials 2 --out $R/sweep-$b > $R/sweep-$b.log 2>&1; echo "bench sweep $b rc=$? $(( $(date +%s) - s )) s"; done 2>&1 | tee $R/sweep.txt
-python3 - <<'PY' 2>&1 | tee -a $R/sweep.txt
-import csv, os, statistics
-def rows(name):
-    out = {}
-    for r in csv.DictReader(open(os.environ['R'] + f'/sweep-{name}/runs.csv')):
-        out.setdefault((int(r['world']), r['added'], r['threshold']), []).append(float(r['seconds']))
-    return {k: statistics.mean(v) for k, v in out.items()}
-old, new = rows('polyrsa-6d79a57'), rows('polyrsa')
-common = sorted(set(old) & set(new)); ratio = sorted(new[k] / old[k] for k in common)
-print('thesis pipeline / 6d79a57, %d configurations: median %.3f, min %.3f, max %.3f, sum %.2f s against %.2f s, slower in %d' % (len(ratio), ratio[len(ratio)//2], ratio[0], ratio[-1], sum(new[k] for k in common), sum(old[k] for k in common), sum(r > 1 for r in ratio)))
-for w in sorted({k[0] for k in common}):
-    r = sorted(new[k] / old[k] for k in common if k[0] == w); print('  world %d: median %.3f, slower in %d of %d, sum %.2f s against %.2f s' % (w, r[len(r)//2], sum(x > 1 for x in r), len(r), sum(new[k] for k in common if k[0] == w), sum(old[k] for k in common if k[0] == w)))
-PY
+python3 results/h100-device-pipeline/compare_sweeps.py $R/sweep-polyrsa-6d79a57/runs.csv $R/sweep-polyrsa/runs.csv 2>&1 | tee -a $R/sweep.txt
 for b in polyrsa-47923ce polyrsa; do rm -rf /tmp/o; timeout 30 $B/$b run --backend cuda --world 1000 --pipeline thesis --quiet --out /tmp/o > /dev/null 2>&1; echo "world 1000 defaults, thesis pipeline, $b: rc=$? $(tt /tmp/o)"; done 2>&1 | tee $R/w1000.txt
 echo "total $(( $(date +%s) - START )) s"
