@@ -1,11 +1,10 @@
-/* The CPU emulation of the GPU kernels: the same per-item stage functions (stages.h), compiled by
- * the host compiler with FMA contraction off, over an index range [first, first + count). Rust
- * splits the range across threads (rayon), playing the part of the CUDA grid. Arrays are passed
- * whole (indexed by the global item), so each range function matches its kernel line for line. */
+/* The CPU emulation of the GPU kernels: the same per-item bodies (kernels.h over stages.h),
+ * compiled by the host compiler with FMA contraction off, over an index range [first, first +
+ * count). Rust splits the range across threads (rayon), playing the part of the CUDA grid.
+ * Arrays are passed whole (indexed by the global item), so each range function is its kernel. */
 #include <math.h>
 #include "stages.h"
-
-#define RSA_RANGE for (uint32_t item = first; item < first + count; ++item)
+#include "kernels.h"
 
 /* build.rs compiles this file once per precision: rsa_cpu_* (double) and rsa_cpu32_* (single,
  * RSA_SINGLE), so both live in one binary */
@@ -15,108 +14,28 @@
 #define RSA_CPU(name) rsa_cpu_##name
 #endif
 
-/* ---- both pipelines ---- */
-
-void RSA_CPU(initial_voxels)(const Params *p, uint32_t first, uint32_t count, Voxel *voxels)
-{
-    RSA_RANGE voxels[item] = rsa_initial_voxel(p, item);
-}
-
-/* ---- the thesis pipeline ---- */
-
-void RSA_CPU(generate)(const Params *p, const Voxel *voxels, uint32_t voxel_count,
-                      uint64_t iteration, uint32_t first, uint32_t count, Figure *candidates)
-{
-    RSA_RANGE rsa_generate_candidate(p, voxels, voxel_count, iteration, item, &candidates[item]);
-}
-
-void RSA_CPU(reject_against_existing)(const Params *p, const Figure *figures,
-                                     const uint32_t *cell_counts, const uint32_t *cell_entries,
-                                     const Figure *candidates, uint32_t first, uint32_t count,
-                                     uint32_t *status)
-{
-    RSA_RANGE status[item] = rsa_reject_candidate(p, figures, cell_counts, cell_entries, &candidates[item]);
-}
-
-void RSA_CPU(split_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,
-                          uint32_t split_end, uint32_t first, uint32_t count, Voxel *split)
-{
-    RSA_RANGE rsa_split_voxel(p, voxels, item, split_begin, split_end, split);
-}
-
-void RSA_CPU(reject_voxels)(const Params *p, const Voxel *voxels, const Figure *figures,
-                           const uint32_t *cell_counts, const uint32_t *cell_entries,
-                           uint32_t first, uint32_t count, uint8_t *rejected)
-{
-    /* the GPU's choice of kernel (stages.cu), which gives the same verdicts either way */
-    int cover = p->cover_depth != 0;
-    RSA_RANGE rsa_reject_voxel(p, voxels, item, figures, cell_counts, cell_entries, cover, rejected);
-}
-
-/* ---- the device pipeline ---- */
-
-void RSA_CPU(count_buckets)(const Params *p, const Figure *candidates, const uint32_t *status,
-                           uint32_t bucket_bits, uint32_t first, uint32_t count,
-                           uint32_t *bucket_counts)
-{
-    RSA_RANGE if (status[item] == RSA_CANDIDATE_UNDECIDED)
-        RSA_ATOMIC_ADD(&bucket_counts[rsa_candidate_bucket(p, &candidates[item], bucket_bits)], 1u);
-}
-
-void RSA_CPU(fill_buckets)(const Params *p, const Figure *candidates, const uint32_t *status,
-                          uint32_t bucket_bits, const uint32_t *bucket_start,
-                          uint32_t first, uint32_t count, uint32_t *bucket_fill,
-                          uint32_t *bucket_entries)
-{
-    RSA_RANGE if (status[item] == RSA_CANDIDATE_UNDECIDED) {
-        uint32_t bucket = rsa_candidate_bucket(p, &candidates[item], bucket_bits);
-        bucket_entries[bucket_start[bucket] + RSA_ATOMIC_ADD(&bucket_fill[bucket], 1u)] = item;
+/* Every per-item kernel of kernels.h over the items [first, first + count). The arguments are
+ * copied first: the body's writes then cannot alias them. */
+#define RSA_DEFINE_RANGE(name, arguments, ...)                                                  \
+    void RSA_CPU(name)(const Params *p, const void *arguments_, uint32_t first, uint32_t count) \
+    {                                                                                           \
+        const rsa_##arguments##_args copy = *(const rsa_##arguments##_args *)arguments_;        \
+        const rsa_##arguments##_args *a = &copy;                                                \
+        (void)p;                                                                                \
+        for (uint32_t item = first; item < first + count; ++item) { __VA_ARGS__; }              \
     }
-}
+RSA_KERNEL_LIST(RSA_DEFINE_RANGE)
+#undef RSA_DEFINE_RANGE
 
-/* returns how many of the range stay undecided */
-uint32_t RSA_CPU(resolve_candidates)(const Params *p, const Figure *candidates, uint32_t *status,
-                                    const uint32_t *bucket_start, const uint32_t *bucket_entries,
-                                    uint32_t bucket_bits, uint32_t first, uint32_t count)
+/* The sizes of the argument structs in kernels.h's order, for the test that the Rust mirrors
+ * build.rs makes of them have the same layout. */
+uint32_t RSA_CPU(argument_sizes)(uint32_t *sizes)
 {
-    uint32_t undecided = 0;
-    RSA_RANGE undecided += rsa_resolve_candidate(p, candidates, status, bucket_start,
-                                                 bucket_entries, bucket_bits, item);
-    return undecided;
-}
-
-void RSA_CPU(place_candidates)(const Params *p, const Figure *candidates, const uint32_t *status,
-                              const uint32_t *rank, const uint32_t *bucket_start,
-                              const uint32_t *bucket_entries, uint32_t bucket_bits,
-                              uint32_t figure_count, uint32_t first, uint32_t count,
-                              Figure *figures, uint32_t *attempts, const uint32_t *cell_counts,
-                              uint32_t *cell_entries, uint32_t *error)
-{
-    RSA_RANGE rsa_place_candidate(p, candidates, status, rank, bucket_start, bucket_entries,
-                                  bucket_bits, figure_count, item, figures, attempts, cell_counts,
-                                  cell_entries, error);
-}
-
-void RSA_CPU(count_placed)(const Params *p, const Figure *candidates, const uint32_t *status,
-                          uint32_t first, uint32_t count, uint32_t *cell_counts)
-{
-    RSA_RANGE rsa_count_placed(p, candidates, status, item, cell_counts);
-}
-
-void RSA_CPU(split_and_reject_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,
-                                     uint32_t split_end, const Figure *figures,
-                                     const uint32_t *cell_counts, const uint32_t *cell_entries,
-                                     uint32_t first, uint32_t count, uint8_t *keep, uint32_t *kept)
-{
-    RSA_RANGE rsa_keep_voxel(p, voxels, item, split_begin, split_end, figures, cell_counts,
-                             cell_entries, p->cover_depth != 0, keep, kept);
-}
-
-void RSA_CPU(write_kept_voxels)(const Params *p, const Voxel *voxels, uint32_t split_begin,
-                               uint32_t split_end, const uint8_t *keep, const uint32_t *offsets,
-                               uint32_t first, uint32_t count, Voxel *out)
-{
-    RSA_RANGE rsa_write_voxels(p, voxels, item, split_begin, split_end, keep[item], offsets[item], out);
+    uint32_t n = 0;
+#define RSA_ARGUMENT_SIZE(name, fields) sizes[n++] = (uint32_t)sizeof(rsa_##name##_args);
+    RSA_ARGUMENT_LISTS(RSA_ARGUMENT_SIZE)
+#undef RSA_ARGUMENT_SIZE
+    return n;
 }
 
 /* ---- single items, for host stage C, the grid, pictures and tests ---- */
@@ -134,6 +53,9 @@ int RSA_CPU(overlaps_placed)(const Params *p, const Figure *figures, const uint3
 }
 
 uint32_t RSA_CPU(figure_cell)(const Params *p, const Figure *f) { return rsa_figure_cell(p, f); }
+
+/* Voxels one split makes of one (8, or 4 when the angle is never split). */
+uint32_t RSA_CPU(children)(const Params *p) { return rsa_children(p); }
 
 /* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
 int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure *figure)

@@ -1,5 +1,5 @@
 /* Plain C data shared by the kernels (CUDA and host builds) and by Rust (bindgen mirror in
- * src/backend/rsa_sys.rs). Keep it to fixed-size types: the same bytes cross the PCIe bus, the
+ * src/kernel/rsa_sys.rs). Keep it to fixed-size types: the same bytes cross the PCIe bus, the
  * host FFI and the kernel parameter space. */
 #ifndef POLYRSA_RSA_H
 #define POLYRSA_RSA_H
@@ -141,7 +141,17 @@ typedef struct Params {
 #define RSA_CANDIDATE_ACCEPTED 2u          /* placed */
 #define RSA_CANDIDATE_REJECTED_NEW 3u      /* stage C: overlaps an earlier accepted candidate */
 
-/* Error flags a device-resident stage raises (one word the host reads back per iteration). */
+/* Error flags a device-resident stage raises (counters[RSA_COUNTER_ERROR]). */
 #define RSA_ERROR_CELL_FULL 1u
+
+/* The words the device pipeline's host reads back per iteration, in one counter array: two
+ * reads (after stage C, after stage E), each one copy and one wait. The kernels write the first
+ * two; the others are copied there from the scans' totals. */
+#define RSA_COUNTER_UNDECIDED 0u /* candidates still undecided after the last round of stage C */
+#define RSA_COUNTER_ERROR 1u     /* RSA_ERROR_* flags */
+#define RSA_COUNTER_ACCEPTED 2u  /* candidates stage C accepted */
+#define RSA_COUNTER_KEPT 3u      /* voxels left after stage E */
+#define RSA_COUNTER_KEPT_FINE 4u /* ... and the fine ones among them */
+#define RSA_COUNTERS 5u
 
 #endif

@@ -139,9 +139,9 @@ RSA_HOSTDEVICE uint32_t rsa_resolve_candidate(const Params *p, const Figure *can
 }
 
 /* An accepted candidate joins the figures at figure_count + rank (rank: the number of accepted
- * candidates before it, from a scan), with its attempt number in the batch (1-based; the host
- * turns it into the dimensionless placement time, in double whatever the kernels' precision),
- * and takes the grid slot after
+ * candidates before it, from a scan), with its index in the batch (the host turns it into the
+ * dimensionless placement time, in double whatever the kernels' precision: pipeline.rs,
+ * IterationPlan::placement_time), and takes the grid slot after
  * the cell's old figures and the earlier new ones in the same cell: every cell list is in index
  * order, as host stage C builds it. The cell counts are raised afterwards (rsa_count_placed).
  * A full cell raises RSA_ERROR_CELL_FULL instead of dropping the figure. */
@@ -158,7 +158,7 @@ RSA_HOSTDEVICE void rsa_place_candidate(const Params *p, const Figure *candidate
     const Figure *candidate = &candidates[item];
     uint32_t index = figure_count + rank[item];
     figures[index] = *candidate;
-    attempts[index] = item + 1u;
+    attempts[index] = item;
     uint32_t cell = rsa_figure_cell(p, candidate);
     uint32_t bucket = rsa_cell_bucket(cell, bucket_bits);
     uint32_t before = 0;

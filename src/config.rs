@@ -1,11 +1,11 @@
 //! One packing's inputs and their validation (DESIGN.md "Contracts"), and the kernels' view of
 //! them (`Params`).
 
-use crate::backend::{Params, RSA_MAX_DISKS};
 use crate::error::short_number;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
 use crate::kernel::PrecisionKind;
+use crate::kernel::{Params, RSA_MAX_DISKS};
 use crate::pipeline::PipelineKind;
 use crate::shape::Shape;
 

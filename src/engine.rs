@@ -6,22 +6,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::backend::{Backend, Figure, Params, Voxel};
+use crate::backend::Backend;
 pub use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::kernel::{Figure, Params, Voxel};
 use crate::kernel::{HostArrays, SingleArrays};
+pub use crate::pipeline::StageTimes;
 use crate::pipeline::{IterationPlan, Pipeline, Resident, SplitOutcome};
-
-/// Seconds spent in each stage of one iteration (results.json "timers").
-#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
-pub struct StageTimes {
-    pub generation: f64,
-    pub reject_vs_existing: f64,
-    pub reject_vs_new: f64,
-    pub split_voxels: f64,
-    pub reject_voxels: f64,
-    pub iteration: f64,
-}
 
 /// The state after one iteration (results.json "data").
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -49,6 +40,16 @@ pub struct IterationRecord {
     pub data: IterationData,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// no voxel left: not one more figure fits anywhere
+    Saturated,
+    IterationLimit,
+    TimeLimit,
+    Interrupted,
+}
+
 impl StopReason {
     /// Why a packing stopped, for people (results.json keeps the snake_case names).
     pub fn describe(self) -> &'static str {
@@ -59,16 +60,6 @@ impl StopReason {
             StopReason::Interrupted => "interrupted",
         }
     }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StopReason {
-    /// no voxel left: not one more figure fits anywhere
-    Saturated,
-    IterationLimit,
-    TimeLimit,
-    Interrupted,
 }
 
 /// What an observer sees at the end of each iteration: the record, and, for a packing asked for
@@ -285,7 +276,7 @@ impl<'a> Packing<'a> {
         params.cover_depth = saved
             .params
             .cover_depth
-            .min(crate::backend::RSA_MAX_COVER_DEPTH);
+            .min(crate::kernel::RSA_MAX_COVER_DEPTH);
         let start = Resident {
             arrays: HostArrays {
                 figures: saved.figures,
@@ -385,14 +376,9 @@ impl<'a> Packing<'a> {
         let iteration = self.iterations.len() as u64;
         let iteration_start = Instant::now();
         let p = *self.pipeline.params();
-        // Each attempt in the voxels stands for world/voxel-measure attempts over the world;
-        // a coarse voxel measures as much as the fine ones it splits into.
+        // Each attempt in the voxels stands for world/voxel-measure attempts over the world.
         let count = self.pipeline.voxel_count();
-        let fine = (p.fine_voxels as u64).min(count);
-        let voxel_measure = (fine + crate::kernel::children(&p) * (count - fine)) as f64
-            * p.voxel_side
-            * p.voxel_side
-            * (p.voxel_angle / p.angle_range);
+        let voxel_measure = crate::pipeline::voxel_measure(&p, count);
         let added = self.config.added_for(count);
         let plan = IterationPlan {
             iteration,

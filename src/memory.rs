@@ -5,10 +5,10 @@
 //! cap, the figures are disjoint and so at most world area / shape area, the grid is allocated
 //! whole at the start.
 
-use crate::backend::{Figure, Voxel};
 use crate::config::Config;
 use crate::error::{short_number, Error, Result};
 use crate::grid::NeighbourGrid;
+use crate::kernel::{Figure, Voxel};
 
 const VOXEL: u64 = std::mem::size_of::<Voxel>() as u64;
 const FIGURE: u64 = std::mem::size_of::<Figure>() as u64;

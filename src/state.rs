@@ -30,11 +30,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::{Figure, Params, Voxel};
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
-use crate::kernel::{single, Double, Precision, PrecisionKind, Single, SingleArrays};
-use crate::pipeline::{start_arrays, PipelineKind};
+use crate::kernel::{single, Arrays, Double, Precision, PrecisionKind, Single, SingleArrays};
+use crate::kernel::{Figure, Params, Voxel};
+use crate::pipeline::PipelineKind;
 use crate::shape::{Disk, Shape};
 
 const MAGIC: &[u8; 17] = b"polyrsa state v2\n";
@@ -513,7 +513,10 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
     }
     let single = match config.precision {
         PrecisionKind::F64 => None,
-        PrecisionKind::F32 if header.start => Some(start_arrays::<Single>(&params, None)?.0),
+        PrecisionKind::F32 if header.start => Some(Arrays {
+            figures: Vec::new(),
+            voxels: initial_voxels::<Single>(&params),
+        }),
         PrecisionKind::F32 => {
             Some(single_arrays(&config, &figure_values, &voxel_values).map_err(bad)?)
         }
@@ -529,7 +532,7 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
                 })
                 .collect(),
             match header.start {
-                true => start_arrays::<Double>(&params, None)?.0.voxels,
+                true => initial_voxels::<Double>(&params),
                 false => voxel_values
                     .chunks_exact(3)
                     .map(|v| Voxel {
@@ -606,4 +609,10 @@ fn single_arrays(
         out.voxels.push(single::Voxel { cell, x, y, angle });
     }
     Ok(out)
+}
+
+/// A fresh packing's voxels, one per cell (the kernels' rule, build P).
+fn initial_voxels<P: Precision>(params: &Params) -> Vec<P::Voxel> {
+    let cells = params.cells_x as usize * params.cells_y as usize;
+    crate::kernel::initial_voxels::<P>(&P::kernel_params(params), cells)
 }

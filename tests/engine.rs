@@ -416,7 +416,7 @@ fn the_three_figure_sliver_of_config5_seed_5063_goes_within_twice_the_median_pea
 /// voxel cap refused, up to RSA_MAX_COVER_DEPTH; back to 0 after a split that placed something.
 #[test]
 fn the_cover_depth_turns_the_union_test_on_and_sub_voxels_only_for_refused_splits() {
-    use polyrsa::backend::RSA_MAX_COVER_DEPTH;
+    use polyrsa::kernel::RSA_MAX_COVER_DEPTH;
     use polyrsa::pipeline::{cover_depth, SplitOutcome};
     assert_eq!(cover_depth(0, SplitOutcome::NotAsked, 0), 0);
     assert_eq!(cover_depth(0, SplitOutcome::Done, 5), 0);

@@ -173,10 +173,27 @@ fn nvrtc_compiles_the_kernels() {
         for precision in [PrecisionKind::F64, PrecisionKind::F32] {
             let what = format!("{arch} {}", precision.name());
             // the widest build (a shape of 64 disks); the narrower ones differ in array sizes only
-            let build = cuda::Build::new(precision, polyrsa::backend::RSA_MAX_DISKS);
+            let build = cuda::Build::new(precision, polyrsa::kernel::RSA_MAX_DISKS);
             let ptx = cuda::compile_kernels(arch, build).unwrap_or_else(|e| panic!("{what}: {e}"));
             let text = ptx.to_src();
-            for kernel in polyrsa::backend::KERNELS {
+            // every kernel of the table, named as the table names it, with its three parameters
+            // (Params, the argument struct of the size the Rust side fills, the item count)
+            for kernel in polyrsa::kernel::device::ALL {
+                let entry = format!(".entry {}(", kernel.name);
+                let start = text
+                    .find(&entry)
+                    .unwrap_or_else(|| panic!("{what}: no entry {}", kernel.name));
+                let params = &text[start..start + text[start..].find(')').unwrap()];
+                let arguments = format!("{}_param_1[{}]", kernel.name, kernel.arguments_size);
+                assert!(
+                    params.contains(&arguments)
+                        && params.contains(".u32 ")
+                        && !params.contains("_param_3"),
+                    "{what}: {} takes other parameters than the table's:\n{params}",
+                    kernel.name
+                );
+            }
+            for kernel in polyrsa::kernel::SCAN_KERNELS {
                 assert!(
                     text.contains(&format!(".entry {kernel}(")),
                     "{what}: no entry {kernel}"

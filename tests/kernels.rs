@@ -13,7 +13,7 @@ fn stages_cu_compiles_under_the_host_shim() {
     let dir = std::env::temp_dir().join(format!("polyrsa-kernels-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let source = dir.join("stages_spliced.cu");
-    std::fs::write(&source, polyrsa::backend::kernel_source()).unwrap();
+    std::fs::write(&source, polyrsa::kernel::kernel_source()).unwrap();
     let shim = concat!(env!("CARGO_MANIFEST_DIR"), "/kernels/cuda_shim.h");
     let output = Command::new(compiler())
         .args([
@@ -38,7 +38,7 @@ fn stages_cu_compiles_under_the_host_shim() {
 
 #[test]
 fn the_spliced_source_holds_every_header_once_and_every_kernel() {
-    let source = polyrsa::backend::kernel_source();
+    let source = polyrsa::kernel::kernel_source();
     assert!(
         !source.contains("#include \""),
         "an include was left for NVRTC, which has no headers"
@@ -55,11 +55,47 @@ fn the_spliced_source_holds_every_header_once_and_every_kernel() {
             "{guard}"
         );
     }
-    for kernel in polyrsa::backend::KERNELS {
+    assert!(source.contains("RSA_KERNEL_LIST(RSA_DEFINE_KERNEL)"));
+    for kernel in polyrsa::kernel::SCAN_KERNELS {
         assert!(
             source.contains(&format!("RSA_KERNEL {kernel}(")),
             "{kernel}"
         );
     }
     assert!(source.contains("#define RSA_BLOCK_SIZE 512"));
+}
+
+/// The preprocessed stages.cu defines a `__global__` wrapper for every kernel of the table, by
+/// the name the GPU loads it by, taking the table's argument struct.
+#[test]
+fn every_kernel_of_the_table_has_its_gpu_wrapper() {
+    let dir = std::env::temp_dir().join(format!("polyrsa-wrappers-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let source = dir.join("stages_spliced.cu");
+    std::fs::write(&source, polyrsa::kernel::kernel_source()).unwrap();
+    let shim = concat!(env!("CARGO_MANIFEST_DIR"), "/kernels/cuda_shim.h");
+    let output = Command::new(compiler())
+        .args(["-E", "-P", "-x", "c++", "-include", shim])
+        .arg(&source)
+        .output()
+        .expect("a C++ compiler (g++) is installed");
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(output.status.success());
+    let expanded = String::from_utf8_lossy(&output.stdout);
+    let mut names = std::collections::BTreeSet::new();
+    for (index, kernel) in polyrsa::kernel::device::ALL.iter().enumerate() {
+        assert_eq!(kernel.index, index, "{}: out of place", kernel.name);
+        assert!(names.insert(kernel.name), "{} twice", kernel.name);
+        let wrapper = format!("{}(Params params, rsa_", kernel.name);
+        assert!(expanded.contains(&wrapper), "no GPU wrapper {wrapper}");
+    }
+}
+
+/// The Rust mirrors of the argument structs that build.rs writes have C's sizes, list by list.
+#[test]
+fn the_argument_structs_have_the_layout_of_c() {
+    assert_eq!(
+        polyrsa::kernel::device::ARGUMENT_SIZES.to_vec(),
+        polyrsa::kernel::device::c_argument_sizes()
+    );
 }

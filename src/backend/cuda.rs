@@ -1,57 +1,27 @@
 //! The GPU backend: the kernels of kernels/stages.cu compiled by NVRTC for the device's own
 //! compute capability (FMA contraction off, so results match the host build bit for bit; the PTX
-//! is cached on disk, src/backend/ptx_cache.rs) and launched through cudarc in
-//! RSA_BLOCK_SIZE-thread blocks. Two pipelines: the thesis's (its stages through [`Backend`],
-//! what host stage C and E-squash need crossing the bus) and [`CudaDevicePipeline`], whose state
-//! stays on the GPU for the whole packing.
+//! is cached on disk, src/backend/ptx_cache.rs), loaded by name from the kernel table and
+//! launched through cudarc in RSA_BLOCK_SIZE-thread blocks. Both pipelines run here as they run
+//! on the CPU: this file only implements [`Device`] (and opens the CUDA driver and NVRTC).
 
+use std::ffi::c_void;
+use std::marker::PhantomData;
 use std::sync::Arc;
 
 use cudarc::driver::sys::CUevent_flags;
 use cudarc::driver::{
-    CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DeviceRepr, LaunchConfig,
-    PinnedHostSlice, PushKernelArg, ValidAsZeroBits,
+    CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DevicePtr, LaunchConfig,
+    PinnedHostSlice,
 };
 use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 use rayon::prelude::*;
 
 use super::ptx_cache::{self, CacheOutcome};
-use super::{
-    cpu, kernel_source, Backend, PackingState, Params, ThesisStages, KERNELS, RSA_BLOCK_SIZE,
-    RSA_ERROR_CELL_FULL, RSA_MAX_DISKS,
-};
-use crate::engine::StageTimes;
+use super::{Backend, Params};
 use crate::error::{Error, Result};
-use crate::kernel::{single, Arrays, Double, Figure, Precision, PrecisionKind, Single, Voxel};
-use crate::pipeline::{
-    decide_split, grid_of, start_arrays, CandidateFates, IterationPlan, Pipeline, PipelineKind,
-    Resident, Split, StepReport, ThesisPipeline,
-};
-
-// SAFETY: plain #[repr(C)] structs of numbers (bindgen mirrors of kernels/rsa.h).
-unsafe impl DeviceRepr for Params {}
-unsafe impl DeviceRepr for Figure {}
-unsafe impl DeviceRepr for Voxel {}
-unsafe impl DeviceRepr for single::Params {}
-unsafe impl DeviceRepr for single::Figure {}
-unsafe impl DeviceRepr for single::Voxel {}
-// SAFETY: all-zero bits are valid values of these number-only structs.
-unsafe impl ValidAsZeroBits for Figure {}
-unsafe impl ValidAsZeroBits for Voxel {}
-unsafe impl ValidAsZeroBits for single::Figure {}
-unsafe impl ValidAsZeroBits for single::Voxel {}
-
-/// A build of the kernels whose arrays can live in GPU memory.
-pub trait DevicePrecision:
-    Precision<
-    Figure: DeviceRepr + ValidAsZeroBits,
-    Voxel: DeviceRepr + ValidAsZeroBits,
-    Params: DeviceRepr,
->
-{
-}
-impl DevicePrecision for Double {}
-impl DevicePrecision for Single {}
+use crate::kernel::device::{self as table, Device, Element, KernelInfo, MARKS};
+use crate::kernel::{kernel_source, PrecisionKind, RSA_BLOCK_SIZE, RSA_MAX_DISKS, SCAN_KERNELS};
+use crate::pipeline::{self, Pipeline, PipelineKind, Resident};
 
 const NVRTC_MISSING: &str =
     "libnvrtc (CUDA runtime compiler) was not found; add /usr/local/cuda/lib64 to LD_LIBRARY_PATH";
@@ -150,148 +120,6 @@ fn cached_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
     Ok(Ptx::from_src(ptx))
 }
 
-/// One handle per kernel of stages.cu (KERNELS order), of one build.
-struct Kernels {
-    generate: CudaFunction,
-    reject_against_existing: CudaFunction,
-    split_voxels: CudaFunction,
-    reject_voxels: CudaFunction,
-    count_buckets: CudaFunction,
-    fill_buckets: CudaFunction,
-    resolve_candidates: CudaFunction,
-    accepted_flags: CudaFunction,
-    place_candidates: CudaFunction,
-    count_placed: CudaFunction,
-    split_and_reject_voxels: CudaFunction,
-    write_kept_voxels: CudaFunction,
-    scan_tiles: CudaFunction,
-    scan_add: CudaFunction,
-    /// stage E with the union test (p.cover_depth > 0): its own kernels, so that the common
-    /// case keeps the registers of the single-figure test
-    reject_voxels_covered: CudaFunction,
-    split_and_reject_voxels_covered: CudaFunction,
-}
-
-/// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
-const SCAN_TILE: usize = RSA_BLOCK_SIZE as usize * 4;
-
-fn grid_for(count: usize) -> LaunchConfig {
-    let blocks = count.div_ceil(RSA_BLOCK_SIZE as usize) as u32;
-    LaunchConfig {
-        grid_dim: (blocks.max(1), 1, 1),
-        block_dim: (RSA_BLOCK_SIZE, 1, 1),
-        shared_mem_bytes: 0,
-    }
-}
-
-/// Launches `function` over `items` threads with the listed arguments, which must match the
-/// kernel's signature in stages.cu.
-macro_rules! launch {
-    ($stream:expr, $function:expr, $items:expr, [$($arg:expr),* $(,)?]) => {{
-        let mut builder = $stream.launch_builder(&$function);
-        $( builder.arg($arg); )*
-        // SAFETY: the arguments follow the kernel's signature (stages.cu); every buffer holds
-        // at least the items the kernel indexes.
-        unsafe { builder.launch(grid_for($items)) }
-            .map(|_| ())
-            .map_err(driver_error(concat!("launch of ", stringify!($function))))
-    }};
-}
-
-/// Makes `slot` hold at least `len` elements, without keeping its contents.
-fn ensure<T: DeviceRepr + ValidAsZeroBits>(
-    stream: &Arc<CudaStream>,
-    slot: &mut Option<CudaSlice<T>>,
-    len: usize,
-) -> Result<()> {
-    if slot.as_ref().is_none_or(|s| s.len() < len) {
-        *slot = None; // free the old one first: the device may not hold both
-        *slot = Some(
-            stream
-                .alloc_zeros::<T>(len.max(1))
-                .map_err(driver_error("allocation"))?,
-        );
-    }
-    Ok(())
-}
-
-/// Makes `slot` hold at least `len` elements, keeping the first `used`; grows by half again so
-/// that appending stays cheap.
-fn grow<T: DeviceRepr + ValidAsZeroBits>(
-    stream: &Arc<CudaStream>,
-    slot: &mut CudaSlice<T>,
-    len: usize,
-    used: usize,
-) -> Result<()> {
-    if slot.len() < len {
-        let mut grown = stream
-            .alloc_zeros::<T>(len + len / 2)
-            .map_err(driver_error("allocation"))?;
-        if used > 0 {
-            stream
-                .memcpy_dtod(&slot.slice(..used), &mut grown.slice_mut(..used))
-                .map_err(driver_error("copy"))?;
-        }
-        *slot = grown;
-    }
-    Ok(())
-}
-
-fn buffer<T>(slot: &Option<CudaSlice<T>>) -> Result<&CudaSlice<T>> {
-    slot.as_ref()
-        .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
-}
-
-fn buffer_mut<T>(slot: &mut Option<CudaSlice<T>>) -> Result<&mut CudaSlice<T>> {
-    slot.as_mut()
-        .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
-}
-
-fn upload<T: DeviceRepr + ValidAsZeroBits>(
-    stream: &Arc<CudaStream>,
-    data: &[T],
-    spare: usize,
-) -> Result<CudaSlice<T>> {
-    let mut slice = stream
-        .alloc_zeros::<T>((data.len() + spare).max(1))
-        .map_err(driver_error("allocation"))?;
-    if !data.is_empty() {
-        stream
-            .memcpy_htod(data, &mut slice.slice_mut(..data.len()))
-            .map_err(driver_error("upload"))?;
-    }
-    Ok(slice)
-}
-
-fn download<T: DeviceRepr + Default + Clone>(
-    stream: &Arc<CudaStream>,
-    slice: &CudaSlice<T>,
-    len: usize,
-) -> Result<Vec<T>> {
-    let mut out = Vec::new();
-    download_into(stream, slice, len, &mut out)?;
-    Ok(out)
-}
-
-/// [`download`] into `out`, reusing its memory: the thesis stages bring the candidates and the
-/// voxels down every iteration, and fresh pages for each copy (faulted in as the copy writes
-/// them) cost more than the copy (measured on an H100: 250^2 cells, 0.65 s against 0.45 s).
-fn download_into<T: DeviceRepr + Default + Clone>(
-    stream: &Arc<CudaStream>,
-    slice: &CudaSlice<T>,
-    len: usize,
-    out: &mut Vec<T>,
-) -> Result<()> {
-    out.resize(len, T::default());
-    if len > 0 {
-        stream
-            .memcpy_dtoh(&slice.slice(..len), out.as_mut_slice())
-            .map_err(driver_error("download"))?;
-    }
-    stream.synchronize().map_err(driver_error("synchronize"))?;
-    Ok(())
-}
-
 /// Arrays below this many bytes cross pageable: staged, the thesis pipeline's small packings
 /// were up to 2x slower on an H200 (bench sweep, worlds 25^2 and 50^2: the staging and the
 /// wake-ups of the cores for the copies cost more than a pageable copy of a few hundred KB),
@@ -317,14 +145,14 @@ const PIN_COST_IN_COPIES: usize = 8;
 /// 0.92 s against 0.86 s; 1000^2 with the defaults: 2.80 s against 2.52 s; H100,
 /// results/h100-device-pipeline/2026-12-14-h100-rental). Where the host cannot lock more
 /// memory, the copies go pageable.
-struct Staging<T> {
-    pinned: Option<PinnedHostSlice<T>>,
+struct Staging {
+    pinned: Option<PinnedHostSlice<u8>>,
     unavailable: bool,
     /// bytes copied pageable since the pinned memory last grew
     pageable_bytes: usize,
 }
 
-impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> {
+impl Staging {
     fn new() -> Self {
         Staging {
             pinned: None,
@@ -333,24 +161,24 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
         }
     }
 
-    /// At least `len` elements of pinned memory, or None: copy pageable memory instead.
-    fn reserve(&mut self, context: &Arc<CudaContext>, len: usize) -> Option<&mut [T]> {
+    /// At least `len` elements of `T` in pinned memory, or None: copy pageable memory instead.
+    fn reserve<T: Element>(&mut self, context: &Arc<CudaContext>, len: usize) -> Option<&mut [T]> {
         let bytes = len * std::mem::size_of::<T>();
         if self.unavailable || bytes < STAGED_BYTES {
             return None;
         }
-        if self.pinned.as_ref().is_none_or(|p| p.len() < len) {
-            let want = len + len / 2;
-            if self.pageable_bytes < PIN_COST_IN_COPIES * want * std::mem::size_of::<T>() {
+        if self.pinned.as_ref().is_none_or(|p| p.len() < bytes) {
+            let want = bytes + bytes / 2;
+            if self.pageable_bytes < PIN_COST_IN_COPIES * want {
                 self.pageable_bytes += bytes;
                 return None;
             }
             self.pageable_bytes = 0;
             // free the old one first: the host may not lock both
             self.pinned = None;
-            // SAFETY: T is plain data, and the memory is zeroed before any slice of it is made.
+            // SAFETY: bytes, zeroed before any slice of them is made.
             let allocated =
-                unsafe { context.alloc_pinned_with_flags::<T>(want, 0) }.and_then(|mut p| {
+                unsafe { context.alloc_pinned_with_flags::<u8>(want, 0) }.and_then(|mut p| {
                     unsafe { std::ptr::write_bytes(p.as_mut_ptr()?, 0, want) };
                     Ok(p)
                 });
@@ -363,22 +191,30 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
             }
         }
         let slice = self.pinned.as_mut()?.as_mut_slice().ok()?;
-        Some(&mut slice[..len])
+        // SAFETY: pinned memory is page-aligned, and T is plain data (Element) of which any
+        // bytes are a value.
+        Some(unsafe { std::slice::from_raw_parts_mut(slice.as_mut_ptr().cast::<T>(), len) })
     }
 
-    /// `out` becomes the first `len` elements of `slice`.
-    fn download(
+    /// `out` becomes `buffer[..len]`.
+    fn download<T: Element>(
         &mut self,
         stream: &Arc<CudaStream>,
-        slice: &CudaSlice<T>,
+        buffer: &GpuBuffer<T>,
         len: usize,
         out: &mut Vec<T>,
     ) -> Result<()> {
-        let Some(staged) = self.reserve(stream.context(), len) else {
-            return download_into(stream, slice, len, out);
+        let Some(staged) = self.reserve::<T>(stream.context(), len) else {
+            out.resize(len, T::default());
+            if len > 0 {
+                stream
+                    .memcpy_dtoh(&buffer.bytes(0, len), bytes_mut(out.as_mut_slice()))
+                    .map_err(driver_error("download"))?;
+            }
+            return stream.synchronize().map_err(driver_error("synchronize"));
         };
         stream
-            .memcpy_dtoh(&slice.slice(..len), staged)
+            .memcpy_dtoh(&buffer.bytes(0, len), bytes_mut(staged))
             .map_err(driver_error("download"))?;
         stream.synchronize().map_err(driver_error("synchronize"))?;
         out.clear();
@@ -386,17 +222,18 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
         Ok(())
     }
 
-    /// `target[..data.len()]` becomes `data`.
-    fn upload(
+    /// `buffer[at..at + data.len()]` becomes `data`.
+    fn upload<T: Element>(
         &mut self,
         stream: &Arc<CudaStream>,
         data: &[T],
-        target: &mut CudaSlice<T>,
+        buffer: &mut GpuBuffer<T>,
+        at: usize,
     ) -> Result<()> {
-        let mut target = target.slice_mut(..data.len());
-        let Some(staged) = self.reserve(stream.context(), data.len()) else {
+        let mut target = buffer.bytes_mut(at, data.len());
+        let Some(staged) = self.reserve::<T>(stream.context(), data.len()) else {
             return stream
-                .memcpy_htod(data, &mut target)
+                .memcpy_htod(bytes(data), &mut target)
                 .map_err(driver_error("upload"));
         };
         const PART: usize = 1 << 16;
@@ -405,7 +242,7 @@ impl<T: DeviceRepr + ValidAsZeroBits + Default + Copy + Send + Sync> Staging<T> 
             .zip(data.par_chunks(PART))
             .for_each(|(to, from)| to.copy_from_slice(from));
         stream
-            .memcpy_htod(&*staged, &mut target)
+            .memcpy_htod(bytes(staged), &mut target)
             .map_err(driver_error("upload"))?;
         // the next copy writes the staging memory again
         stream.synchronize().map_err(driver_error("synchronize"))
@@ -446,7 +283,15 @@ pub struct CudaBackend {
     /// the compute capability, for `--precision auto`
     capability: (u32, u32),
     /// each build's kernels, compiled (or read from the cache) when a pipeline first needs them
-    loaded: Vec<(Build, Kernels)>,
+    loaded: Vec<Kernels>,
+}
+
+/// One build's kernels: those of the kernel table (in its order) and the scan.
+struct Kernels {
+    build: Build,
+    table: Vec<CudaFunction>,
+    scan_tiles: CudaFunction,
+    scan_add: CudaFunction,
 }
 
 /// How many CUDA devices the driver lists (0 when the libraries are missing).
@@ -515,9 +360,10 @@ impl CudaBackend {
         })
     }
 
-    /// Makes the kernels of `build` ready (NVRTC or the cache, then the module load).
+    /// Makes the kernels of `build` ready (NVRTC or the cache, then the module load), each
+    /// looked up by its name.
     fn load(&mut self, build: Build) -> Result<()> {
-        if self.loaded.iter().any(|(b, _)| *b == build) {
+        if self.loaded.iter().any(|k| k.build == build) {
             return Ok(());
         }
         let ptx = cached_kernels(self.arch, build)?;
@@ -526,123 +372,23 @@ impl CudaBackend {
             .context
             .load_module(ptx)
             .map_err(driver_error("module load"))?;
-        let function = |index: usize| {
+        let function = |name: &str| {
             module
-                .load_function(KERNELS[index])
-                .map_err(driver_error("kernel lookup"))
+                .load_function(name)
+                .map_err(|e| Error::Runtime(format!("CUDA kernel lookup of {name}: {e}")))
         };
-        let kernels = Kernels {
-            generate: function(0)?,
-            reject_against_existing: function(1)?,
-            split_voxels: function(2)?,
-            reject_voxels: function(3)?,
-            count_buckets: function(4)?,
-            fill_buckets: function(5)?,
-            resolve_candidates: function(6)?,
-            accepted_flags: function(7)?,
-            place_candidates: function(8)?,
-            count_placed: function(9)?,
-            split_and_reject_voxels: function(10)?,
-            write_kept_voxels: function(11)?,
-            scan_tiles: function(12)?,
-            scan_add: function(13)?,
-            reject_voxels_covered: function(14)?,
-            split_and_reject_voxels_covered: function(15)?,
-        };
-        self.loaded.push((build, kernels));
+        let table = table::ALL
+            .iter()
+            .map(|kernel| function(kernel.name))
+            .collect::<Result<Vec<_>>>()?;
+        self.loaded.push(Kernels {
+            build,
+            table,
+            scan_tiles: function(SCAN_KERNELS[0])?,
+            scan_add: function(SCAN_KERNELS[1])?,
+        });
         crate::trace("kernels loaded");
         Ok(())
-    }
-
-    /// The kernels of precision P for a shape of `disk_count` disks ([`CudaBackend::load`] made
-    /// them ready before any pipeline).
-    fn kernels<P: Precision>(&self, disk_count: u32) -> Result<&Kernels> {
-        let build = Build::new(P::KIND, disk_count);
-        self.loaded
-            .iter()
-            .find(|(b, _)| *b == build)
-            .map(|(_, kernels)| kernels)
-            .ok_or_else(|| Error::Runtime(format!("the {} kernels are not loaded", P::KIND.name())))
-    }
-
-    fn sync(&self) -> Result<()> {
-        self.stream
-            .synchronize()
-            .map_err(driver_error("synchronize"))
-    }
-
-    /// Exclusive scan in place of `data[..count]`; `levels` holds the tile totals of each level,
-    /// grown here before any launch, so that the recursion allocates nothing.
-    fn scan(
-        &self,
-        data: &mut CudaSlice<u32>,
-        count: usize,
-        levels: &mut Vec<CudaSlice<u32>>,
-    ) -> Result<()> {
-        let mut tiles = count;
-        for level in 0.. {
-            tiles = tiles.div_ceil(SCAN_TILE).max(1);
-            if levels.len() <= level {
-                levels.push(
-                    self.stream
-                        .alloc_zeros::<u32>(tiles)
-                        .map_err(driver_error("allocation"))?,
-                );
-            } else if levels[level].len() < tiles {
-                levels[level] = self
-                    .stream
-                    .alloc_zeros::<u32>(tiles + tiles / 2)
-                    .map_err(driver_error("allocation"))?;
-            }
-            if tiles == 1 {
-                break;
-            }
-        }
-        self.scan_levels(data, count, levels)
-    }
-
-    fn scan_levels(
-        &self,
-        data: &mut CudaSlice<u32>,
-        count: usize,
-        levels: &mut [CudaSlice<u32>],
-    ) -> Result<()> {
-        let tiles = count.div_ceil(SCAN_TILE).max(1);
-        let (totals, deeper) = levels
-            .split_first_mut()
-            .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
-        let count32 = count as u32;
-        // integer kernels, the same in both builds: whichever is loaded
-        let (_, k) = self
-            .loaded
-            .first()
-            .ok_or_else(|| Error::Runtime("no kernels are loaded".into()))?;
-        launch!(
-            self.stream,
-            k.scan_tiles,
-            tiles * RSA_BLOCK_SIZE as usize,
-            [&mut *data, &count32, &mut *totals]
-        )?;
-        if tiles > 1 {
-            self.scan_levels(totals, tiles, deeper)?;
-            launch!(
-                self.stream,
-                k.scan_add,
-                count,
-                [&mut *data, &count32, &*totals]
-            )?;
-        }
-        Ok(())
-    }
-
-    /// Brings `N` counters down: one copy, one wait for the stream.
-    fn read_counters<const N: usize>(&self, counters: &CudaSlice<u32>) -> Result<[u32; N]> {
-        let mut values = [0u32; N];
-        self.stream
-            .memcpy_dtoh(&counters.slice(..N), &mut values)
-            .map_err(driver_error("download of the counters"))?;
-        self.sync()?;
-        Ok(values)
     }
 }
 
@@ -673,673 +419,309 @@ impl Backend for CudaBackend {
         params: Params,
         start: Option<Resident>,
     ) -> Result<Box<dyn Pipeline + '_>> {
-        self.load(Build::new(precision, params.disk_count))?;
-        let backend = &*self;
-        Ok(match (kind, precision) {
-            (PipelineKind::Device, PrecisionKind::F64) => {
-                Box::new(CudaDevicePipeline::<Double>::new(backend, params, start)?)
-            }
-            (PipelineKind::Device, PrecisionKind::F32) => {
-                Box::new(CudaDevicePipeline::<Single>::new(backend, params, start)?)
-            }
-            (PipelineKind::Thesis, PrecisionKind::F64) => Box::new(ThesisPipeline::<Double>::new(
-                Box::new(CudaThesisStages::new(backend, params.disk_count)?),
-                params,
-                start,
-            )?),
-            (PipelineKind::Thesis, PrecisionKind::F32) => Box::new(ThesisPipeline::<Single>::new(
-                Box::new(CudaThesisStages::new(backend, params.disk_count)?),
-                params,
-                start,
-            )?),
-        })
+        let build = Build::new(precision, params.disk_count);
+        self.load(build)?;
+        let device = CudaDevice::new(self, build)?;
+        pipeline::on_device(device, kind, precision, params, start)
     }
 }
 
-/// The thesis pipeline's parallel stages on the GPU, with the device copies of what they use;
-/// what host stage C and E-squash need crosses the bus every iteration, as in the thesis.
-pub struct CudaThesisStages<'a, P: DevicePrecision> {
+/// `data` as its bytes.
+fn bytes<T: Element>(data: &[T]) -> &[u8] {
+    // SAFETY: T is plain data without padding (Element).
+    unsafe { std::slice::from_raw_parts(data.as_ptr().cast(), std::mem::size_of_val(data)) }
+}
+
+fn bytes_mut<T: Element>(data: &mut [T]) -> &mut [u8] {
+    // SAFETY: T is plain data of which any bytes are a value (Element).
+    unsafe { std::slice::from_raw_parts_mut(data.as_mut_ptr().cast(), std::mem::size_of_val(data)) }
+}
+
+/// `len` elements of `T` in GPU memory, held as bytes (the kernels see the address).
+pub struct GpuBuffer<T> {
+    bytes: CudaSlice<u8>,
+    len: usize,
+    element: PhantomData<T>,
+}
+
+impl<T: Element> GpuBuffer<T> {
+    fn bytes(&self, first: usize, len: usize) -> cudarc::driver::CudaView<'_, u8> {
+        let size = std::mem::size_of::<T>();
+        self.bytes.slice(first * size..(first + len) * size)
+    }
+
+    fn bytes_mut(&mut self, first: usize, len: usize) -> cudarc::driver::CudaViewMut<'_, u8> {
+        let size = std::mem::size_of::<T>();
+        self.bytes.slice_mut(first * size..(first + len) * size)
+    }
+}
+
+/// One GPU as a [`Device`], with one build's kernels: everything goes in order on the backend's
+/// stream, and only downloads and counter reads wait for it.
+pub struct CudaDevice<'a> {
     backend: &'a CudaBackend,
     kernels: &'a Kernels,
-    figures: Option<CudaSlice<P::Figure>>,
-    cell_counts: Option<CudaSlice<u32>>,
-    cell_entries: Option<CudaSlice<u32>>,
-    voxels: Option<CudaSlice<P::Voxel>>,
-    split: Option<CudaSlice<P::Voxel>>,
-    voxel_count: usize,
-    candidates: Option<CudaSlice<P::Figure>>,
-    status: Option<CudaSlice<u32>>,
-    rejected: Option<CudaSlice<u8>>,
-    /// the host sides of the copies: candidates, the u32 arrays (status and grid), voxels, marks
-    staged_figures: Staging<P::Figure>,
-    staged_words: Staging<u32>,
-    staged_voxels: Staging<P::Voxel>,
-    staged_marks: Staging<u8>,
+    /// the tile totals of each level of the scan, kept between scans
+    scan_levels: Vec<GpuBuffer<u32>>,
+    /// the pipeline's stage boundaries, recorded on the stream: timing a stage does not stop
+    /// the GPU
+    marks: Vec<CudaEvent>,
+    staging: Staging,
 }
 
-impl<'a, P: DevicePrecision> CudaThesisStages<'a, P> {
-    fn new(backend: &'a CudaBackend, disk_count: u32) -> Result<Self> {
-        Ok(CudaThesisStages {
+impl<'a> CudaDevice<'a> {
+    fn new(backend: &'a CudaBackend, build: Build) -> Result<Self> {
+        let kernels = backend
+            .loaded
+            .iter()
+            .find(|k| k.build == build)
+            .ok_or_else(|| {
+                Error::Runtime(format!(
+                    "the {} kernels are not loaded",
+                    build.precision.name()
+                ))
+            })?;
+        let marks = (0..MARKS)
+            .map(|_| {
+                let timed = Some(CUevent_flags::CU_EVENT_DEFAULT);
+                backend
+                    .context
+                    .new_event(timed)
+                    .map_err(driver_error("event"))
+            })
+            .collect::<Result<_>>()?;
+        Ok(CudaDevice {
             backend,
-            kernels: backend.kernels::<P>(disk_count)?,
-            figures: None,
-            cell_counts: None,
-            cell_entries: None,
-            voxels: None,
-            split: None,
-            voxel_count: 0,
-            candidates: None,
-            status: None,
-            rejected: None,
-            staged_figures: Staging::new(),
-            staged_words: Staging::new(),
-            staged_voxels: Staging::new(),
-            staged_marks: Staging::new(),
+            kernels,
+            scan_levels: Vec::new(),
+            marks,
+            staging: Staging::new(),
         })
     }
-}
 
-impl<P: DevicePrecision> ThesisStages<P> for CudaThesisStages<'_, P> {
-    fn generate(
-        &mut self,
-        state: &mut PackingState<P>,
-        iteration: u64,
-        count: usize,
-    ) -> Result<()> {
-        let stream = self.backend.stream.clone();
-        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
-        ensure(&stream, &mut self.candidates, count)?;
-        let (voxel_count, count32) = (self.voxel_count as u32, count as u32);
-        launch!(
-            stream,
-            kernels.generate,
-            count,
-            [
-                &params,
-                buffer(&self.voxels)?,
-                &voxel_count,
-                &iteration,
-                &count32,
-                buffer_mut(&mut self.candidates)?,
-            ]
-        )?;
-        state.candidates.resize(count, P::Figure::default());
-        self.backend.sync()
+    fn stream(&self) -> &Arc<CudaStream> {
+        &self.backend.stream
     }
 
-    fn reject_against_existing(&mut self, state: &mut PackingState<P>) -> Result<()> {
-        let stream = self.backend.stream.clone();
-        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
-        let count = state.candidates.len();
-        ensure(&stream, &mut self.status, count)?;
-        let count32 = count as u32;
-        launch!(
-            stream,
-            kernels.reject_against_existing,
-            count,
-            [
-                &params,
-                buffer(&self.figures)?,
-                buffer(&self.cell_counts)?,
-                buffer(&self.cell_entries)?,
-                &count32,
-                buffer(&self.candidates)?,
-                buffer_mut(&mut self.status)?,
-            ]
-        )?;
-        self.staged_figures.download(
-            &stream,
-            buffer(&self.candidates)?,
-            count,
-            &mut state.candidates,
-        )?;
-        self.staged_words.download(
-            &stream,
-            buffer(&self.status)?,
-            count,
-            &mut state.candidate_status,
-        )?;
+    /// Runs `function` over `items` threads in RSA_BLOCK_SIZE-thread blocks.
+    ///
+    /// # Safety
+    /// `arguments` point at values of the kernel's parameters, in order.
+    unsafe fn run(
+        &self,
+        function: &CudaFunction,
+        items: usize,
+        arguments: &mut [*mut c_void],
+    ) -> Result<()> {
+        let blocks = items.div_ceil(RSA_BLOCK_SIZE as usize).max(1) as u32;
+        let config = LaunchConfig {
+            grid_dim: (blocks, 1, 1),
+            block_dim: (RSA_BLOCK_SIZE, 1, 1),
+            shared_mem_bytes: 0,
+        };
+        let stream = self.stream();
+        stream
+            .context()
+            .bind_to_thread()
+            .map_err(driver_error("context"))?;
+        cudarc::driver::result::launch_kernel(
+            function.cu_function(),
+            config.grid_dim,
+            config.block_dim,
+            config.shared_mem_bytes,
+            stream.cu_stream(),
+            arguments,
+        )
+        .map_err(driver_error("launch"))
+    }
+
+    /// The scan of `data[..count]` given the tile totals' buffers of each level.
+    fn scan_level(&self, data: u64, count: usize, levels: &mut [GpuBuffer<u32>]) -> Result<()> {
+        let tiles = count.div_ceil(SCAN_TILE).max(1);
+        let (totals, deeper) = levels
+            .split_first_mut()
+            .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
+        let (mut data_address, mut count32) = (data, count as u32);
+        let mut totals_address = CudaDevice::address(totals);
+        let mut arguments = [
+            (&mut data_address as *mut u64).cast(),
+            (&mut count32 as *mut u32).cast(),
+            (&mut totals_address as *mut u64).cast(),
+        ];
+        // SAFETY: rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals), with
+        // `tiles` totals (stages.cu)
+        unsafe {
+            self.run(
+                &self.kernels.scan_tiles,
+                tiles * RSA_BLOCK_SIZE as usize,
+                &mut arguments,
+            )?
+        };
+        if tiles > 1 {
+            self.scan_level(totals_address, tiles, deeper)?;
+            // SAFETY: rsa_scan_add(uint32_t *data, uint32_t count, const uint32_t *tile_offsets)
+            unsafe { self.run(&self.kernels.scan_add, count, &mut arguments)? };
+        }
         Ok(())
     }
-
-    fn figures_added(&mut self, state: &PackingState<P>, first_new: usize) -> Result<()> {
-        let stream = self.backend.stream.clone();
-        let total = state.figures.len();
-        // grow by doubling so that appending stays cheap; keep what is already there
-        if self.figures.as_ref().is_none_or(|s| s.len() < total) {
-            self.figures = Some(upload(&stream, &state.figures, total.max(1024))?);
-        } else if total > first_new {
-            stream
-                .memcpy_htod(
-                    &state.figures[first_new..],
-                    &mut buffer_mut(&mut self.figures)?.slice_mut(first_new..total),
-                )
-                .map_err(driver_error("upload of figures"))?;
-        }
-        ensure(&stream, &mut self.cell_counts, state.grid.counts.len())?;
-        let counts = buffer_mut(&mut self.cell_counts)?;
-        self.staged_words
-            .upload(&stream, &state.grid.counts, counts)?;
-        ensure(&stream, &mut self.cell_entries, state.grid.entries.len())?;
-        let entries = buffer_mut(&mut self.cell_entries)?;
-        self.staged_words
-            .upload(&stream, &state.grid.entries, entries)?;
-        self.backend.sync()
-    }
-
-    fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()> {
-        let stream = self.backend.stream.clone();
-        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
-        let count = self.voxel_count;
-        let after = split.count_after(count as u64) as usize;
-        ensure(&stream, &mut self.split, after)?;
-        let count32 = count as u32;
-        launch!(
-            stream,
-            kernels.split_voxels,
-            count,
-            [
-                &params,
-                buffer(&self.voxels)?,
-                &count32,
-                &split.begin,
-                &split.end,
-                buffer_mut(&mut self.split)?,
-            ]
-        )?;
-        std::mem::swap(&mut self.voxels, &mut self.split);
-        self.voxel_count = after;
-        self.backend.sync()
-    }
-
-    fn reject_voxels(&mut self, state: &mut PackingState<P>) -> Result<()> {
-        let stream = self.backend.stream.clone();
-        let (kernels, params) = (self.kernels, P::kernel_params(&state.params));
-        let count = self.voxel_count;
-        ensure(&stream, &mut self.rejected, count)?;
-        let count32 = count as u32;
-        let kernel = match state.params.cover_depth {
-            0 => &kernels.reject_voxels,
-            _ => &kernels.reject_voxels_covered,
-        };
-        launch!(
-            stream,
-            kernel,
-            count,
-            [
-                &params,
-                buffer(&self.voxels)?,
-                &count32,
-                buffer(&self.figures)?,
-                buffer(&self.cell_counts)?,
-                buffer(&self.cell_entries)?,
-                buffer_mut(&mut self.rejected)?,
-            ]
-        )?;
-        // the thesis squashes on the host: voxels and marks come back
-        let voxels = buffer(&self.voxels)?;
-        self.staged_voxels
-            .download(&stream, voxels, count, &mut state.voxels)?;
-        let marks = buffer(&self.rejected)?;
-        self.staged_marks
-            .download(&stream, marks, count, &mut state.voxel_rejected)
-    }
-
-    fn voxels_squashed(&mut self, state: &PackingState<P>) -> Result<()> {
-        let stream = self.backend.stream.clone();
-        let count = state.voxels.len();
-        if count > 0 {
-            ensure(&stream, &mut self.voxels, count)?;
-            let voxels = buffer_mut(&mut self.voxels)?;
-            self.staged_voxels.upload(&stream, &state.voxels, voxels)?;
-        }
-        self.voxel_count = count;
-        self.backend.sync()
-    }
 }
 
-/// Copies `source[index]` into `counters[slot]` on the stream, to come down with the others.
-fn gather(
-    stream: &Arc<CudaStream>,
-    source: &CudaSlice<u32>,
-    index: usize,
-    counters: &mut CudaSlice<u32>,
-    slot: usize,
-) -> Result<()> {
-    stream
-        .memcpy_dtod(
-            &source.slice(index..index + 1),
-            &mut counters.slice_mut(slot..slot + 1),
-        )
-        .map_err(driver_error("copy of a counter"))
-}
+/// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
+const SCAN_TILE: usize = RSA_BLOCK_SIZE as usize * 4;
 
-/// Slots of [`CudaDevicePipeline::counters`]: what the host reads back per iteration, in two
-/// reads (one after stage C, one after stage E), each one copy and one wait.
-const UNDECIDED: usize = 0; // candidates still undecided after the last round of stage C
-const ERROR: usize = 1; // RSA_ERROR_* flags
-const ACCEPTED: usize = 2; // candidates stage C accepted
-const KEPT: usize = 3; // voxels left after stage E
-const KEPT_FINE: usize = 4; // ... and the fine ones among them
-const COUNTERS: usize = 5;
+impl Device for CudaDevice<'_> {
+    type Buffer<T: Element> = GpuBuffer<T>;
 
-/// The device pipeline on the GPU: every array of the packing stays in GPU memory; per
-/// iteration the host reads back a few counters (stage C's undecided count, the accepted count,
-/// the error flag, the voxels left and the fine ones among them) in two waits. The stage times
-/// come from events on the stream, so timing a stage does not stop the GPU.
-pub struct CudaDevicePipeline<'a, P: DevicePrecision> {
-    backend: &'a CudaBackend,
-    kernels: &'a Kernels,
-    /// the host's parameters (double, world units); `kernel_params` is this build's of them
-    params: Params,
-    kernel_params: P::Params,
-    figure_count: usize,
-    voxel_count: usize,
-    figures: CudaSlice<P::Figure>,
-    /// each figure's attempt number in its batch; the host makes the placement times of them
-    attempts: CudaSlice<u32>,
-    /// the placement times of the figures brought down so far ...
-    times: Vec<f64>,
-    /// ... and, for those placed since, each iteration's (figure count after it, time before
-    /// it, time per attempt)
-    batches: Vec<(usize, f64, f64)>,
-    cell_counts: CudaSlice<u32>,
-    cell_entries: CudaSlice<u32>,
-    voxels: CudaSlice<P::Voxel>,
-    spare: Option<CudaSlice<P::Voxel>>,
-    keep: Option<CudaSlice<u8>>,
-    kept: Option<CudaSlice<u32>>,
-    candidates: Option<CudaSlice<P::Figure>>,
-    status: Option<CudaSlice<u32>>,
-    bucket_start: Option<CudaSlice<u32>>,
-    bucket_fill: Option<CudaSlice<u32>>,
-    bucket_entries: Option<CudaSlice<u32>>,
-    rank: Option<CudaSlice<u32>>,
-    /// see [`COUNTERS`]
-    counters: CudaSlice<u32>,
-    scan_levels: Vec<CudaSlice<u32>>,
-    candidate_count: usize,
-    /// the rounds of stage C the last iteration needed: launched before the first read, since
-    /// a round after the last is a no-op and costs less than a wait for the host
-    rounds: usize,
-    /// recorded before stage A and after stages A, B, C and E: the stage times
-    marks: [CudaEvent; 5],
-}
+    fn name(&self) -> &'static str {
+        "cuda"
+    }
 
-impl<'a, P: DevicePrecision> CudaDevicePipeline<'a, P> {
-    fn new(backend: &'a CudaBackend, params: Params, start: Option<Resident>) -> Result<Self> {
-        let stream = &backend.stream;
-        let (Arrays { figures, voxels }, times) = start_arrays::<P>(&params, start)?;
-        let grid = grid_of::<P>(&params, &figures)?;
-        let figure_count = figures.len();
-        let spare = 1024 + figure_count;
-        let event = || {
-            let timed = Some(CUevent_flags::CU_EVENT_DEFAULT);
-            backend
-                .context
-                .new_event(timed)
-                .map_err(driver_error("event"))
-        };
-        Ok(CudaDevicePipeline {
-            backend,
-            kernels: backend.kernels::<P>(params.disk_count)?,
-            params,
-            kernel_params: P::kernel_params(&params),
-            figure_count,
-            voxel_count: voxels.len(),
-            figures: upload(stream, &figures, spare)?,
-            attempts: upload(stream, &vec![0u32; figure_count], spare)?,
-            times,
-            batches: Vec::new(),
-            cell_counts: upload(stream, &grid.counts, 0)?,
-            cell_entries: upload(stream, &grid.entries, 0)?,
-            voxels: upload(stream, &voxels, 0)?,
-            spare: None,
-            keep: None,
-            kept: None,
-            candidates: None,
-            status: None,
-            bucket_start: None,
-            bucket_fill: None,
-            bucket_entries: None,
-            rank: None,
-            counters: upload(stream, &[0u32; COUNTERS], 0)?,
-            scan_levels: Vec::new(),
-            candidate_count: 0,
-            rounds: 1,
-            marks: [event()?, event()?, event()?, event()?, event()?],
+    fn alloc<T: Element>(&mut self, len: usize) -> Result<GpuBuffer<T>> {
+        let bytes = self
+            .stream()
+            .alloc_zeros::<u8>((len * std::mem::size_of::<T>()).max(1))
+            .map_err(driver_error("allocation"))?;
+        Ok(GpuBuffer {
+            bytes,
+            len,
+            element: PhantomData,
         })
     }
 
-    fn mark(&self, index: usize) -> Result<()> {
+    fn capacity<T: Element>(buffer: &GpuBuffer<T>) -> usize {
+        buffer.len
+    }
+
+    fn address<T: Element>(buffer: &GpuBuffer<T>) -> u64 {
+        // no event to wait for: the context's event tracking is off (CudaBackend::on_device)
+        buffer.bytes.device_ptr(buffer.bytes.stream()).0
+    }
+
+    fn address_mut<T: Element>(buffer: &mut GpuBuffer<T>) -> u64 {
+        CudaDevice::address(&*buffer)
+    }
+
+    fn upload<T: Element>(
+        &mut self,
+        data: &[T],
+        buffer: &mut GpuBuffer<T>,
+        at: usize,
+    ) -> Result<()> {
+        let stream = self.backend.stream.clone();
+        self.staging.upload(&stream, data, buffer, at)
+    }
+
+    fn download<T: Element>(
+        &mut self,
+        buffer: &GpuBuffer<T>,
+        len: usize,
+        out: &mut Vec<T>,
+    ) -> Result<()> {
+        let stream = self.backend.stream.clone();
+        self.staging.download(&stream, buffer, len, out)
+    }
+
+    fn copy<T: Element>(
+        &mut self,
+        from: &GpuBuffer<T>,
+        from_index: usize,
+        to: &mut GpuBuffer<T>,
+        to_index: usize,
+        len: usize,
+    ) -> Result<()> {
+        self.stream()
+            .memcpy_dtod(
+                &from.bytes(from_index, len),
+                &mut to.bytes_mut(to_index, len),
+            )
+            .map_err(driver_error("copy"))
+    }
+
+    fn zero<T: Element>(
+        &mut self,
+        buffer: &mut GpuBuffer<T>,
+        begin: usize,
+        end: usize,
+    ) -> Result<()> {
+        self.stream()
+            .memset_zeros(&mut buffer.bytes_mut(begin, end - begin))
+            .map_err(driver_error("memset"))
+    }
+
+    unsafe fn launch_raw(
+        &mut self,
+        kernel: &KernelInfo,
+        precision: PrecisionKind,
+        params: *const c_void,
+        arguments: *const c_void,
+        _arguments_size: usize,
+        items: usize,
+    ) -> Result<()> {
+        if precision != self.kernels.build.precision {
+            return Err(Error::Runtime(format!(
+                "{}: launched in {} on the {} kernels",
+                kernel.name,
+                precision.name(),
+                self.kernels.build.precision.name()
+            )));
+        }
+        let mut items32 = items as u32;
+        let mut values = [
+            params.cast_mut(),
+            arguments.cast_mut(),
+            (&mut items32 as *mut u32).cast(),
+        ];
+        // SAFETY: every kernel of the table is (Params, rsa_<list>_args, uint32_t items)
+        // (kernels.h), and the caller's pointers are those values (launch_raw's contract).
+        unsafe { self.run(&self.kernels.table[kernel.index], items, &mut values) }
+    }
+
+    fn scan(&mut self, data: &mut GpuBuffer<u32>, count: usize) -> Result<()> {
+        // the totals' buffers of every level, grown before any launch
+        let mut tiles = count;
+        for level in 0.. {
+            tiles = tiles.div_ceil(SCAN_TILE).max(1);
+            if self.scan_levels.len() <= level {
+                let buffer = self.alloc(tiles)?;
+                self.scan_levels.push(buffer);
+            } else if self.scan_levels[level].len < tiles {
+                self.scan_levels[level] = self.alloc(tiles + tiles / 2)?;
+            }
+            if tiles == 1 {
+                break;
+            }
+        }
+        let mut levels = std::mem::take(&mut self.scan_levels);
+        let result = self.scan_level(CudaDevice::address_mut(data), count, &mut levels);
+        self.scan_levels = levels;
+        result
+    }
+
+    fn read_counters<const N: usize>(&mut self, counters: &GpuBuffer<u32>) -> Result<[u32; N]> {
+        let mut values = [0u32; N];
+        self.stream()
+            .memcpy_dtoh(&counters.bytes(0, N), bytes_mut(&mut values))
+            .map_err(driver_error("download of the counters"))?;
+        self.synchronize()?;
+        Ok(values)
+    }
+
+    fn synchronize(&mut self) -> Result<()> {
+        self.stream()
+            .synchronize()
+            .map_err(driver_error("synchronize"))
+    }
+
+    fn mark(&mut self, index: usize) -> Result<()> {
         self.marks[index]
-            .record(&self.backend.stream)
+            .record(self.stream())
             .map_err(driver_error("event record"))
     }
 
-    /// Seconds between marks `from` and `to` (both complete by now).
-    fn seconds(&self, from: usize, to: usize) -> Result<f64> {
+    fn seconds_between(&mut self, from: usize, to: usize) -> Result<f64> {
         self.marks[from]
             .elapsed_ms(&self.marks[to])
             .map(|ms| f64::from(ms) / 1000.0)
             .map_err(driver_error("event timing"))
-    }
-
-    /// Stage C on the GPU (see rsa_resolve_candidate): candidate buckets, rounds, ranks, then
-    /// the accepted join the figures and the grid. Returns how many were accepted.
-    fn reject_against_new(&mut self, plan: &IterationPlan) -> Result<u64> {
-        let b = self.backend;
-        let (stream, k) = (&b.stream, self.kernels);
-        let count = self.candidate_count;
-        let count32 = count as u32;
-        let bits = cpu::bucket_bits(count);
-        let buckets = 1usize << bits;
-        ensure(stream, &mut self.bucket_start, buckets + 1)?;
-        ensure(stream, &mut self.bucket_fill, buckets)?;
-        ensure(stream, &mut self.bucket_entries, count)?;
-        ensure(stream, &mut self.rank, count + 1)?;
-        let p = &self.kernel_params;
-        let (candidates, status) = (buffer(&self.candidates)?, buffer_mut(&mut self.status)?);
-        let start = buffer_mut(&mut self.bucket_start)?;
-        stream
-            .memset_zeros(&mut start.slice_mut(..buckets + 1))
-            .map_err(driver_error("memset"))?;
-        launch!(
-            stream,
-            k.count_buckets,
-            count,
-            [p, candidates, &*status, &count32, &bits, &mut *start]
-        )?;
-        b.scan(start, buckets + 1, &mut self.scan_levels)?;
-        let fill = buffer_mut(&mut self.bucket_fill)?;
-        stream
-            .memset_zeros(&mut fill.slice_mut(..buckets))
-            .map_err(driver_error("memset"))?;
-        let entries = buffer_mut(&mut self.bucket_entries)?;
-        launch!(
-            stream,
-            k.fill_buckets,
-            count,
-            [
-                p,
-                candidates,
-                &*status,
-                &count32,
-                &bits,
-                &*start,
-                fill,
-                &mut *entries
-            ]
-        )?;
-        // Rounds until one leaves nothing undecided, then the ranks of the accepted; the host
-        // reads both at once, so a packing whose batches settle in the rounds of the last one
-        // waits once here.
-        let (mut rounds, mut ahead) = (0, self.rounds);
-        let accepted = loop {
-            for _ in 0..ahead {
-                stream
-                    .memset_zeros(&mut self.counters.slice_mut(UNDECIDED..UNDECIDED + 1))
-                    .map_err(driver_error("memset"))?;
-                launch!(
-                    stream,
-                    k.resolve_candidates,
-                    count,
-                    [
-                        p,
-                        candidates,
-                        &mut *status,
-                        &count32,
-                        &*start,
-                        &*entries,
-                        &bits,
-                        &mut self.counters
-                    ]
-                )?;
-            }
-            rounds += ahead;
-            let rank = buffer_mut(&mut self.rank)?;
-            launch!(
-                stream,
-                k.accepted_flags,
-                count + 1,
-                [&*status, &count32, &mut *rank]
-            )?;
-            b.scan(rank, count + 1, &mut self.scan_levels)?;
-            gather(stream, rank, count, &mut self.counters, ACCEPTED)?;
-            let counters: [u32; COUNTERS] = b.read_counters(&self.counters)?;
-            if counters[UNDECIDED] == 0 {
-                break counters[ACCEPTED] as usize;
-            }
-            ahead = 1;
-        };
-        self.rounds = rounds;
-        let rank = buffer(&self.rank)?;
-        let total = self.figure_count + accepted;
-        grow(stream, &mut self.figures, total, self.figure_count)?;
-        grow(stream, &mut self.attempts, total, self.figure_count)?;
-        let figure_count32 = self.figure_count as u32;
-        let mut error = self.counters.slice_mut(ERROR..ERROR + 1);
-        launch!(
-            stream,
-            k.place_candidates,
-            count,
-            [
-                p,
-                candidates,
-                &*status,
-                &count32,
-                rank,
-                &*start,
-                &*entries,
-                &bits,
-                &figure_count32,
-                &mut self.figures,
-                &mut self.attempts,
-                &self.cell_counts,
-                &mut self.cell_entries,
-                &mut error,
-            ]
-        )?;
-        launch!(
-            stream,
-            k.count_placed,
-            count,
-            [p, candidates, &*status, &count32, &mut self.cell_counts]
-        )?;
-        // the error flag comes down with stage E's counters (checked in `step`)
-        self.figure_count = total;
-        if accepted > 0 {
-            self.batches.push((total, plan.time, plan.time_step));
-        }
-        Ok(accepted as u64)
-    }
-
-    /// Stages D and E fused (children tested before anything is written), then the
-    /// order-preserving compaction: count, scan, scatter.
-    fn split_and_reject_voxels(&mut self, split: Option<Split>) -> Result<()> {
-        let b = self.backend;
-        let (stream, k) = (&b.stream, self.kernels);
-        let count = self.voxel_count;
-        let count32 = count as u32;
-        let (begin, end) = split.map_or((0, 0), |s| (s.begin, s.end));
-        let after = split.map_or(count as u64, |s| s.count_after(count as u64)) as usize;
-        ensure(stream, &mut self.keep, count)?;
-        ensure(stream, &mut self.kept, count + 1)?;
-        ensure(stream, &mut self.spare, after)?;
-        let p = &self.kernel_params;
-        let (keep, kept) = (buffer_mut(&mut self.keep)?, buffer_mut(&mut self.kept)?);
-        let kernel = match self.params.cover_depth {
-            0 => &k.split_and_reject_voxels,
-            _ => &k.split_and_reject_voxels_covered,
-        };
-        launch!(
-            stream,
-            kernel,
-            count + 1,
-            [
-                p,
-                &self.voxels,
-                &count32,
-                &begin,
-                &end,
-                &self.figures,
-                &self.cell_counts,
-                &self.cell_entries,
-                &mut *keep,
-                &mut *kept,
-            ]
-        )?;
-        b.scan(kept, count + 1, &mut self.scan_levels)?;
-        let fine_end = match split {
-            Some(split) => split.end as usize,
-            None => (self.params.fine_voxels as usize).min(count),
-        };
-        gather(stream, kept, count, &mut self.counters, KEPT)?;
-        gather(stream, kept, fine_end, &mut self.counters, KEPT_FINE)?;
-        let spare = buffer_mut(&mut self.spare)?;
-        launch!(
-            stream,
-            k.write_kept_voxels,
-            count,
-            [
-                p,
-                &self.voxels,
-                &count32,
-                &begin,
-                &end,
-                &*keep,
-                &*kept,
-                &mut *spare
-            ]
-        )?;
-        std::mem::swap(&mut self.voxels, spare);
-        self.mark(4)?;
-        let counters: [u32; COUNTERS] = b.read_counters(&self.counters)?;
-        if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
-            return Err(crate::grid::NeighbourGrid::full(self.params.cell_capacity));
-        }
-        if let Some(split) = split {
-            split.resize(&mut self.params);
-        }
-        self.params.fine_voxels = counters[KEPT_FINE];
-        self.kernel_params = P::kernel_params(&self.params);
-        self.voxel_count = counters[KEPT] as usize;
-        Ok(())
-    }
-
-    /// The placement times of every figure: those of the figures placed since the last call
-    /// are made of their attempt numbers, in double (as the CPU emulation makes them).
-    fn times(&mut self) -> Result<Vec<f64>> {
-        let known = self.times.len();
-        if known < self.figure_count {
-            let attempts = download(&self.backend.stream, &self.attempts, self.figure_count)?;
-            let mut begin = known;
-            for &(end, time, step) in &self.batches {
-                let times = attempts[begin..end]
-                    .iter()
-                    .map(|&attempt| time + attempt as f64 * step);
-                self.times.extend(times);
-                begin = end;
-            }
-            self.batches.clear();
-        }
-        Ok(self.times.clone())
-    }
-}
-
-impl<P: DevicePrecision> Pipeline for CudaDevicePipeline<'_, P> {
-    fn params(&self) -> &Params {
-        &self.params
-    }
-
-    fn voxel_count(&self) -> u64 {
-        self.voxel_count as u64
-    }
-
-    fn figure_count(&self) -> u64 {
-        self.figure_count as u64
-    }
-
-    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
-        let b = self.backend;
-        let (stream, k) = (&b.stream, self.kernels);
-        let count = plan.added as usize;
-        let count32 = plan.added;
-        self.candidate_count = count;
-        ensure(stream, &mut self.candidates, count)?;
-        ensure(stream, &mut self.status, count)?;
-
-        let voxel_count32 = self.voxel_count as u32;
-        self.mark(0)?;
-        launch!(
-            stream,
-            k.generate,
-            count,
-            [
-                &self.kernel_params,
-                &self.voxels,
-                &voxel_count32,
-                &plan.iteration,
-                &count32,
-                buffer_mut(&mut self.candidates)?,
-            ]
-        )?;
-        self.mark(1)?;
-        launch!(
-            stream,
-            k.reject_against_existing,
-            count,
-            [
-                &self.kernel_params,
-                &self.figures,
-                &self.cell_counts,
-                &self.cell_entries,
-                &count32,
-                buffer(&self.candidates)?,
-                buffer_mut(&mut self.status)?,
-            ]
-        )?;
-        self.mark(2)?;
-        let first_new = self.figure_count;
-        let accepted = self.reject_against_new(plan)?;
-        self.mark(3)?;
-        self.params.first_figure = first_new as u32;
-        let count = self.voxel_count as u64;
-        let (split, outcome) = decide_split::<P>(plan, &mut self.params, count, accepted);
-        self.kernel_params = P::kernel_params(&self.params);
-        self.split_and_reject_voxels(split)?; // records mark 4 before its read: all are done
-        timers.generation = self.seconds(0, 1)?;
-        timers.reject_vs_existing = self.seconds(1, 2)?;
-        timers.reject_vs_new = self.seconds(2, 3)?;
-        timers.reject_voxels = self.seconds(3, 4)?;
-        Ok(StepReport {
-            accepted,
-            split: outcome,
-        })
-    }
-
-    fn download(&mut self) -> Result<Resident> {
-        let times = self.times()?;
-        let stream = &self.backend.stream;
-        let figures = download(stream, &self.figures, self.figure_count)?;
-        let voxels = download(stream, &self.voxels, self.voxel_count)?;
-        Ok(Resident {
-            arrays: P::host_arrays(&self.params, figures, voxels),
-            times,
-        })
-    }
-
-    fn candidate_fates(&mut self) -> Result<CandidateFates> {
-        let stream = &self.backend.stream;
-        let count = self.candidate_count;
-        let candidates = match &self.candidates {
-            Some(c) => download(stream, c, count)?,
-            None => Vec::new(),
-        };
-        let status = match &self.status {
-            Some(s) => download(stream, s, count)?,
-            None => Vec::new(),
-        };
-        Ok(CandidateFates::of::<P>(&self.params, &candidates, status))
     }
 }

@@ -1,8 +1,7 @@
-//! Backends run the kernels: the CPU emulation (the per-item functions over rayon) or CUDA.
-//! Each offers, in either build of the kernels (`--precision`), the thesis pipeline's parallel
-//! stages (A generate, B reject against existing, D split voxels, E reject voxels) over a
-//! host-owned [`PackingState`], and a device pipeline that owns its state where the kernels run
-//! (src/pipeline.rs).
+//! Backends run the kernels: the CPU emulation (the range functions over rayon) or CUDA. Each
+//! implements the kernels' [`Device`](crate::kernel::device::Device) and opens either pipeline
+//! of src/pipeline/ on it, in either build of the kernels (`--precision`); the pipelines are
+//! written once, over `Device`.
 
 pub mod cpu;
 #[cfg(feature = "cuda")]
@@ -10,34 +9,15 @@ pub mod cuda;
 pub mod ptx_cache;
 
 pub use crate::kernel::{
-    kernel_source, Figure, Params, Voxel, KERNELS, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED,
-    RSA_CANDIDATE_REJECTED_EXISTING, RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED,
-    RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH, RSA_MAX_DISKS,
+    Figure, Params, Voxel, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED,
 };
 
 #[cfg(not(feature = "cuda"))]
 use crate::error::Error;
 use crate::error::Result;
-use crate::grid::NeighbourGrid;
-use crate::kernel::{Precision, PrecisionKind};
-use crate::pipeline::{Pipeline, PipelineKind, Resident, Split};
-
-/// Everything the thesis pipeline's stages read and write, held on the host, in the arrays of
-/// one build of the kernels. `params` is the host's (double, world units).
-pub struct PackingState<P: Precision> {
-    pub params: Params,
-    /// placed figures in placement order
-    pub figures: Vec<P::Figure>,
-    pub grid: NeighbourGrid,
-    /// live voxels (after the last squash, or after a split until E has run)
-    pub voxels: Vec<P::Voxel>,
-    /// this iteration's candidates
-    pub candidates: Vec<P::Figure>,
-    /// what became of each candidate (RSA_CANDIDATE_*): stage B, then host stage C
-    pub candidate_status: Vec<u32>,
-    /// stage E's marks, one per voxel
-    pub voxel_rejected: Vec<u8>,
-}
+use crate::kernel::PrecisionKind;
+use crate::pipeline::{Pipeline, PipelineKind, Resident};
 
 /// Send: a series hands each of its workers' backends to a thread of its own (src/series.rs).
 pub trait Backend: Send {
@@ -58,25 +38,6 @@ pub trait Backend: Send {
         params: Params,
         start: Option<Resident>,
     ) -> Result<Box<dyn Pipeline + '_>>;
-}
-
-/// The thesis pipeline's parallel stages on a backend, in one build of the kernels.
-pub trait ThesisStages<P: Precision> {
-    /// Stage A: `state.candidates` gets `count` new candidates for `iteration`.
-    fn generate(&mut self, state: &mut PackingState<P>, iteration: u64, count: usize)
-        -> Result<()>;
-    /// Stage B: the candidates (on the host after) and their status, overlapping a placed
-    /// figure or not.
-    fn reject_against_existing(&mut self, state: &mut PackingState<P>) -> Result<()>;
-    /// Host stage C appended `state.figures[first_new..]` and updated the grid.
-    fn figures_added(&mut self, state: &PackingState<P>, first_new: usize) -> Result<()>;
-    /// Stage D: the voxels of `split` become eight each; `state.params` still has the sizes
-    /// before the split.
-    fn split_voxels(&mut self, state: &mut PackingState<P>, split: Split) -> Result<()>;
-    /// Stage E (mark): `state.voxels` and `state.voxel_rejected` hold the voxels and marks after.
-    fn reject_voxels(&mut self, state: &mut PackingState<P>) -> Result<()>;
-    /// Host E-squash removed the rejected voxels from `state.voxels`.
-    fn voxels_squashed(&mut self, state: &PackingState<P>) -> Result<()>;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

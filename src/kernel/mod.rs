@@ -4,6 +4,7 @@
 //! host stage C, the neighbour grid, pictures and tests use the kernels' own rules rather than
 //! a second copy in Rust.
 
+pub mod device;
 mod precision;
 #[allow(clippy::all)]
 mod rsa_sys;
@@ -17,12 +18,14 @@ pub use precision::{
 /// The double build's types: world coordinates, what the host keeps and shows.
 pub use rsa_sys::{
     Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
-    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH,
-    RSA_MAX_DISKS,
+    RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_COUNTERS, RSA_COUNTER_ACCEPTED,
+    RSA_COUNTER_ERROR, RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_UNDECIDED,
+    RSA_ERROR_CELL_FULL, RSA_MAX_COVER_DEPTH, RSA_MAX_DISKS,
 };
 
-const SOURCES: [(&str, &str); 5] = [
+const SOURCES: [(&str, &str); 6] = [
     ("rsa.h", include_str!("../../kernels/rsa.h")),
+    ("kernels.h", include_str!("../../kernels/kernels.h")),
     ("philox.h", include_str!("../../kernels/philox.h")),
     ("geometry.h", include_str!("../../kernels/geometry.h")),
     ("stages.h", include_str!("../../kernels/stages.h")),
@@ -34,27 +37,9 @@ pub mod single {
     pub use super::rsa_sys_single::{Figure, Params, Voxel};
 }
 
-/// The `__global__` kernels of stages.cu: the thesis pipeline's A, B, D, E, then the device
-/// pipeline's stage C, grid insertion, fused D + E and the scan.
-pub const KERNELS: [&str; 16] = [
-    "rsa_generate",
-    "rsa_reject_against_existing",
-    "rsa_split_voxels",
-    "rsa_reject_voxels",
-    "rsa_count_buckets",
-    "rsa_fill_buckets",
-    "rsa_resolve_candidates",
-    "rsa_accepted_flags",
-    "rsa_place_candidates",
-    "rsa_count_placed_figures",
-    "rsa_split_and_reject_voxels",
-    "rsa_write_kept_voxels",
-    "rsa_scan_tiles",
-    "rsa_scan_add",
-    // stage E with the union test, launched while p.cover_depth > 0 (stages.cu)
-    "rsa_reject_voxels_covered",
-    "rsa_split_and_reject_voxels_covered",
-];
+/// The block-level kernels of stages.cu beside the kernel table: the GPU's scan (the CPU
+/// emulation scans on the host).
+pub const SCAN_KERNELS: [&str; 2] = ["rsa_scan_tiles", "rsa_scan_add"];
 
 /// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
 /// string; the include guards are kept, and each header goes in once).
@@ -176,38 +161,62 @@ pub fn figure_cell<P: Precision>(params: &P::Params, figure: &P::Figure) -> u32 
     unsafe { (P::HOST.figure_cell)(params, figure) }
 }
 
+/// Runs kernel `kernel` of build P on the host, on this thread, over `items` items (the few
+/// host uses of a kernel outside a pipeline: pictures, a fresh packing's voxels).
+///
+/// # Safety
+/// `arguments` is the kernel's raw argument struct, whose addresses are host pointers to arrays
+/// holding every element the kernel indexes for these items.
+unsafe fn run_on_host<P: Precision, R>(
+    kernel: &device::KernelInfo,
+    params: &P::Params,
+    arguments: &R,
+    items: usize,
+) {
+    (kernel.host(P::KIND))(
+        (params as *const P::Params).cast(),
+        (arguments as *const R).cast(),
+        0,
+        items as u32,
+    )
+}
+
 /// The initial voxels, one per cell (the kernels' rule, either build).
 pub fn initial_voxels<P: Precision>(params: &P::Params, cells: usize) -> Vec<P::Voxel> {
     let mut voxels = vec![P::Voxel::default(); cells];
+    let arguments = device::InitialVoxelsRaw {
+        voxels: voxels.as_mut_ptr() as u64,
+    };
     // SAFETY: writes voxels [0, cells) of a buffer that long.
-    unsafe { (P::HOST.initial_voxels)(params, 0, cells as u32, voxels.as_mut_ptr()) };
+    unsafe { run_on_host::<P, _>(device::INITIAL_VOXELS.info(), params, &arguments, cells) };
     voxels
 }
 
 /// Voxels one split makes of one: 8 (halved x, y and angle), or 4 for a shape that looks the
-/// same at every angle, whose angle is never split (kernels' rsa_children).
+/// same at every angle, whose angle is never split (the kernels' rsa_children).
 pub fn children(params: &Params) -> u64 {
-    if params.split_angle != 0 {
-        8
-    } else {
-        4
-    }
+    // SAFETY: a plain read of a valid struct.
+    unsafe { (Double::HOST.children)(params) as u64 }
 }
 
-/// Stage D on the host, one thread: the voxels [begin, end) become eight each (pictures).
+/// Stage D on the host, one thread: the voxels [begin, end) split into [`children`] each
+/// (pictures).
 pub fn split_voxels(params: &Params, voxels: &[Voxel], begin: u32, end: u32) -> Vec<Voxel> {
-    let after = voxels.len() + 7 * (end - begin) as usize;
+    let after = voxels.len() + (children(params) as usize - 1) * (end - begin) as usize;
     let mut out = vec![Voxel::default(); after];
+    let arguments = device::SplitVoxelsRaw {
+        voxels: voxels.as_ptr() as u64,
+        split_begin: begin,
+        split_end: end,
+        split: out.as_mut_ptr() as u64,
+    };
     // SAFETY: rsa_split_voxel writes each voxel's outputs inside the `after` voxels of `out`.
     unsafe {
-        (Double::HOST.split_voxels)(
+        run_on_host::<Double, _>(
+            device::SPLIT_VOXELS.info(),
             params,
-            voxels.as_ptr(),
-            begin,
-            end,
-            0,
-            voxels.len() as u32,
-            out.as_mut_ptr(),
+            &arguments,
+            voxels.len(),
         )
     };
     out

@@ -7,6 +7,7 @@
 
 use std::fmt::Debug;
 
+use super::device::Element;
 use super::{rsa_sys, rsa_sys_single};
 use super::{Figure, Params, Voxel};
 
@@ -53,107 +54,12 @@ pub fn single_margins(host: &Params) -> (f64, f64) {
     (overlap, 1.5 * overlap)
 }
 
-/// The kernels' per-item functions on the host (kernels/cpu.c), for one precision: the CPU
-/// emulation launches the range ones over rayon; host stage C and the grid use the single ones.
+/// The kernels' single-item functions on the host (kernels/cpu.c), for one precision: host stage
+/// C, the grid, pictures and tests use them. (The range functions of every kernel are in the
+/// kernel table, src/kernel/device.rs.)
 pub struct HostKernels<P: Precision> {
-    pub initial_voxels: unsafe extern "C" fn(*const P::Params, u32, u32, *mut P::Voxel),
-    pub generate:
-        unsafe extern "C" fn(*const P::Params, *const P::Voxel, u32, u64, u32, u32, *mut P::Figure),
-    pub reject_against_existing: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Figure,
-        *const u32,
-        *const u32,
-        *const P::Figure,
-        u32,
-        u32,
-        *mut u32,
-    ),
-    pub split_voxels:
-        unsafe extern "C" fn(*const P::Params, *const P::Voxel, u32, u32, u32, u32, *mut P::Voxel),
-    pub reject_voxels: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Voxel,
-        *const P::Figure,
-        *const u32,
-        *const u32,
-        u32,
-        u32,
-        *mut u8,
-    ),
-    pub count_buckets: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Figure,
-        *const u32,
-        u32,
-        u32,
-        u32,
-        *mut u32,
-    ),
-    pub fill_buckets: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Figure,
-        *const u32,
-        u32,
-        *const u32,
-        u32,
-        u32,
-        *mut u32,
-        *mut u32,
-    ),
-    pub resolve_candidates: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Figure,
-        *mut u32,
-        *const u32,
-        *const u32,
-        u32,
-        u32,
-        u32,
-    ) -> u32,
-    pub place_candidates: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Figure,
-        *const u32,
-        *const u32,
-        *const u32,
-        *const u32,
-        u32,
-        u32,
-        u32,
-        u32,
-        *mut P::Figure,
-        *mut u32,
-        *const u32,
-        *mut u32,
-        *mut u32,
-    ),
-    pub count_placed:
-        unsafe extern "C" fn(*const P::Params, *const P::Figure, *const u32, u32, u32, *mut u32),
-    pub split_and_reject_voxels: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Voxel,
-        u32,
-        u32,
-        *const P::Figure,
-        *const u32,
-        *const u32,
-        u32,
-        u32,
-        *mut u8,
-        *mut u32,
-    ),
-    pub write_kept_voxels: unsafe extern "C" fn(
-        *const P::Params,
-        *const P::Voxel,
-        u32,
-        u32,
-        *const u8,
-        *const u32,
-        u32,
-        u32,
-        *mut P::Voxel,
-    ),
+    /// voxels one split makes of one (rsa_children)
+    pub children: unsafe extern "C" fn(*const P::Params) -> u32,
     pub figures_overlap:
         unsafe extern "C" fn(*const P::Params, *const P::Figure, *const P::Figure) -> i32,
     pub overlaps_placed: unsafe extern "C" fn(
@@ -206,8 +112,8 @@ pub trait Precision: Copy + Default + Send + Sync + 'static {
     /// a run reaches.
     const FINEST_VOXEL: f64;
     type Real: Copy + Default + Into<f64> + Send + Sync + 'static;
-    type Figure: Copy + Default + Debug + Send + Sync + 'static;
-    type Voxel: Copy + Default + Debug + Send + Sync + 'static;
+    type Figure: Element + Debug;
+    type Voxel: Element + Debug;
     type Params: Copy + Send + Sync + 'static;
     const HOST: HostKernels<Self>;
     /// This build's parameters for the host's (double, world units).
@@ -242,136 +148,8 @@ macro_rules! host_kernels {
             use super::$types::{real, Figure, Params, Voxel};
             use super::{$marker, HostKernels};
             extern "C" {
-                #[link_name = concat!($prefix, "initial_voxels")]
-                fn initial_voxels(p: *const Params, first: u32, count: u32, voxels: *mut Voxel);
-                #[link_name = concat!($prefix, "generate")]
-                fn generate(
-                    p: *const Params,
-                    voxels: *const Voxel,
-                    voxel_count: u32,
-                    iteration: u64,
-                    first: u32,
-                    count: u32,
-                    candidates: *mut Figure,
-                );
-                #[link_name = concat!($prefix, "reject_against_existing")]
-                fn reject_against_existing(
-                    p: *const Params,
-                    figures: *const Figure,
-                    cell_counts: *const u32,
-                    cell_entries: *const u32,
-                    candidates: *const Figure,
-                    first: u32,
-                    count: u32,
-                    status: *mut u32,
-                );
-                #[link_name = concat!($prefix, "split_voxels")]
-                fn split_voxels(
-                    p: *const Params,
-                    voxels: *const Voxel,
-                    split_begin: u32,
-                    split_end: u32,
-                    first: u32,
-                    count: u32,
-                    split: *mut Voxel,
-                );
-                #[link_name = concat!($prefix, "reject_voxels")]
-                fn reject_voxels(
-                    p: *const Params,
-                    voxels: *const Voxel,
-                    figures: *const Figure,
-                    cell_counts: *const u32,
-                    cell_entries: *const u32,
-                    first: u32,
-                    count: u32,
-                    rejected: *mut u8,
-                );
-                #[link_name = concat!($prefix, "count_buckets")]
-                fn count_buckets(
-                    p: *const Params,
-                    candidates: *const Figure,
-                    status: *const u32,
-                    bucket_bits: u32,
-                    first: u32,
-                    count: u32,
-                    bucket_counts: *mut u32,
-                );
-                #[link_name = concat!($prefix, "fill_buckets")]
-                fn fill_buckets(
-                    p: *const Params,
-                    candidates: *const Figure,
-                    status: *const u32,
-                    bucket_bits: u32,
-                    bucket_start: *const u32,
-                    first: u32,
-                    count: u32,
-                    bucket_fill: *mut u32,
-                    bucket_entries: *mut u32,
-                );
-                #[link_name = concat!($prefix, "resolve_candidates")]
-                fn resolve_candidates(
-                    p: *const Params,
-                    candidates: *const Figure,
-                    status: *mut u32,
-                    bucket_start: *const u32,
-                    bucket_entries: *const u32,
-                    bucket_bits: u32,
-                    first: u32,
-                    count: u32,
-                ) -> u32;
-                #[link_name = concat!($prefix, "place_candidates")]
-                fn place_candidates(
-                    p: *const Params,
-                    candidates: *const Figure,
-                    status: *const u32,
-                    rank: *const u32,
-                    bucket_start: *const u32,
-                    bucket_entries: *const u32,
-                    bucket_bits: u32,
-                    figure_count: u32,
-                    first: u32,
-                    count: u32,
-                    figures: *mut Figure,
-                    attempts: *mut u32,
-                    cell_counts: *const u32,
-                    cell_entries: *mut u32,
-                    error: *mut u32,
-                );
-                #[link_name = concat!($prefix, "count_placed")]
-                fn count_placed(
-                    p: *const Params,
-                    candidates: *const Figure,
-                    status: *const u32,
-                    first: u32,
-                    count: u32,
-                    cell_counts: *mut u32,
-                );
-                #[link_name = concat!($prefix, "split_and_reject_voxels")]
-                fn split_and_reject_voxels(
-                    p: *const Params,
-                    voxels: *const Voxel,
-                    split_begin: u32,
-                    split_end: u32,
-                    figures: *const Figure,
-                    cell_counts: *const u32,
-                    cell_entries: *const u32,
-                    first: u32,
-                    count: u32,
-                    keep: *mut u8,
-                    kept: *mut u32,
-                );
-                #[link_name = concat!($prefix, "write_kept_voxels")]
-                fn write_kept_voxels(
-                    p: *const Params,
-                    voxels: *const Voxel,
-                    split_begin: u32,
-                    split_end: u32,
-                    keep: *const u8,
-                    offsets: *const u32,
-                    first: u32,
-                    count: u32,
-                    out: *mut Voxel,
-                );
+                #[link_name = concat!($prefix, "children")]
+                fn children(p: *const Params) -> u32;
                 #[link_name = concat!($prefix, "figures_overlap")]
                 fn figures_overlap(p: *const Params, a: *const Figure, b: *const Figure) -> i32;
                 #[link_name = concat!($prefix, "overlaps_placed")]
@@ -403,18 +181,7 @@ macro_rules! host_kernels {
                 fn sincos(angle: real, sine: *mut real, cosine: *mut real);
             }
             pub const HOST: HostKernels<$marker> = HostKernels {
-                initial_voxels,
-                generate,
-                reject_against_existing,
-                split_voxels,
-                reject_voxels,
-                count_buckets,
-                fill_buckets,
-                resolve_candidates,
-                place_candidates,
-                count_placed,
-                split_and_reject_voxels,
-                write_kept_voxels,
+                children,
                 figures_overlap,
                 overlaps_placed,
                 figure_cell,

@@ -13,6 +13,12 @@ pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
 pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
 pub const RSA_CANDIDATE_REJECTED_NEW: u32 = 3;
 pub const RSA_ERROR_CELL_FULL: u32 = 1;
+pub const RSA_COUNTER_UNDECIDED: u32 = 0;
+pub const RSA_COUNTER_ERROR: u32 = 1;
+pub const RSA_COUNTER_ACCEPTED: u32 = 2;
+pub const RSA_COUNTER_KEPT: u32 = 3;
+pub const RSA_COUNTER_KEPT_FINE: u32 = 4;
+pub const RSA_COUNTERS: u32 = 5;
 pub type real = f32;
 #[repr(C)]
 #[derive(Debug, Default, Copy, Clone)]

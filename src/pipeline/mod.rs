@@ -8,18 +8,19 @@
 //! - `thesis`: the thesis's design: parallel stages A, B, D, E on the backend, host stage C and
 //!   host squash, the arrays crossing the bus every iteration (for its timings and breakdown).
 
-use std::time::Instant;
+mod device;
+mod thesis;
 
-use rayon::prelude::*;
+pub use device::DevicePipeline;
+pub use thesis::{PackingState, ThesisPipeline};
 
-use crate::backend::{
-    Figure, PackingState, Params, ThesisStages, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_NEW,
-    RSA_CANDIDATE_UNDECIDED, RSA_MAX_COVER_DEPTH,
-};
-use crate::engine::StageTimes;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
-use crate::kernel::{self, Arrays, HostArrays, Precision};
+use crate::kernel::device::Device;
+use crate::kernel::{
+    self, Arrays, Double, Figure, HostArrays, Params, Precision, PrecisionKind, Single,
+    RSA_MAX_COVER_DEPTH,
+};
 
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -117,8 +118,19 @@ pub fn cover_depth(previous: u32, split: SplitOutcome, accepted: u64) -> u32 {
     }
 }
 
+/// Seconds spent in each stage of one iteration (results.json "timers").
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct StageTimes {
+    pub generation: f64,
+    pub reject_vs_existing: f64,
+    pub reject_vs_new: f64,
+    pub split_voxels: f64,
+    pub reject_voxels: f64,
+    pub iteration: f64,
+}
+
 /// What the engine asks of one iteration.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IterationPlan {
     pub iteration: u64,
     /// K
@@ -129,6 +141,61 @@ pub struct IterationPlan {
     /// T
     pub threshold: f64,
     pub voxel_cap: u64,
+}
+
+impl IterationPlan {
+    /// The dimensionless time at which candidate `item` of this iteration's batch is placed:
+    /// attempt `item + 1` of the batch (every pipeline, in double whatever the kernels'
+    /// precision, so the kinetics keep full precision).
+    pub fn placement_time(&self, item: u32) -> f64 {
+        self.time + (item as f64 + 1.0) * self.time_step
+    }
+}
+
+/// The measure of the live voxels, in fine-voxel units: a coarse voxel (one left from a split the
+/// cap cut short) counts as the [`kernel::children`] fine ones it splits into, as stage A draws
+/// it. The dimensionless time of an attempt is the shape's area over this measure times the
+/// voxel volume.
+pub fn voxel_measure(params: &Params, count: u64) -> f64 {
+    let fine = (params.fine_voxels as u64).min(count);
+    (fine + kernel::children(params) * (count - fine)) as f64
+        * params.voxel_side
+        * params.voxel_side
+        * (params.voxel_angle / params.angle_range)
+}
+
+/// Buckets for the device stage C's candidate grid: a power of two at least twice the
+/// candidates.
+pub fn bucket_bits(candidates: usize) -> u32 {
+    (2 * candidates.max(1))
+        .next_power_of_two()
+        .trailing_zeros()
+        .max(1)
+}
+
+/// A pipeline of `kind` in `precision` on `device`, starting from `start` (None: a fresh
+/// packing): the one place where the pipeline and the build are chosen, for every backend.
+pub fn on_device<'a, D: Device + 'a>(
+    device: D,
+    kind: PipelineKind,
+    precision: PrecisionKind,
+    params: Params,
+    start: Option<Resident>,
+) -> Result<Box<dyn Pipeline + 'a>> {
+    Ok(match (kind, precision) {
+        (PipelineKind::Device, PrecisionKind::F64) => {
+            Box::new(DevicePipeline::<D, Double>::new(device, params, start)?)
+        }
+        (PipelineKind::Device, PrecisionKind::F32) => {
+            Box::new(DevicePipeline::<D, Single>::new(device, params, start)?)
+        }
+        (PipelineKind::Thesis, PrecisionKind::F64) => {
+            Box::new(ThesisPipeline::<D, Double>::new(device, params, start)?)
+        }
+        (PipelineKind::Thesis, PrecisionKind::F32) => {
+            Box::new(ThesisPipeline::<D, Single>::new(device, params, start)?)
+        }
+    })
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -155,29 +222,15 @@ pub struct Resident {
     pub times: Vec<f64>,
 }
 
-/// A pipeline's arrays and placement times at its start, in its build's types: those of
-/// `start`, or (None) a fresh packing's: no figure, one voxel per cell.
-pub fn start_arrays<P: Precision>(
-    params: &Params,
-    start: Option<Resident>,
-) -> Result<(Arrays<P>, Vec<f64>)> {
-    match start {
-        None => {
-            let cells = params.cells_x as usize * params.cells_y as usize;
-            let voxels = kernel::initial_voxels::<P>(&P::kernel_params(params), cells);
-            let figures = Vec::new();
-            Ok((Arrays { figures, voxels }, Vec::new()))
-        }
-        Some(start) => {
-            let arrays = P::own_arrays(start.arrays).ok_or_else(|| {
-                Error::Input(format!(
-                    "resume: the saved packing is not in {} precision",
-                    P::KIND.name()
-                ))
-            })?;
-            Ok((arrays, start.times))
-        }
-    }
+/// The arrays of a saved packing, in build P's types, and their placement times.
+fn own_arrays<P: Precision>(start: Resident) -> Result<(Arrays<P>, Vec<f64>)> {
+    let arrays = P::own_arrays(start.arrays).ok_or_else(|| {
+        Error::Input(format!(
+            "resume: the saved packing is not in {} precision",
+            P::KIND.name()
+        ))
+    })?;
+    Ok((arrays, start.times))
 }
 
 /// The last iteration's candidates (world coordinates) and what became of them
@@ -223,116 +276,6 @@ pub fn grid_of<P: Precision>(params: &Params, figures: &[P::Figure]) -> Result<N
     Ok(grid)
 }
 
-/// The thesis pipeline over a backend's parallel stages, in one precision.
-pub struct ThesisPipeline<'a, P: Precision> {
-    stages: Box<dyn ThesisStages<P> + 'a>,
-    state: PackingState<P>,
-    times: Vec<f64>,
-    /// the squash's output, swapped with `state.voxels` (both keep their memory)
-    squashed: Vec<P::Voxel>,
-}
-
-impl<'a, P: Precision> ThesisPipeline<'a, P> {
-    pub fn new(
-        mut stages: Box<dyn ThesisStages<P> + 'a>,
-        params: Params,
-        start: Option<Resident>,
-    ) -> Result<Self> {
-        let (Arrays { figures, voxels }, times) = start_arrays::<P>(&params, start)?;
-        let state = PackingState {
-            params,
-            grid: grid_of::<P>(&params, &figures)?,
-            figures,
-            voxels,
-            candidates: Vec::new(),
-            candidate_status: Vec::new(),
-            voxel_rejected: Vec::new(),
-        };
-        stages.figures_added(&state, 0)?;
-        stages.voxels_squashed(&state)?;
-        Ok(ThesisPipeline {
-            stages,
-            state,
-            times,
-            squashed: Vec::new(),
-        })
-    }
-}
-
-impl<P: Precision> Pipeline for ThesisPipeline<'_, P> {
-    fn params(&self) -> &Params {
-        &self.state.params
-    }
-
-    fn voxel_count(&self) -> u64 {
-        self.state.voxels.len() as u64
-    }
-
-    fn figure_count(&self) -> u64 {
-        self.state.figures.len() as u64
-    }
-
-    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
-        let (backend, state) = (&mut *self.stages, &mut self.state);
-        let clock = Instant::now();
-        backend.generate(state, plan.iteration, plan.added as usize)?;
-        timers.generation = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
-        backend.reject_against_existing(state)?;
-        timers.reject_vs_existing = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
-        let first_new = state.figures.len();
-        reject_against_new(state, plan.time, plan.time_step, &mut self.times)?;
-        backend.figures_added(state, first_new)?;
-        let accepted = (state.figures.len() - first_new) as u64;
-        timers.reject_vs_new = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
-        // unsplit voxels were tested against every older figure already: E needs only the new
-        state.params.first_figure = first_new as u32;
-        let count = state.voxels.len() as u64;
-        let mut fine_end = state.params.fine_voxels as u64;
-        let (split, outcome) = decide_split::<P>(plan, &mut state.params, count, accepted);
-        if let Some(split) = split {
-            backend.split_voxels(state, split)?;
-            split.resize(&mut state.params);
-            fine_end = split.fine_end();
-            state.params.fine_voxels = fine_end as u32;
-            state.params.first_figure = 0;
-        }
-        timers.split_voxels = clock.elapsed().as_secs_f64();
-
-        let clock = Instant::now();
-        backend.reject_voxels(state)?;
-        squash_voxels(state, &mut self.squashed, fine_end as usize);
-        backend.voxels_squashed(state)?;
-        timers.reject_voxels = clock.elapsed().as_secs_f64();
-        Ok(StepReport {
-            accepted,
-            split: outcome,
-        })
-    }
-
-    fn download(&mut self) -> Result<Resident> {
-        let state = &self.state;
-        Ok(Resident {
-            arrays: P::host_arrays(&state.params, state.figures.clone(), state.voxels.clone()),
-            times: self.times.clone(),
-        })
-    }
-
-    fn candidate_fates(&mut self) -> Result<CandidateFates> {
-        let state = &self.state;
-        Ok(CandidateFates::of::<P>(
-            &state.params,
-            &state.candidates,
-            state.candidate_status.clone(),
-        ))
-    }
-}
-
 /// The split decision of every pipeline, after stage C placed `accepted` figures: the thesis's
 /// trigger (the rejected fraction exceeds T), the cap rule ([`Split::plan`] on the `count`
 /// voxels), and the cover depth of this iteration's stage E, written into `params`. A new
@@ -357,91 +300,4 @@ pub fn decide_split<P: Precision>(
     };
     params.cover_depth = cover_depth(params.cover_depth, decision.1, accepted);
     decision
-}
-
-/// Host stage C: the survivors of B, in index order, are accepted unless they overlap a figure
-/// accepted earlier in this batch. This is exactly sequential RSA of the K attempts. Only new
-/// figures need checking: B already cleared every survivor against the older ones.
-fn reject_against_new<P: Precision>(
-    state: &mut PackingState<P>,
-    time: f64,
-    time_step: f64,
-    times: &mut Vec<f64>,
-) -> Result<()> {
-    let first_new = state.figures.len() as u32;
-    let params = P::kernel_params(&state.params);
-    for (attempt, candidate) in state.candidates.iter().enumerate() {
-        if state.candidate_status[attempt] != RSA_CANDIDATE_UNDECIDED {
-            continue;
-        }
-        let blocked = kernel::overlaps_placed::<P>(
-            &params,
-            &state.figures,
-            &state.grid,
-            candidate,
-            first_new,
-        );
-        state.candidate_status[attempt] = if blocked {
-            RSA_CANDIDATE_REJECTED_NEW
-        } else {
-            let index = state.figures.len() as u32;
-            let cell = kernel::figure_cell::<P>(&params, candidate);
-            state.grid.insert(cell, index)?;
-            state.figures.push(*candidate);
-            times.push(time + (attempt + 1) as f64 * time_step);
-            RSA_CANDIDATE_ACCEPTED
-        };
-    }
-    Ok(())
-}
-
-/// The voxels whose mark is 0, in order.
-fn kept<'a, V: Copy>(voxels: &'a [V], marks: &'a [u8]) -> impl Iterator<Item = V> + 'a {
-    let pairs = voxels.iter().zip(marks).filter(|(_, &m)| m == 0);
-    pairs.map(|(voxel, _)| *voxel)
-}
-
-/// Host E-squash: drop the marked voxels, keeping the survivors in order; those of the first
-/// `fine_end` that survive are the fine ones. The survivors go into `spare`, and the two arrays
-/// swap. Above PART voxels on all cores: each part of the array writes its survivors after
-/// those of the parts before it. (Below it, waking the cores costs more than the work: the
-/// thesis pipeline's small packings measured slower with every squash in parallel.)
-fn squash_voxels<P: Precision>(
-    state: &mut PackingState<P>,
-    spare: &mut Vec<P::Voxel>,
-    fine_end: usize,
-) {
-    const PART: usize = 1 << 16;
-    let marks = &state.voxel_rejected;
-    let survivors = |marks: &[u8]| marks.iter().filter(|&&m| m == 0).count();
-    let fine_marks = &marks[..fine_end.min(marks.len())];
-    spare.clear();
-    let fine = if marks.len() <= PART {
-        spare.extend(kept(&state.voxels, marks));
-        survivors(fine_marks)
-    } else {
-        let counts: Vec<usize> = marks.par_chunks(PART).map(survivors).collect();
-        let total = counts.iter().sum();
-        spare.par_extend(rayon::iter::repeat_n(P::Voxel::default(), total));
-        let mut parts = Vec::with_capacity(counts.len());
-        let mut rest = &mut spare[..];
-        for &count in &counts {
-            let (part, tail) = rest.split_at_mut(count);
-            parts.push(part);
-            rest = tail;
-        }
-        state
-            .voxels
-            .par_chunks(PART)
-            .zip(marks.par_chunks(PART))
-            .zip(parts)
-            .for_each(|((voxels, marks), part)| {
-                for (slot, voxel) in part.iter_mut().zip(kept(voxels, marks)) {
-                    *slot = voxel;
-                }
-            });
-        fine_marks.par_chunks(PART).map(survivors).sum()
-    };
-    std::mem::swap(&mut state.voxels, spare);
-    state.params.fine_voxels = fine as u32;
 }

@@ -1,0 +1,212 @@
+//! What a device must offer to run the kernels (the [`Device`] trait: buffers, a kernel launched
+//! over a range of items, the scan, counters, timers), and the kernel table: one typed argument
+//! struct per argument list of kernels/kernels.h and one [`Kernel`] constant per kernel, made by
+//! build.rs from that header. The pipelines (src/pipeline/) are written once over `Device`; the
+//! CPU emulation and CUDA (src/backend/) implement it.
+
+use std::ffi::c_void;
+use std::marker::PhantomData;
+
+use super::{Precision, PrecisionKind};
+use crate::error::Result;
+
+/// Plain data that crosses to a device as bytes: numbers and the `#[repr(C)]` structs of
+/// kernels/rsa.h.
+///
+/// # Safety
+/// Every bit pattern of the type's size, all zeros included, is a valid value, and it has no
+/// padding that a copy must not read.
+pub unsafe trait Element: Copy + Default + Send + Sync + 'static {}
+
+// SAFETY: numbers; the structs of rsa.h are numbers of one width each (no padding).
+unsafe impl Element for u8 {}
+unsafe impl Element for u32 {}
+unsafe impl Element for super::Figure {}
+unsafe impl Element for super::Voxel {}
+unsafe impl Element for super::single::Figure {}
+unsafe impl Element for super::single::Voxel {}
+
+/// The raw C function of a kernel on the host (kernels/cpu.c): the items [first, first + count).
+pub type HostRange = unsafe extern "C" fn(*const c_void, *const c_void, u32, u32);
+
+/// A kernel of kernels/kernels.h.
+pub struct KernelInfo {
+    /// its `__global__` name in stages.cu
+    pub name: &'static str,
+    /// its place in kernels.h (and in [`ALL`])
+    pub index: usize,
+    /// the bytes of its argument struct (the GPU's second kernel parameter)
+    pub arguments_size: usize,
+    /// its range function in the double and the single build of cpu.c
+    pub host: [HostRange; 2],
+}
+
+impl KernelInfo {
+    /// The range function of `precision`'s build.
+    pub fn host(&self, precision: PrecisionKind) -> HostRange {
+        match precision {
+            PrecisionKind::F64 => self.host[0],
+            PrecisionKind::F32 => self.host[1],
+        }
+    }
+}
+
+/// A kernel whose arguments are the list `L` (a marker type of the generated table): only
+/// arguments of that list launch it.
+pub struct Kernel<L> {
+    info: KernelInfo,
+    list: PhantomData<fn() -> L>,
+}
+
+impl<L> Kernel<L> {
+    pub const fn new(info: KernelInfo) -> Self {
+        Kernel {
+            info,
+            list: PhantomData,
+        }
+    }
+
+    pub const fn info(&self) -> &KernelInfo {
+        &self.info
+    }
+}
+
+/// The filled arguments of one argument list, for device `D` in build `P`.
+pub trait Arguments<D: Device + ?Sized, P: Precision> {
+    /// which kernels take them
+    type List;
+    /// their C layout, with the device's addresses of the buffers
+    type Raw: Copy;
+    fn raw(&mut self) -> Self::Raw;
+}
+
+/// The timer marks a device keeps ([`Device::mark`]): the device pipeline's stage boundaries,
+/// before stage A and after A, B, C and E.
+pub const MARKS: usize = 5;
+
+/// Where the kernels run: the CPU emulation (host memory, rayon over the range functions) or a
+/// GPU (its memory, the kernels of stages.cu). Every call is in order: a device may run them
+/// asynchronously, and then the reads ([`Device::download`], [`Device::read_counters`]) wait.
+pub trait Device {
+    /// `len` elements of `T` in the device's memory
+    type Buffer<T: Element>;
+
+    /// "cpu" or "cuda"
+    fn name(&self) -> &'static str;
+    /// `len` zeroed elements.
+    fn alloc<T: Element>(&mut self, len: usize) -> Result<Self::Buffer<T>>;
+    /// How many elements the buffer holds.
+    fn capacity<T: Element>(buffer: &Self::Buffer<T>) -> usize;
+    /// The address a kernel reads the buffer at (a host pointer, or a device address).
+    fn address<T: Element>(buffer: &Self::Buffer<T>) -> u64;
+    /// The address a kernel writes the buffer at.
+    fn address_mut<T: Element>(buffer: &mut Self::Buffer<T>) -> u64;
+    /// `buffer[at..at + data.len()]` becomes `data`.
+    fn upload<T: Element>(
+        &mut self,
+        data: &[T],
+        buffer: &mut Self::Buffer<T>,
+        at: usize,
+    ) -> Result<()>;
+    /// `out` becomes `buffer[..len]` (waits for the work before it).
+    fn download<T: Element>(
+        &mut self,
+        buffer: &Self::Buffer<T>,
+        len: usize,
+        out: &mut Vec<T>,
+    ) -> Result<()>;
+    /// `to[to_index..to_index + len]` becomes `from[from_index..from_index + len]`.
+    fn copy<T: Element>(
+        &mut self,
+        from: &Self::Buffer<T>,
+        from_index: usize,
+        to: &mut Self::Buffer<T>,
+        to_index: usize,
+        len: usize,
+    ) -> Result<()>;
+    /// `buffer[begin..end]` becomes zeros.
+    fn zero<T: Element>(
+        &mut self,
+        buffer: &mut Self::Buffer<T>,
+        begin: usize,
+        end: usize,
+    ) -> Result<()>;
+    /// Runs `kernel` of `precision`'s build over `items` items; `params` and `arguments` point at
+    /// that build's Params and at the kernel's raw argument struct.
+    ///
+    /// # Safety
+    /// The pointers are valid for the call, and the buffers they name hold every element the
+    /// kernel indexes for these items.
+    unsafe fn launch_raw(
+        &mut self,
+        kernel: &KernelInfo,
+        precision: PrecisionKind,
+        params: *const c_void,
+        arguments: *const c_void,
+        arguments_size: usize,
+        items: usize,
+    ) -> Result<()>;
+    /// Exclusive prefix sum of `data[..count]` in place. (Integer sums: the result does not
+    /// depend on how the work is split, so every device gives the same.)
+    fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()>;
+    /// The counters (kernels/rsa.h, RSA_COUNTER_*): one copy, one wait.
+    fn read_counters<const N: usize>(&mut self, counters: &Self::Buffer<u32>) -> Result<[u32; N]>;
+    /// Waits for all work so far.
+    fn synchronize(&mut self) -> Result<()>;
+    /// Records timer `index` after the work so far (the pipeline's stage boundaries).
+    fn mark(&mut self, index: usize) -> Result<()>;
+    /// Seconds between two marks (both complete by now).
+    fn seconds_between(&mut self, from: usize, to: usize) -> Result<f64>;
+}
+
+/// Build P's Params, as its kernels get them (so that a launch knows its build).
+#[derive(Clone, Copy)]
+pub struct KernelParams<P: Precision>(pub P::Params);
+
+impl<P: Precision> KernelParams<P> {
+    /// The kernels' parameters for the host's (double, world units).
+    pub fn of(host: &super::Params) -> Self {
+        KernelParams(P::kernel_params(host))
+    }
+}
+
+/// Launches `kernel` over `items` items with `arguments`: the one way a pipeline runs a kernel.
+/// The argument struct names every argument of the kernel's list, so a missing, extra or
+/// mistyped argument does not compile, and only a kernel of that list takes it.
+pub fn launch<D: Device + ?Sized, P: Precision, A: Arguments<D, P>>(
+    device: &mut D,
+    kernel: &Kernel<A::List>,
+    params: &KernelParams<P>,
+    arguments: A,
+    items: usize,
+) -> Result<()> {
+    let params = &params.0;
+    let mut arguments = arguments;
+    let raw = arguments.raw();
+    // SAFETY: `params` is build P's Params and `raw` the kernel's argument struct (the list
+    // type ties them); the pipelines size every buffer for the items they launch.
+    unsafe {
+        device.launch_raw(
+            kernel.info(),
+            P::KIND,
+            (params as *const P::Params).cast(),
+            (&raw as *const A::Raw).cast(),
+            std::mem::size_of::<A::Raw>(),
+            items,
+        )
+    }
+}
+
+include!(concat!(env!("OUT_DIR"), "/kernel_table.rs"));
+
+extern "C" {
+    fn rsa_cpu_argument_sizes(sizes: *mut u32) -> u32;
+}
+
+/// C's sizes of the argument structs, in kernels.h's order (for the layout test).
+pub fn c_argument_sizes() -> Vec<usize> {
+    let mut sizes = [0u32; 64];
+    // SAFETY: kernels.h has fewer than 64 argument lists (the test checks the count).
+    let n = unsafe { rsa_cpu_argument_sizes(sizes.as_mut_ptr()) } as usize;
+    sizes[..n].iter().map(|&s| s as usize).collect()
+}

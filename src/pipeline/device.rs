@@ -1,0 +1,436 @@
+//! The device pipeline, written once for every [`Device`]: the packing's arrays live where the
+//! kernels run (GPU memory, or host memory for the CPU emulation) for the whole packing; stage C,
+//! the grid insertion and the squash run there too, and per iteration the host reads back a few
+//! counters (kernels/rsa.h, RSA_COUNTER_*) in two reads. What CI runs on the CPU is, line for
+//! line, what the GPU runs.
+
+use super::{
+    bucket_bits, decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split,
+    StageTimes, StepReport,
+};
+use crate::error::Result;
+use crate::grid::NeighbourGrid;
+use crate::kernel::device::{self as table, launch, Device, Element, KernelParams};
+use crate::kernel::{
+    Arrays, Params, Precision, RSA_COUNTERS, RSA_COUNTER_ACCEPTED, RSA_COUNTER_ERROR,
+    RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
+};
+
+const UNDECIDED: usize = RSA_COUNTER_UNDECIDED as usize;
+const ERROR: usize = RSA_COUNTER_ERROR as usize;
+const ACCEPTED: usize = RSA_COUNTER_ACCEPTED as usize;
+const KEPT: usize = RSA_COUNTER_KEPT as usize;
+const KEPT_FINE: usize = RSA_COUNTER_KEPT_FINE as usize;
+const COUNTERS: usize = RSA_COUNTERS as usize;
+
+/// Makes `slot` hold at least `len` elements, without keeping its contents (the old buffer goes
+/// first: the device may not hold both).
+pub(super) fn ensure<D: Device, T: Element>(
+    device: &mut D,
+    slot: &mut D::Buffer<T>,
+    len: usize,
+) -> Result<()> {
+    if D::capacity(slot) < len {
+        *slot = device.alloc(0)?;
+        *slot = device.alloc(len)?;
+    }
+    Ok(())
+}
+
+/// Makes `slot` hold at least `len` elements, keeping the first `used`; grows by half again so
+/// that appending stays cheap.
+pub(super) fn grow<D: Device, T: Element>(
+    device: &mut D,
+    slot: &mut D::Buffer<T>,
+    len: usize,
+    used: usize,
+) -> Result<()> {
+    if D::capacity(slot) < len {
+        let mut grown = device.alloc(len + len / 2)?;
+        if used > 0 {
+            device.copy(slot, 0, &mut grown, 0, used)?;
+        }
+        *slot = grown;
+    }
+    Ok(())
+}
+
+/// A buffer holding `data`, with room for `spare` more elements.
+pub(super) fn upload<D: Device, T: Element>(
+    device: &mut D,
+    data: &[T],
+    spare: usize,
+) -> Result<D::Buffer<T>> {
+    let mut buffer = device.alloc(data.len() + spare)?;
+    if !data.is_empty() {
+        device.upload(data, &mut buffer, 0)?;
+    }
+    Ok(buffer)
+}
+
+pub(super) fn download<D: Device, T: Element>(
+    device: &mut D,
+    buffer: &D::Buffer<T>,
+    len: usize,
+) -> Result<Vec<T>> {
+    let mut out = Vec::new();
+    device.download(buffer, len, &mut out)?;
+    Ok(out)
+}
+
+pub struct DevicePipeline<D: Device, P: Precision> {
+    device: D,
+    /// the host's parameters (double, world units); `kernel_params` is this build's of them
+    params: Params,
+    kernel_params: KernelParams<P>,
+    figure_count: usize,
+    voxel_count: usize,
+    figures: D::Buffer<P::Figure>,
+    /// each figure's index in its batch; the host makes the placement times of them
+    attempts: D::Buffer<u32>,
+    /// the placement times of the figures brought down so far ...
+    times: Vec<f64>,
+    /// ... and, for those placed since, each iteration's figure count after it and its plan
+    batches: Vec<(usize, IterationPlan)>,
+    cell_counts: D::Buffer<u32>,
+    cell_entries: D::Buffer<u32>,
+    voxels: D::Buffer<P::Voxel>,
+    /// the next voxel array (swapped in after the squash)
+    spare: D::Buffer<P::Voxel>,
+    keep: D::Buffer<u8>,
+    kept: D::Buffer<u32>,
+    candidates: D::Buffer<P::Figure>,
+    status: D::Buffer<u32>,
+    bucket_start: D::Buffer<u32>,
+    bucket_fill: D::Buffer<u32>,
+    bucket_entries: D::Buffer<u32>,
+    rank: D::Buffer<u32>,
+    counters: D::Buffer<u32>,
+    candidate_count: usize,
+    /// the rounds of stage C the last iteration needed: launched before the first read, since
+    /// a round after the last is a no-op and costs less than a wait for the host
+    rounds: usize,
+}
+
+impl<D: Device, P: Precision> DevicePipeline<D, P> {
+    /// A pipeline on `device` from `start` (None: a fresh packing, whose voxels the device
+    /// makes itself, one per cell).
+    pub fn new(mut device: D, params: Params, start: Option<Resident>) -> Result<Self> {
+        let kernel_params = KernelParams::<P>::of(&params);
+        let (figures, voxels, times) = match start {
+            Some(start) => {
+                let (Arrays { figures, voxels }, times) = super::own_arrays::<P>(start)?;
+                (figures, Some(voxels), times)
+            }
+            None => (Vec::new(), None, Vec::new()),
+        };
+        let grid: NeighbourGrid = grid_of::<P>(&params, &figures)?;
+        let spare = 1024 + figures.len();
+        let (voxels, voxel_count) = match voxels {
+            Some(voxels) => (upload(&mut device, &voxels, 0)?, voxels.len()),
+            None => {
+                let cells = params.cells_x as usize * params.cells_y as usize;
+                let mut voxels = device.alloc(cells)?;
+                let arguments = table::InitialVoxels::<D, P> {
+                    voxels: &mut voxels,
+                };
+                launch(
+                    &mut device,
+                    &table::INITIAL_VOXELS,
+                    &kernel_params,
+                    arguments,
+                    cells,
+                )?;
+                (voxels, cells)
+            }
+        };
+        Ok(DevicePipeline {
+            figure_count: figures.len(),
+            figures: upload(&mut device, &figures, spare)?,
+            attempts: upload(&mut device, &vec![0u32; figures.len()], spare)?,
+            times,
+            batches: Vec::new(),
+            cell_counts: upload(&mut device, &grid.counts, 0)?,
+            cell_entries: upload(&mut device, &grid.entries, 0)?,
+            voxels,
+            voxel_count,
+            spare: device.alloc(0)?,
+            keep: device.alloc(0)?,
+            kept: device.alloc(0)?,
+            candidates: device.alloc(0)?,
+            status: device.alloc(0)?,
+            bucket_start: device.alloc(0)?,
+            bucket_fill: device.alloc(0)?,
+            bucket_entries: device.alloc(0)?,
+            rank: device.alloc(0)?,
+            counters: device.alloc(COUNTERS)?,
+            candidate_count: 0,
+            rounds: 1,
+            params,
+            kernel_params,
+            device,
+        })
+    }
+
+    /// Stage C on the device (rsa_resolve_candidate): candidate buckets, rounds, ranks, then the
+    /// accepted join the figures and the grid. Returns how many were accepted.
+    fn reject_against_new(&mut self, plan: &IterationPlan) -> Result<u64> {
+        let device = &mut self.device;
+        let p = &self.kernel_params;
+        let count = self.candidate_count;
+        let bits = bucket_bits(count);
+        let buckets = 1usize << bits;
+        ensure(device, &mut self.bucket_start, buckets + 1)?;
+        ensure(device, &mut self.bucket_fill, buckets)?;
+        ensure(device, &mut self.bucket_entries, count)?;
+        ensure(device, &mut self.rank, count + 1)?;
+        // survivors per bucket, scanned to each bucket's start (the extra last entry ends the
+        // last bucket), then the survivors into their buckets
+        device.zero(&mut self.bucket_start, 0, buckets + 1)?;
+        let arguments = table::CountBuckets::<D, P> {
+            candidates: &self.candidates,
+            status: &self.status,
+            bucket_bits: bits,
+            bucket_counts: &mut self.bucket_start,
+        };
+        launch(device, &table::COUNT_BUCKETS, p, arguments, count)?;
+        device.scan(&mut self.bucket_start, buckets + 1)?;
+        device.zero(&mut self.bucket_fill, 0, buckets)?;
+        let arguments = table::FillBuckets::<D, P> {
+            candidates: &self.candidates,
+            status: &self.status,
+            bucket_bits: bits,
+            bucket_start: &self.bucket_start,
+            bucket_fill: &mut self.bucket_fill,
+            bucket_entries: &mut self.bucket_entries,
+        };
+        launch(device, &table::FILL_BUCKETS, p, arguments, count)?;
+        // Rounds until one leaves nothing undecided, then the ranks of the accepted; the host
+        // reads both at once, so a packing whose batches settle in the rounds of the last one
+        // waits once here.
+        let (mut rounds, mut ahead) = (0, self.rounds);
+        let accepted = loop {
+            for _ in 0..ahead {
+                device.zero(&mut self.counters, UNDECIDED, UNDECIDED + 1)?;
+                let arguments = table::ResolveCandidates::<D, P> {
+                    candidates: &self.candidates,
+                    status: &mut self.status,
+                    bucket_start: &self.bucket_start,
+                    bucket_entries: &self.bucket_entries,
+                    bucket_bits: bits,
+                    counters: &mut self.counters,
+                };
+                launch(device, &table::RESOLVE_CANDIDATES, p, arguments, count)?;
+            }
+            rounds += ahead;
+            let arguments = table::AcceptedFlags::<D> {
+                status: &self.status,
+                count: count as u32,
+                flags: &mut self.rank,
+            };
+            launch(device, &table::ACCEPTED_FLAGS, p, arguments, count + 1)?;
+            device.scan(&mut self.rank, count + 1)?;
+            device.copy(&self.rank, count, &mut self.counters, ACCEPTED, 1)?;
+            let counters: [u32; COUNTERS] = device.read_counters(&self.counters)?;
+            if counters[UNDECIDED] == 0 {
+                break counters[ACCEPTED] as usize;
+            }
+            ahead = 1;
+        };
+        self.rounds = rounds;
+        let total = self.figure_count + accepted;
+        grow(device, &mut self.figures, total, self.figure_count)?;
+        grow(device, &mut self.attempts, total, self.figure_count)?;
+        let arguments = table::PlaceCandidates::<D, P> {
+            candidates: &self.candidates,
+            status: &self.status,
+            rank: &self.rank,
+            bucket_start: &self.bucket_start,
+            bucket_entries: &self.bucket_entries,
+            bucket_bits: bits,
+            figure_count: self.figure_count as u32,
+            figures: &mut self.figures,
+            attempts: &mut self.attempts,
+            cell_counts: &self.cell_counts,
+            cell_entries: &mut self.cell_entries,
+            counters: &mut self.counters,
+        };
+        launch(device, &table::PLACE_CANDIDATES, p, arguments, count)?;
+        let arguments = table::CountPlaced::<D, P> {
+            candidates: &self.candidates,
+            status: &self.status,
+            cell_counts: &mut self.cell_counts,
+        };
+        launch(device, &table::COUNT_PLACED, p, arguments, count)?;
+        // the error flag comes down with stage E's counters (checked there)
+        self.figure_count = total;
+        if accepted > 0 {
+            self.batches.push((total, *plan));
+        }
+        Ok(accepted as u64)
+    }
+
+    /// Stages D and E fused (children tested before anything is written), then the
+    /// order-preserving compaction: count, scan, scatter.
+    fn split_and_reject_voxels(&mut self, split: Option<Split>) -> Result<()> {
+        let device = &mut self.device;
+        let p = &self.kernel_params;
+        let count = self.voxel_count;
+        let (begin, end) = split.map_or((0, 0), |s| (s.begin, s.end));
+        let after = split.map_or(count as u64, |s| s.count_after(count as u64)) as usize;
+        ensure(device, &mut self.keep, count)?;
+        ensure(device, &mut self.kept, count + 1)?;
+        ensure(device, &mut self.spare, after)?;
+        let kernel = match self.params.cover_depth {
+            0 => &table::SPLIT_AND_REJECT_VOXELS,
+            _ => &table::SPLIT_AND_REJECT_VOXELS_COVERED,
+        };
+        let arguments = table::SplitAndRejectVoxels::<D, P> {
+            voxels: &self.voxels,
+            voxel_count: count as u32,
+            split_begin: begin,
+            split_end: end,
+            figures: &self.figures,
+            cell_counts: &self.cell_counts,
+            cell_entries: &self.cell_entries,
+            keep: &mut self.keep,
+            kept: &mut self.kept,
+        };
+        launch(device, kernel, p, arguments, count + 1)?;
+        device.scan(&mut self.kept, count + 1)?;
+        let fine_end = match split {
+            Some(split) => split.end as usize,
+            None => (self.params.fine_voxels as usize).min(count),
+        };
+        device.copy(&self.kept, count, &mut self.counters, KEPT, 1)?;
+        device.copy(&self.kept, fine_end, &mut self.counters, KEPT_FINE, 1)?;
+        let arguments = table::WriteKeptVoxels::<D, P> {
+            voxels: &self.voxels,
+            split_begin: begin,
+            split_end: end,
+            keep: &self.keep,
+            offsets: &self.kept,
+            out: &mut self.spare,
+        };
+        launch(device, &table::WRITE_KEPT_VOXELS, p, arguments, count)?;
+        std::mem::swap(&mut self.voxels, &mut self.spare);
+        device.mark(4)?;
+        let counters: [u32; COUNTERS] = device.read_counters(&self.counters)?;
+        if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
+            return Err(NeighbourGrid::full(self.params.cell_capacity));
+        }
+        if let Some(split) = split {
+            split.resize(&mut self.params);
+        }
+        self.params.fine_voxels = counters[KEPT_FINE];
+        self.kernel_params = KernelParams::of(&self.params);
+        self.voxel_count = counters[KEPT] as usize;
+        Ok(())
+    }
+
+    /// The placement times of every figure: those of the figures placed since the last call
+    /// are made of their indices in their batches.
+    fn times(&mut self) -> Result<Vec<f64>> {
+        let known = self.times.len();
+        if known < self.figure_count {
+            let attempts = download(&mut self.device, &self.attempts, self.figure_count)?;
+            let mut begin = known;
+            for (end, plan) in &self.batches {
+                let times = attempts[begin..*end]
+                    .iter()
+                    .map(|&item| plan.placement_time(item));
+                self.times.extend(times);
+                begin = *end;
+            }
+            self.batches.clear();
+        }
+        Ok(self.times.clone())
+    }
+}
+
+impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
+    fn params(&self) -> &Params {
+        &self.params
+    }
+
+    fn voxel_count(&self) -> u64 {
+        self.voxel_count as u64
+    }
+
+    fn figure_count(&self) -> u64 {
+        self.figure_count as u64
+    }
+
+    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
+        let count = plan.added as usize;
+        self.candidate_count = count;
+        let device = &mut self.device;
+        ensure(device, &mut self.candidates, count)?;
+        ensure(device, &mut self.status, count)?;
+        device.mark(0)?;
+        let arguments = table::Generate::<D, P> {
+            voxels: &self.voxels,
+            voxel_count: self.voxel_count as u32,
+            iteration: plan.iteration,
+            candidates: &mut self.candidates,
+        };
+        launch(
+            device,
+            &table::GENERATE,
+            &self.kernel_params,
+            arguments,
+            count,
+        )?;
+        device.mark(1)?;
+        let arguments = table::RejectAgainstExisting::<D, P> {
+            figures: &self.figures,
+            cell_counts: &self.cell_counts,
+            cell_entries: &self.cell_entries,
+            candidates: &self.candidates,
+            status: &mut self.status,
+        };
+        launch(
+            device,
+            &table::REJECT_AGAINST_EXISTING,
+            &self.kernel_params,
+            arguments,
+            count,
+        )?;
+        device.mark(2)?;
+        let first_new = self.figure_count;
+        let accepted = self.reject_against_new(plan)?;
+        self.device.mark(3)?;
+        // unsplit voxels were tested against every older figure already: E needs only the new
+        self.params.first_figure = first_new as u32;
+        let voxels = self.voxel_count as u64;
+        let (split, outcome) = decide_split::<P>(plan, &mut self.params, voxels, accepted);
+        self.kernel_params = KernelParams::of(&self.params);
+        self.split_and_reject_voxels(split)?; // records mark 4 before its read: all are done
+        let device = &mut self.device;
+        timers.generation = device.seconds_between(0, 1)?;
+        timers.reject_vs_existing = device.seconds_between(1, 2)?;
+        timers.reject_vs_new = device.seconds_between(2, 3)?;
+        timers.reject_voxels = device.seconds_between(3, 4)?;
+        Ok(StepReport {
+            accepted,
+            split: outcome,
+        })
+    }
+
+    fn download(&mut self) -> Result<Resident> {
+        let times = self.times()?;
+        let figures = download(&mut self.device, &self.figures, self.figure_count)?;
+        let voxels = download(&mut self.device, &self.voxels, self.voxel_count)?;
+        Ok(Resident {
+            arrays: P::host_arrays(&self.params, figures, voxels),
+            times,
+        })
+    }
+
+    fn candidate_fates(&mut self) -> Result<CandidateFates> {
+        let count = self.candidate_count;
+        let candidates = download(&mut self.device, &self.candidates, count)?;
+        let status = download(&mut self.device, &self.status, count)?;
+        Ok(CandidateFates::of::<P>(&self.params, &candidates, status))
+    }
+}
