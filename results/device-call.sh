@@ -235,12 +235,13 @@ plain_command() {
 labels_in_use() { if [ ${#USE[@]} -gt 0 ]; then printf '%s\n' "${USE[@]}"; else printf '%s\n' "${LABELS[@]}"; fi; }
 warm() {
     local label=$1
-    [ -n "$WARM" ] && [ -z "${WARMED[$label]:-}" ] || return 0
-    WARMED[$label]=1
+    # once per binary file: the NVRTC cache entry belongs to the binary, not to its flags
+    [ -n "$WARM" ] && [ -z "${WARMED[${BIN_PATH[$label]}]:-}" ] || return 0
+    WARMED[${BIN_PATH[$label]}]=1
     rm -rf "$WORK/warm-$label"
     command_of "$label" run -- --world 10 --quiet --out "$WORK/warm-$label"
     bounded "${CMD[@]}" > "$R/logs/warm-$label.log" 2>&1
-    echo "warm-up of $label (NVRTC compile if uncached): rc=$RC wall $WALL_MS ms"
+    echo "warm-up of $label (untimed for the steps; its wall includes an NVRTC compile when uncached): rc=$RC wall $WALL_MS ms"
 }
 phases() { grep -o 'trace [0-9.]* ms [a-z ]*' "$1" | sed 's/trace //' | tr '\n' ';'; }
 
