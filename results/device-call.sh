@@ -37,6 +37,8 @@
 #   --build-root DIR    where the test binaries were built (their CARGO_BIN_EXE_polyrsa and
 #        CARGO_MANIFEST_DIR point there): linked to this checkout before the tests run
 #   --no-warm           no untimed warm-up run (world 10) before a binary's first step
+#   --parse-only        check the command line (binaries there, steps known) and stop: try a
+#        call here, with the binaries in place, before it spends device time
 #
 # STEPS:
 #   equivalence[=DIR,DIR]  every GPU test binary (gpu-*, behaviour-*, test-gpu) in the folders
@@ -158,6 +160,7 @@ while [ $# -gt 0 ]; do
             esac
             PLAN+=("$arg" "$value") ;;
         --analyze | --no-warm) PLAN+=("$arg" "") ;;
+        --parse-only) PARSE_ONLY=1 ;;
         equivalence | equivalence=* | run | run=* | bench=* | scan | scan=* | probes | profile=* | copies)
             step=${arg%%=*}
             if [[ $step != equivalence && $step != probes && $step != copies && ${#LABELS[@]} -eq 0 ]]; then die "$arg: no --bin before it"; fi
@@ -176,6 +179,7 @@ while [ $# -gt 0 ]; do
     esac
 done
 [ ${#PLAN[@]} -gt 0 ] || die "nothing to do: give --bin and steps (bash results/device-call.sh --help)"
+if [ -n "${PARSE_ONLY:-}" ]; then echo "device-call.sh $NAME: the command line reads well (${#LABELS[@]} binaries, $((${#PLAN[@]} / 2)) options and steps)"; exit 0; fi
 
 LIMIT=590; RESERVE=10; TIMEOUT=120; REPEAT=1; SEEDS=""; CHECK=0; ANALYZE=""; WARM=1; BUILD_ROOT=""
 USE=()
@@ -235,9 +239,12 @@ plain_command() {
 labels_in_use() { if [ ${#USE[@]} -gt 0 ]; then printf '%s\n' "${USE[@]}"; else printf '%s\n' "${LABELS[@]}"; fi; }
 warm() {
     local label=$1
-    # once per binary file: the NVRTC cache entry belongs to the binary, not to its flags
-    [ -n "$WARM" ] && [ -z "${WARMED[${BIN_PATH[$label]}]:-}" ] || return 0
-    WARMED[${BIN_PATH[$label]}]=1
+    # once per binary file and precision: the NVRTC cache entry belongs to the binary's kernels
+    # in one precision, not to its other flags
+    local key
+    key="${BIN_PATH[$label]} $(grep -o -- '--precision [a-z0-9]*' <<< "${BIN_FLAGS[$label]}")"
+    [ -n "$WARM" ] && [ -z "${WARMED[$key]:-}" ] || return 0
+    WARMED[$key]=1
     rm -rf "$WORK/warm-$label"
     command_of "$label" run -- --world 10 --quiet --out "$WORK/warm-$label"
     bounded "${CMD[@]}" > "$R/logs/warm-$label.log" 2>&1
