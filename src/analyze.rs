@@ -15,8 +15,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Figure;
-use crate::cli::AnalyzeArgs;
 use crate::error::{Error, Result};
+use crate::pictures::Format;
 use crate::results::{self, Configuration, Statistics};
 use crate::shape::Shape;
 
@@ -784,9 +784,9 @@ pub fn write(analysis: &Analysis, out: &Path) -> Result<()> {
         }
         results::write_atomic(&out.join("angles.csv"), text.as_bytes())?;
     }
-    let json =
-        serde_json::to_string_pretty(&analysis.file).map_err(|e| Error::Runtime(e.to_string()))?;
-    results::write_atomic(&out.join("analysis.json"), json.as_bytes())
+    let path = out.join("analysis.json");
+    let json = serde_json::to_string_pretty(&analysis.file).map_err(|e| Error::encode(&path, e))?;
+    results::write_atomic(&path, json.as_bytes())
 }
 
 fn plus_minus(value: f64, se: Option<f64>) -> String {
@@ -849,33 +849,76 @@ pub fn table(file: &AnalysisFile) -> String {
     lines.join("\n")
 }
 
-/// `polyrsa analyze`.
-pub fn command(args: &AnalyzeArgs) -> Result<()> {
-    let out = match (&args.out, args.dirs.as_slice()) {
-        (Some(out), _) => out.clone(),
-        (None, [dir]) => dir.join("analysis"),
-        (None, dirs) => {
-            return Err(Error::Input(format!(
+/// A whole `polyrsa analyze`: which run folders to pool, how finely to resolve g(r) and theta(t),
+/// and which pictures to write. `AnalyzeRequest { dirs, ..Default::default() }` is the command
+/// with no flags.
+#[derive(Clone, Debug)]
+pub struct AnalyzeRequest {
+    /// run folders written by `polyrsa run` (results.json and the packing files), pooled
+    pub dirs: Vec<PathBuf>,
+    /// output folder for analysis.json, the CSV files and the pictures; None: DIR/analysis for
+    /// one folder (needed for several)
+    pub out: Option<PathBuf>,
+    /// largest distance of g(r), in enclosing diameters (at most half the world's side)
+    pub r_max: f64,
+    /// bins of g(r) per enclosing diameter (1 to 10000)
+    pub bins_per_diameter: u32,
+    /// points of theta(t) per decade of dimensionless time (2 to 1000)
+    pub points_per_decade: u32,
+    /// width of the pictures in pixels (300 to 8000)
+    pub width: u32,
+    /// the picture formats to write; empty: no pictures
+    pub formats: Vec<Format>,
+}
+
+impl Default for AnalyzeRequest {
+    fn default() -> Self {
+        AnalyzeRequest {
+            dirs: Vec::new(),
+            out: None,
+            r_max: 5.0,
+            bins_per_diameter: 50,
+            points_per_decade: 20,
+            width: 900,
+            formats: vec![Format::Png, Format::Svg],
+        }
+    }
+}
+
+impl AnalyzeRequest {
+    /// Where the files go: `out`, or DIR/analysis for one folder.
+    pub fn out_folder(&self) -> Result<PathBuf> {
+        match (&self.out, self.dirs.as_slice()) {
+            (Some(out), _) => Ok(out.clone()),
+            (None, [dir]) => Ok(dir.join("analysis")),
+            (None, dirs) => Err(Error::Input(format!(
                 "--out: name a folder for the pooled analysis of {} folders",
                 dirs.len()
-            )))
+            ))),
         }
-    };
-    if !args.no_pictures && args.format.is_empty() {
-        return Err(Error::Input(
-            "--format: name at least one of png, svg (or give --no-pictures)".into(),
-        ));
     }
-    let pool = load(&args.dirs)?;
+}
+
+/// Carries out `request`: pools the packings, analyses them and writes analysis.json, the CSV
+/// files and the pictures into [`AnalyzeRequest::out_folder`]; returns the analysis.
+pub fn run(request: &AnalyzeRequest) -> Result<Analysis> {
+    let out = request.out_folder()?;
+    crate::error::check_range("--bins-per-diameter", request.bins_per_diameter, 1..=10000)?;
+    crate::error::check_range("--points-per-decade", request.points_per_decade, 2..=1000)?;
+    if !request.formats.is_empty() {
+        crate::error::check_range("--width", request.width, 300..=8000)?;
+    }
+    let pool = load(&request.dirs)?;
     let mut analysis = analyze(
         &pool,
-        args.r_max,
-        args.bins_per_diameter,
-        args.points_per_decade,
+        request.r_max,
+        request.bins_per_diameter,
+        request.points_per_decade,
     )?;
     crate::series::prepare_out(&out)?;
-    if !args.no_pictures {
-        let written = crate::pictures::analysis::draw(&analysis, &out, args.width, &args.format)?;
+    if !request.formats.is_empty() {
+        let written =
+            crate::pictures::analysis::draw(&analysis, &out, request.width, &request.formats)?;
         analysis.file.pictures = written
             .iter()
             .map(|w| {
@@ -886,11 +929,18 @@ pub fn command(args: &AnalyzeArgs) -> Result<()> {
             .collect();
     }
     write(&analysis, &out)?;
-    if args.json {
+    Ok(analysis)
+}
+
+/// `polyrsa analyze`: [`run`], then the table on stdout (with `json`, analysis.json instead).
+pub fn command(request: &AnalyzeRequest, json: bool) -> Result<()> {
+    let analysis = run(request)?;
+    let out = request.out_folder()?;
+    if json {
         crate::say!(
             "{}",
             serde_json::to_string_pretty(&analysis.file)
-                .map_err(|e| Error::Runtime(e.to_string()))?
+                .map_err(|e| Error::encode(&out.join("analysis.json"), e))?
         );
     } else {
         crate::say!("{}", table(&analysis.file));

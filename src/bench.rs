@@ -4,12 +4,14 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::backend::Backend;
+use crate::backend::{Backend, BackendKind};
 use crate::check::Verifier;
 use crate::engine::{self, Config};
 use crate::error::{Error, Result};
+use crate::kernel::PrecisionKind;
 use crate::pipeline::PipelineKind;
 use crate::results::{write_atomic, write_results, ResultsFile, RunRecord};
+use crate::shape::Shape;
 
 /// Which of the thesis's experiments (with `bench scale`, ours) a bench runs.
 #[derive(Clone, Debug)]
@@ -29,8 +31,77 @@ pub enum Experiment {
     },
 }
 
-/// A whole `polyrsa bench`: the experiment, the configuration its runs start from (shape and
-/// pipeline), and how each is measured and where the files go.
+impl Experiment {
+    /// `bench sweep` with the thesis's values: worlds 25..100, K 512..8192, T 0.1..0.9.
+    pub fn thesis_sweep() -> Experiment {
+        Experiment::Sweep {
+            worlds: vec![25, 50, 75, 100],
+            added: vec![512, 1024, 2048, 4096, 8192],
+            thresholds: vec![0.1, 0.3, 0.5, 0.7, 0.9],
+        }
+    }
+}
+
+/// A whole `polyrsa bench` as asked for: the experiment, the backend, the runs' shape, pipeline
+/// and precision, and how each run is measured and where the files go. [`run`] carries it out;
+/// `BenchRequest::default()` is `polyrsa bench sweep` with no flags.
+#[derive(Clone, Debug)]
+pub struct BenchRequest {
+    pub experiment: Experiment,
+    /// where the kernels run
+    pub backend: BackendKind,
+    /// packings per configuration (seeds 0..trials-1)
+    pub trials: u32,
+    /// saturation-probe trials per packing in the in-process check
+    pub probes: u64,
+    /// output folder (results.json, runs.csv and the thesis's CSV forms); None:
+    /// results/bench-EXPERIMENT-BACKEND
+    pub out: Option<PathBuf>,
+    /// the runs' shape; the thesis used dimer_x05
+    pub shape: Shape,
+    /// the pipeline of every run; None: `bench scale` runs both, the others the device pipeline
+    pub pipeline: Option<PipelineKind>,
+    /// the kernels' arithmetic; None: the backend's choice
+    pub precision: Option<PrecisionKind>,
+}
+
+impl Default for BenchRequest {
+    fn default() -> Self {
+        BenchRequest {
+            experiment: Experiment::thesis_sweep(),
+            backend: BackendKind::Auto,
+            trials: 5,
+            probes: 20_000,
+            out: None,
+            shape: Config::default().shape,
+            pipeline: None,
+            precision: None,
+        }
+    }
+}
+
+/// Carries out `request` on the backend it names: every configuration `trials` times, each
+/// verified, the files rewritten after each run; an error if any run failed its check.
+pub fn run(request: &BenchRequest) -> Result<()> {
+    let mut backend = crate::series::select_backend(request.backend)?;
+    let bench = Bench {
+        experiment: request.experiment.clone(),
+        base: Config {
+            shape: request.shape.clone(),
+            pipeline: request.pipeline.unwrap_or(PipelineKind::Device),
+            precision: request.precision.unwrap_or(backend.auto_precision()),
+            ..Config::default()
+        },
+        pipeline: request.pipeline,
+        trials: request.trials,
+        probes: request.probes,
+        out: request.out.clone(),
+    };
+    command(&bench, backend.as_mut())
+}
+
+/// A whole `polyrsa bench` on a chosen backend: the experiment, the configuration its runs
+/// start from (shape and pipeline), and how each is measured and where the files go.
 #[derive(Clone, Debug)]
 pub struct Bench {
     pub experiment: Experiment,
@@ -414,7 +485,7 @@ pub fn check_all_verified(rows: &[BenchRow]) -> Result<()> {
         .filter(|r| !r.verified && (r.saturated || r.pipeline != "thesis" || !r.stopped_at_limit))
         .count();
     if failed > 0 {
-        return Err(Error::Runtime(format!(
+        return Err(Error::Failed(format!(
             "{failed} bench runs ended unsaturated or failed the check"
         )));
     }

@@ -1,15 +1,28 @@
-//! Every command-line type in one place: the clap structs of all subcommands and their value
-//! parsers. main.rs parses them, turns them into validated configurations and dispatches; the
-//! library's commands take them as they are.
+//! Every command-line type in one place: the clap structs of all subcommands, their value
+//! parsers, and their conversion into the library's typed requests (`AnalyzeRequest`,
+//! `BenchRequest`, `DrawRequest`, `PlotRequest`, `CompareRequest`, `MergeRequest`,
+//! `SeriesRequest`). main.rs parses, converts and dispatches; no other module of the library
+//! names a clap type, so the requests are also the API a binding calls (ripgrep's one flag
+//! layer).
 
 use std::path::PathBuf;
 
+use clap::builder::PossibleValue;
 use clap::{Args, Parser, Subcommand};
 
+use crate::analyze::AnalyzeRequest;
 use crate::backend::{BackendKind, Devices};
+use crate::bench::{BenchRequest, Experiment};
+use crate::error::{Error, Result};
 use crate::kernel::PrecisionKind;
+use crate::merge::MergeRequest;
+use crate::pictures::compare::CompareRequest;
+use crate::pictures::draw::DrawRequest;
+use crate::pictures::plot::PlotRequest;
 use crate::pictures::Format;
 use crate::pipeline::PipelineKind;
+use crate::series::{self, FreshSeries, Limits, Options, SeriesRequest, Start};
+use crate::shape::Shape;
 
 #[derive(Parser)]
 #[command(name = "polyrsa", version, about = "Saturated random sequential adsorption (RSA) packings of polydisks", long_about = None)]
@@ -127,7 +140,7 @@ pub struct RunArgs {
         long,
         value_name = "S",
         allow_negative_numbers = true,
-        default_value_t = 300.0
+        default_value_t = series::DEFAULT_CHECKPOINT_SECONDS
     )]
     pub checkpoint_seconds: f64,
     /// Output folder for results.json and packing.csv (packing_SEED.csv with --collectors)
@@ -404,4 +417,181 @@ pub struct AnalyzeArgs {
     /// Write no pictures
     #[arg(long)]
     pub no_pictures: bool,
+}
+
+/// The formats' names on the command line: png, svg (the library's Format knows no clap).
+impl clap::ValueEnum for Format {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Format::Png, Format::Svg]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.extension()))
+    }
+}
+
+impl MergeArgs {
+    pub fn request(&self) -> MergeRequest {
+        MergeRequest {
+            dirs: self.dirs.clone(),
+            out: self.out.clone(),
+        }
+    }
+}
+
+impl RunArgs {
+    /// The shape `--shape`, `--shape-file` or `--polydisk` names (a file that cannot be read is
+    /// bad input naming the flag).
+    pub fn shape(&self) -> Result<Shape> {
+        if let Some(path) = &self.shape_file {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| Error::Input(format!("--shape-file {}: {e}", path.display())))?;
+            return Ok(Shape::from_json(&text, &path.display().to_string())?);
+        }
+        if let Some(attributes) = &self.polydisk {
+            return Ok(Shape::from_rsa3d(attributes)?);
+        }
+        Ok(Shape::builtin(&self.shape)?)
+    }
+
+    /// The series these flags ask for. With --resume no shape is read (clap refuses the flags
+    /// of a new series beside it).
+    pub fn request(&self) -> Result<SeriesRequest> {
+        let start = match &self.resume {
+            Some(dir) => Start::Resume(dir.clone()),
+            None => Start::Fresh(FreshSeries {
+                shape: self.shape()?,
+                world: self.world,
+                cell_size: self.cell_size,
+                added: self.added,
+                threshold: self.threshold,
+                voxel_cap: self.voxel_cap,
+                seed: self.seed,
+                pipeline: self.pipeline,
+                precision: self.precision,
+                collectors: self.collectors,
+                shard: self.shard,
+                out: self.out.clone(),
+                force: self.force,
+            }),
+        };
+        Ok(SeriesRequest {
+            start,
+            backend: self.backend,
+            packings_at_once: self.packings_at_once as usize,
+            devices: self.devices.clone(),
+            limits: Limits {
+                max_iterations: self.max_iterations,
+                max_seconds: self.max_seconds,
+            },
+            options: Options {
+                checkpoint_seconds: Some(self.checkpoint_seconds),
+                snapshots: self.snapshots,
+                quiet: self.quiet,
+                log_iterations: self.log_iterations,
+                interrupt_after_iterations: self.interrupt_after_iterations,
+            },
+        })
+    }
+}
+
+impl BenchArgs {
+    pub fn request(&self) -> Result<BenchRequest> {
+        let experiment = match &self.experiment {
+            BenchExperiment::Sweep {
+                worlds,
+                added,
+                thresholds,
+            } => Experiment::Sweep {
+                worlds: worlds.clone(),
+                added: added.clone(),
+                thresholds: thresholds.clone(),
+            },
+            BenchExperiment::Sizes { max_world, step } => Experiment::Sizes {
+                max_world: *max_world,
+                step: *step,
+            },
+            BenchExperiment::Scale {
+                worlds,
+                thesis_seconds,
+            } => Experiment::Scale {
+                worlds: worlds.clone(),
+                thesis_seconds: *thesis_seconds,
+            },
+        };
+        Ok(BenchRequest {
+            experiment,
+            backend: self.backend,
+            trials: self.trials,
+            probes: self.probes,
+            out: self.out.clone(),
+            shape: Shape::builtin(&self.shape)?,
+            pipeline: self.pipeline,
+            precision: self.precision,
+        })
+    }
+}
+
+impl DrawArgs {
+    pub fn request(&self) -> DrawRequest {
+        DrawRequest {
+            dir: self.dir.clone(),
+            iteration: self.iteration,
+            seed: self.seed,
+            cells: self.cells,
+            bounding_circles: self.bounding_circles,
+            window: self.window,
+            width: self.width,
+            out: self.out.clone(),
+            format: self.format.clone(),
+        }
+    }
+}
+
+impl PlotArgs {
+    pub fn request(&self) -> PlotRequest {
+        PlotRequest {
+            input: self.input.clone(),
+            run: self.run,
+            out: self.out.clone(),
+            width: self.width,
+            format: self.format.clone(),
+        }
+    }
+}
+
+impl CompareArgs {
+    pub fn request(&self) -> CompareRequest {
+        CompareRequest {
+            inputs: self.inputs.clone(),
+            plot: self.plot.clone(),
+            series: self.series.clone(),
+            stages: self.stages.clone(),
+            width: self.width,
+        }
+    }
+}
+
+impl AnalyzeArgs {
+    /// The request these flags ask for; `--format ''` without --no-pictures is refused (an
+    /// empty list would silently write no pictures).
+    pub fn request(&self) -> Result<AnalyzeRequest> {
+        if !self.no_pictures && self.format.is_empty() {
+            return Err(Error::Input(
+                "--format: name at least one of png, svg (or give --no-pictures)".into(),
+            ));
+        }
+        Ok(AnalyzeRequest {
+            dirs: self.dirs.clone(),
+            out: self.out.clone(),
+            r_max: self.r_max,
+            bins_per_diameter: self.bins_per_diameter,
+            points_per_decade: self.points_per_decade,
+            width: self.width,
+            formats: match self.no_pictures {
+                true => Vec::new(),
+                false => self.format.clone(),
+            },
+        })
+    }
 }

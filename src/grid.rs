@@ -47,7 +47,7 @@ impl NeighbourGrid {
 
     /// The error of a full cell (here or in a device pipeline's grid insertion).
     pub fn full(capacity: u32) -> Error {
-        Error::Runtime(format!(
+        Error::Failed(format!(
             "a neighbour-grid cell is full ({capacity} figures): the capacity bound was exceeded; \
              this is a bug, please report it (a larger --cell-size avoids it)"
         ))

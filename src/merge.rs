@@ -46,6 +46,20 @@ fn series_key(run: &RunRecord) -> serde_json::Value {
     value
 }
 
+/// A whole `polyrsa merge`: the shards' folders (every one finished) and the merged folder.
+#[derive(Clone, Debug)]
+pub struct MergeRequest {
+    /// the shards' output folders, in any order
+    pub dirs: Vec<PathBuf>,
+    /// the merged folder (new, or empty of run files)
+    pub out: PathBuf,
+}
+
+/// Carries out `request` ([`merge`]): the merged series' summary, as its results.json holds it.
+pub fn run(request: &MergeRequest) -> Result<SeriesSummary> {
+    merge(&request.dirs, &request.out)
+}
+
 /// Joins the shard folders `dirs` into `out`. Refuses unfinished shards (state files), shards
 /// of different series, a seed in two folders, a gap in the seeds, and an `out` holding a run.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SeriesSummary> {

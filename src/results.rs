@@ -228,12 +228,12 @@ pub fn write_atomic_with(
     })();
     written.map_err(|e| {
         let _ = std::fs::remove_file(&temporary);
-        Error::Runtime(format!("could not write {}: {e}", path.display()))
+        Error::write(path, e)
     })
 }
 
 pub fn write_results(path: &Path, results: &ResultsFile) -> Result<()> {
-    let text = serde_json::to_string_pretty(results).map_err(|e| Error::Runtime(e.to_string()))?;
+    let text = serde_json::to_string_pretty(results).map_err(|e| Error::encode(path, e))?;
     write_atomic(path, text.as_bytes())
 }
 

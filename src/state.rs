@@ -256,7 +256,7 @@ pub fn write_start(path: &Path, config: &Config, series: &Series, outcome: &Outc
         || !outcome.figures.is_empty()
         || !outcome.remaining_voxels.is_empty()
     {
-        return Err(Error::Runtime(
+        return Err(Error::Failed(
             "a starting state has no iterations and no arrays".into(),
         ));
     }
@@ -303,7 +303,7 @@ fn write(
         iterations: outcome.iterations.clone(),
         start,
     };
-    let header = serde_json::to_vec(&header).map_err(|e| Error::Runtime(e.to_string()))?;
+    let header = serde_json::to_vec(&header).map_err(|e| Error::encode(path, e))?;
     crate::results::write_atomic_with(path, &mut |file| {
         let mut out = HashingWriter {
             inner: file,

@@ -7,10 +7,12 @@ use common::{polyrsa, run_into, scratch};
 
 use std::path::{Path, PathBuf};
 
-use polyrsa::cli::{CompareArgs, DrawArgs, PlotArgs};
 use polyrsa::pictures::compare;
+use polyrsa::pictures::compare::CompareRequest;
 use polyrsa::pictures::draw;
+use polyrsa::pictures::draw::DrawRequest;
 use polyrsa::pictures::plot;
+use polyrsa::pictures::plot::PlotRequest;
 use polyrsa::pictures::snapshot;
 use polyrsa::pictures::{tick_label, tick_labels, Format, PixelBox, Ticks, Written};
 use polyrsa::results::{self, Statistics};
@@ -85,8 +87,8 @@ fn is_any(p: (u8, u8, u8), colours: &[(u8, u8, u8)]) -> bool {
     colours.iter().any(|&c| near(p, c, 12))
 }
 
-fn draw_args(dir: &Path) -> DrawArgs {
-    DrawArgs {
+fn draw_args(dir: &Path) -> DrawRequest {
+    DrawRequest {
         dir: dir.to_path_buf(),
         iteration: None,
         seed: None,
@@ -283,7 +285,7 @@ fn snapshots_record_every_iteration_and_draw_its_stages() {
 fn plot_draws_the_iteration_chart_and_the_kinetics() {
     let dir = scratch("plot");
     run_into(&dir, &["--world", "20", "--added", "1024"]);
-    let args = PlotArgs {
+    let args = PlotRequest {
         input: dir.clone(),
         run: 0,
         out: None,
@@ -332,7 +334,7 @@ fn a_results_json_in_the_thesis_schema_is_valid_input() {
 
     // plot: the iteration chart, and a note that there is no dimensionless time
     let out = scratch("thesis-plot");
-    let args = PlotArgs {
+    let args = PlotRequest {
         input: fixture(),
         run: 1,
         out: Some(out.clone()),
@@ -358,7 +360,7 @@ fn compare_tabulates_ours_against_the_thesis_and_redraws_figures_4_7_to_4_9() {
     let plot = dir.join("compare.png");
     let sizes = dir.join("sizes.csv");
     std::fs::write(&sizes, "25,0.37\n50,1.25\n75,2.67\n").unwrap();
-    let args = CompareArgs {
+    let args = CompareRequest {
         inputs: vec![dir.join("results.json"), fixture()],
         plot: Some(plot.clone()),
         series: vec![format!("thesis GPU={}", sizes.display())],
@@ -468,7 +470,7 @@ fn compare_states_theta_as_run_does_for_its_series() {
         &dir,
         &["--world", "10", "--added", "512", "--collectors", "3"],
     );
-    let args = CompareArgs {
+    let args = CompareRequest {
         inputs: vec![dir.clone()],
         plot: None,
         series: vec![],
@@ -520,7 +522,7 @@ fn a_thesis_code_file_with_a_numeric_version_and_no_total_time_reads() {
         "{:?}",
         inputs[0].notes
     );
-    let (table, _) = compare::compare(&CompareArgs {
+    let (table, _) = compare::compare(&CompareRequest {
         inputs: vec![dir],
         plot: None,
         series: vec![],

@@ -405,10 +405,10 @@ fn compile_errors_propagate_and_store_nothing() {
     let dir = common::scratch("ptx-error");
     for folder in [None, Some(dir.as_path())] {
         let result = cached_ptx(folder, &KEY, || {
-            Err(Error::Runtime("NVRTC could not compile: line 1".into()))
+            Err(Error::Failed("NVRTC could not compile: line 1".into()))
         });
         match result {
-            Err(Error::Runtime(message)) => assert_eq!(message, "NVRTC could not compile: line 1"),
+            Err(Error::Failed(message)) => assert_eq!(message, "NVRTC could not compile: line 1"),
             other => panic!("expected the compiler's error, got {other:?}"),
         }
     }

@@ -393,8 +393,9 @@ impl polyrsa::Backend for LostDevice {
         _params: polyrsa::backend::Params,
         _start: Option<polyrsa::pipeline::Resident>,
     ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
-        Err(polyrsa::Error::Runtime(
-            "CUDA_ERROR_DEVICE_UNAVAILABLE".into(),
+        Err(polyrsa::Error::device(
+            "CUDA context",
+            "CUDA_ERROR_DEVICE_UNAVAILABLE",
         ))
     }
 }

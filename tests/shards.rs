@@ -222,7 +222,7 @@ impl polyrsa::Backend for FailingWorker {
         _params: polyrsa::kernel::Params,
         _start: Option<polyrsa::pipeline::Resident>,
     ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
-        Err(polyrsa::Error::Runtime("CUDA launch: device lost".into()))
+        Err(polyrsa::Error::device("CUDA launch", "device lost"))
     }
 }
 

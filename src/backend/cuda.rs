@@ -100,7 +100,7 @@ impl Build {
 /// contraction off so that results match the host build bit for bit. Needs libnvrtc, not a GPU.
 pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
     if !nvrtc_present() {
-        return Err(Error::Runtime(NVRTC_MISSING.into()));
+        return Err(Error::Failed(NVRTC_MISSING.into()));
     }
     let options = CompileOptions {
         arch: Some(arch),
@@ -110,7 +110,7 @@ pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
         ..Default::default()
     };
     compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
-        Error::Runtime(format!(
+        Error::Failed(format!(
             "NVRTC could not compile kernels/stages.cu ({}): {e}",
             build.precision.name()
         ))
@@ -118,7 +118,7 @@ pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
 }
 
 fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
-    move |e| Error::Runtime(format!("CUDA {what}: {e}"))
+    move |e| Error::Failed(format!("CUDA {what}: {e}"))
 }
 
 /// The kernels for `arch` in `precision`, from the on-disk cache when a sound entry exists for
@@ -239,12 +239,12 @@ fn grow<T: DeviceRepr + ValidAsZeroBits>(
 
 fn buffer<T>(slot: &Option<CudaSlice<T>>) -> Result<&CudaSlice<T>> {
     slot.as_ref()
-        .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
+        .ok_or_else(|| Error::Failed("CUDA buffer used before upload".into()))
 }
 
 fn buffer_mut<T>(slot: &mut Option<CudaSlice<T>>) -> Result<&mut CudaSlice<T>> {
     slot.as_mut()
-        .ok_or_else(|| Error::Runtime("CUDA buffer used before upload".into()))
+        .ok_or_else(|| Error::Failed("CUDA buffer used before upload".into()))
 }
 
 fn upload<T: DeviceRepr + ValidAsZeroBits>(
@@ -453,7 +453,7 @@ pub struct CudaBackend {
 pub fn device_count() -> Result<u32> {
     // SAFETY: only tries to dlopen the libraries.
     if !unsafe { cudarc::driver::sys::is_culib_present() } {
-        return Err(Error::Runtime(
+        return Err(Error::Failed(
             "the NVIDIA driver library libcuda.so was not found".into(),
         ));
     }
@@ -473,16 +473,16 @@ impl CudaBackend {
     pub fn on_device(ordinal: u32) -> Result<Self> {
         // SAFETY: only tries to dlopen the libraries.
         if !unsafe { cudarc::driver::sys::is_culib_present() } {
-            return Err(Error::Runtime(
+            return Err(Error::Failed(
                 "the NVIDIA driver library libcuda.so was not found".into(),
             ));
         }
         if !nvrtc_present() {
-            return Err(Error::Runtime(NVRTC_MISSING.into()));
+            return Err(Error::Failed(NVRTC_MISSING.into()));
         }
         let count = CudaContext::device_count().map_err(driver_error("driver"))?;
         if count < 1 {
-            return Err(Error::Runtime("no CUDA device is present".into()));
+            return Err(Error::Failed("no CUDA device is present".into()));
         }
         if ordinal as i32 >= count {
             return Err(Error::Input(format!(
@@ -562,7 +562,7 @@ impl CudaBackend {
             .iter()
             .find(|(b, _)| *b == build)
             .map(|(_, kernels)| kernels)
-            .ok_or_else(|| Error::Runtime(format!("the {} kernels are not loaded", P::KIND.name())))
+            .ok_or_else(|| Error::Failed(format!("the {} kernels are not loaded", P::KIND.name())))
     }
 
     fn sync(&self) -> Result<()> {
@@ -610,13 +610,13 @@ impl CudaBackend {
         let tiles = count.div_ceil(SCAN_TILE).max(1);
         let (totals, deeper) = levels
             .split_first_mut()
-            .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
+            .ok_or_else(|| Error::Failed("scan levels not prepared".into()))?;
         let count32 = count as u32;
         // integer kernels, the same in both builds: whichever is loaded
         let (_, k) = self
             .loaded
             .first()
-            .ok_or_else(|| Error::Runtime("no kernels are loaded".into()))?;
+            .ok_or_else(|| Error::Failed("no kernels are loaded".into()))?;
         launch!(
             self.stream,
             k.scan_tiles,

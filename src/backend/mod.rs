@@ -118,7 +118,7 @@ fn cuda_backend() -> Result<Box<dyn Backend>> {
 
 #[cfg(not(feature = "cuda"))]
 fn no_cuda() -> Error {
-    Error::Runtime("this polyrsa was built without the `cuda` feature".to_string())
+    Error::Failed("this polyrsa was built without the `cuda` feature".to_string())
 }
 
 /// `--devices`: which GPUs a series uses, one packing on each at a time.

@@ -17,7 +17,6 @@ use serde::de::DeserializeOwned;
 use serde_json::Value;
 
 use super::{colour, save, tick_label, DrawResult, Format, Picture, Ticks, Written, STAGE_NAMES};
-use crate::cli::CompareArgs;
 use crate::engine::IterationRecord;
 use crate::error::{Error, Result};
 use crate::results::{Configuration, ResultsFile, RunRecord, SeriesSummary, Statistics, Summary};
@@ -1035,8 +1034,43 @@ pub(crate) fn stage_legend<DB: DrawingBackend>(
     Ok(())
 }
 
-/// `polyrsa compare`: prints the table and, with `--plot`, draws the figures.
-pub fn compare(args: &CompareArgs) -> Result<(String, Vec<Written>)> {
+/// A whole `polyrsa compare`: the results.json files side by side and, with `plot`, the
+/// thesis's figures 4.7-4.9. `CompareRequest { inputs, ..Default::default() }` is the command
+/// with no flags.
+#[derive(Clone, Debug)]
+pub struct CompareRequest {
+    /// results.json files (or folders holding one), polyrsa's or the thesis code's; LABEL=FILE
+    /// names the input in the table and the legend
+    pub inputs: Vec<PathBuf>,
+    /// also draw figure 4.7 (time against world size) to this file (.png or .svg) and figures
+    /// 4.8/4.9 (stage times and shares) to FILE_stages
+    pub plot: Option<PathBuf>,
+    /// extra lines for figure 4.7, each LABEL=FILE of a CSV of world size, seconds
+    pub series: Vec<String>,
+    /// extra rows for figures 4.8/4.9, each LABEL=FILE of a CSV of world size, then seconds of
+    /// generation, reject vs existing, split, reject voxels, whole iteration
+    pub stages: Vec<String>,
+    /// width of the pictures in pixels (300 to 8000)
+    pub width: u32,
+}
+
+impl Default for CompareRequest {
+    fn default() -> Self {
+        CompareRequest {
+            inputs: Vec::new(),
+            plot: None,
+            series: Vec::new(),
+            stages: Vec::new(),
+            width: 900,
+        }
+    }
+}
+
+/// `polyrsa compare`: the table and, with `plot`, the figures drawn.
+pub fn compare(args: &CompareRequest) -> Result<(String, Vec<Written>)> {
+    if args.plot.is_some() {
+        crate::error::check_range("--width", args.width, 300..=8000)?;
+    }
     let inputs = load_inputs(&args.inputs)?;
     let text = table(&inputs);
     let mut written = Vec::new();
@@ -1079,7 +1113,7 @@ pub fn compare(args: &CompareArgs) -> Result<(String, Vec<Written>)> {
     Ok((text, written))
 }
 
-pub fn command(args: &CompareArgs) -> Result<()> {
+pub fn command(args: &CompareRequest) -> Result<()> {
     let (text, written) = compare(args)?;
     crate::say!("{}", text.trim_end_matches('\n'));
     for w in written {

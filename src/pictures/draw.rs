@@ -12,9 +12,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::colour;
 use super::snapshot::{self, Fate, Snapshot};
-use super::{pixel_box, save_all, DrawResult, Picture, Written};
+use super::{pixel_box, save_all, DrawResult, Format, Picture, Written};
 use crate::backend::{Figure, Voxel};
-use crate::cli::DrawArgs;
 use crate::error::{Error, Result};
 use crate::results::{self, ResultsFile};
 use crate::shape::Disk;
@@ -547,7 +546,7 @@ impl Packing {
         results::per_packing(out, "packing", "", collectors, seed)
     }
 
-    fn base_scene(&self, args: &DrawArgs) -> Scene {
+    fn base_scene(&self, args: &DrawRequest) -> Scene {
         let c = &self.results.runs[self.index].configuration;
         let world = [
             c.cell_num_world_size[0] as f64 * c.cell_size,
@@ -580,12 +579,63 @@ impl Packing {
     }
 }
 
+/// A whole `polyrsa draw`: which packing, what to show, and the pictures to write.
+/// `DrawRequest { dir, ..Default::default() }` is the command with no flags.
+#[derive(Clone, Debug)]
+pub struct DrawRequest {
+    /// folder written by `polyrsa run` (results.json, packing.csv, and snapshots/ for
+    /// `iteration`)
+    pub dir: PathBuf,
+    /// draw the six stages of this iteration (0-based) instead of the final packing (the
+    /// thesis's figures 3.2-3.7); needs a run made with snapshots
+    pub iteration: Option<u64>,
+    /// which packing of a series, by seed; None: the first
+    pub seed: Option<u64>,
+    /// draw the neighbour-grid cells
+    pub cells: bool,
+    /// draw each figure's bounding (enclosing) circle
+    pub bounding_circles: bool,
+    /// draw only this part of the world, [x0, y0, x1, y1] in world length units
+    pub window: Option<[f64; 4]>,
+    /// width of each picture in pixels (200 to 8000)
+    pub width: u32,
+    /// output folder; None: DIR/pictures
+    pub out: Option<PathBuf>,
+    /// file formats to write (at least one)
+    pub format: Vec<Format>,
+}
+
+impl Default for DrawRequest {
+    fn default() -> Self {
+        DrawRequest {
+            dir: PathBuf::new(),
+            iteration: None,
+            seed: None,
+            cells: false,
+            bounding_circles: false,
+            window: None,
+            width: 800,
+            out: None,
+            format: vec![Format::Png, Format::Svg],
+        }
+    }
+}
+
 /// `polyrsa draw`: writes the pictures and returns them.
-pub fn draw(args: &DrawArgs) -> Result<Vec<Written>> {
+pub fn draw(args: &DrawRequest) -> Result<Vec<Written>> {
     if args.format.is_empty() {
         return Err(Error::Input(
             "--format: name at least one of png, svg".into(),
         ));
+    }
+    crate::error::check_range("--width", args.width, 200..=8000)?;
+    if let Some(window) = args.window {
+        let [x0, y0, x1, y1] = window;
+        if !(window.iter().all(|v| v.is_finite()) && x1 > x0 && y1 > y0) {
+            return Err(Error::Input(format!(
+                "--window {x0},{y0},{x1},{y1}: expected X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0"
+            )));
+        }
     }
     let packing = Packing::open(&args.dir, args.seed)?;
     let out = args
@@ -599,7 +649,7 @@ pub fn draw(args: &DrawArgs) -> Result<Vec<Written>> {
     }
 }
 
-fn draw_final(packing: &Packing, args: &DrawArgs, out: &Path) -> Result<Vec<Written>> {
+fn draw_final(packing: &Packing, args: &DrawRequest, out: &Path) -> Result<Vec<Written>> {
     let run = &packing.results.runs[packing.index];
     let figures = results::read_packing(&results::packing_path(
         &args.dir,
@@ -670,7 +720,7 @@ fn split(voxels: &[Voxel], side: f64, angle: f64, angle_splits: bool) -> Vec<Vox
 
 fn draw_iteration(
     packing: &Packing,
-    args: &DrawArgs,
+    args: &DrawRequest,
     out: &Path,
     iteration: u64,
 ) -> Result<Vec<Written>> {
@@ -845,7 +895,7 @@ fn suffixed(prefix: &Path, name: &str) -> PathBuf {
 }
 
 /// The command line's `draw`: writes the pictures and names them.
-pub fn command(args: &DrawArgs) -> Result<()> {
+pub fn command(args: &DrawRequest) -> Result<()> {
     for w in draw(args)? {
         crate::say!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
     }

@@ -18,7 +18,7 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::error::{Error, Result};
+use crate::error::{Cause, Error, Result};
 
 /// DejaVu Sans cut to Latin-1, Greek and a few symbols (licence in fonts/LICENSE-DejaVu.txt).
 static FONT: &[u8] = include_bytes!("fonts/DejaVuSans-subset.ttf");
@@ -229,7 +229,8 @@ fn assemble_font(version: &[u8], tables: &[FontTable]) -> Vec<u8> {
 }
 
 /// The file formats a picture is written in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+/// (The command line names them png and svg: polyrsa::cli implements clap's ValueEnum for it.)
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
     Png,
     Svg,
@@ -299,7 +300,11 @@ pub(crate) fn save(picture: &impl Picture, path: &Path, format: Format) -> Resul
         prepare_dir(parent)?;
     }
     let size = picture.size();
-    let fail = |e: String| Error::Runtime(format!("could not draw {}: {e}", path.display()));
+    let what = || format!("could not draw {}", path.display());
+    let fail = |source: Cause| Error::Draw {
+        what: what(),
+        source,
+    };
     // drawn under a temporary name (same folder, same extension: plotters picks the encoder by
     // it) and renamed, so an interrupted draw never leaves a truncated picture
     let name = path
@@ -310,7 +315,7 @@ pub(crate) fn save(picture: &impl Picture, path: &Path, format: Format) -> Resul
     let drawn = draw_to(picture, &partial, format, size, &fail).and_then(|area| {
         std::fs::rename(&partial, path)
             .map(|()| area)
-            .map_err(|e| fail(e.to_string()))
+            .map_err(|e| Error::io(what(), e))
     });
     if drawn.is_err() {
         let _ = std::fs::remove_file(&partial);
@@ -327,21 +332,21 @@ fn draw_to(
     path: &Path,
     format: Format,
     size: (u32, u32),
-    fail: &dyn Fn(String) -> Error,
+    fail: &dyn Fn(Cause) -> Error,
 ) -> Result<Option<PixelBox>> {
     Ok(match format {
         Format::Png => {
             let root = BitMapBackend::new(path, size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-            let area = picture.draw(&root).map_err(|e| fail(e.to_string()))?;
-            root.present().map_err(|e| fail(e.to_string()))?;
+            root.fill(&WHITE).map_err(|e| fail(Box::new(e)))?;
+            let area = picture.draw(&root).map_err(|e| fail(Box::new(e)))?;
+            root.present().map_err(|e| fail(Box::new(e)))?;
             area
         }
         Format::Svg => {
             let root = SVGBackend::new(path, size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-            let area = picture.draw(&root).map_err(|e| fail(e.to_string()))?;
-            root.present().map_err(|e| fail(e.to_string()))?;
+            root.fill(&WHITE).map_err(|e| fail(Box::new(e)))?;
+            let area = picture.draw(&root).map_err(|e| fail(Box::new(e)))?;
+            root.present().map_err(|e| fail(Box::new(e)))?;
             area
         }
     })

@@ -8,8 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::compare::{self, RunData};
-use super::{colour, save_all, tick_label, DrawResult, Picture, Ticks, Written};
-use crate::cli::PlotArgs;
+use super::{colour, save_all, tick_label, DrawResult, Format, Picture, Ticks, Written};
 use crate::error::{Error, Result};
 use crate::results;
 
@@ -266,13 +265,42 @@ fn packing_kinetics(path: &Path, run: &RunData) -> Result<Option<Vec<(f64, f64)>
     Ok(Some(points))
 }
 
+/// A whole `polyrsa plot`: which results.json, which of its runs, and the pictures to write.
+/// `PlotRequest { input, ..Default::default() }` is the command with no flags.
+#[derive(Clone, Debug)]
+pub struct PlotRequest {
+    /// results.json, or the folder `polyrsa run` wrote it into (the thesis code's files work too)
+    pub input: PathBuf,
+    /// which run of the file (0-based) the per-iteration chart shows
+    pub run: usize,
+    /// output folder; None: the input's folder/pictures
+    pub out: Option<PathBuf>,
+    /// width of the pictures in pixels (300 to 8000)
+    pub width: u32,
+    /// file formats to write (at least one)
+    pub format: Vec<Format>,
+}
+
+impl Default for PlotRequest {
+    fn default() -> Self {
+        PlotRequest {
+            input: PathBuf::new(),
+            run: 0,
+            out: None,
+            width: 900,
+            format: vec![Format::Png, Format::Svg],
+        }
+    }
+}
+
 /// `polyrsa plot`: writes the pictures and returns them, with notes on what could not be drawn.
-pub fn plot(args: &PlotArgs) -> Result<(Vec<Written>, Vec<String>)> {
+pub fn plot(args: &PlotRequest) -> Result<(Vec<Written>, Vec<String>)> {
     if args.format.is_empty() {
         return Err(Error::Input(
             "--format: name at least one of png, svg".into(),
         ));
     }
+    crate::error::check_range("--width", args.width, 300..=8000)?;
     let file = if args.input.is_dir() {
         args.input.join("results.json")
     } else {
@@ -352,7 +380,7 @@ pub fn plot(args: &PlotArgs) -> Result<(Vec<Written>, Vec<String>)> {
     Ok((written, notes))
 }
 
-pub fn command(args: &PlotArgs) -> Result<()> {
+pub fn command(args: &PlotRequest) -> Result<()> {
     let (written, notes) = plot(args)?;
     for note in notes {
         crate::tell!("note: {note}");

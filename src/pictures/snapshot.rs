@@ -231,8 +231,9 @@ impl SnapshotWriter {
                 })
                 .collect(),
         };
-        let text = serde_json::to_string(&snapshot).map_err(|e| Error::Runtime(e.to_string()))?;
-        crate::results::write_atomic(&snapshot_path(&self.dir, view.iteration), text.as_bytes())?;
+        let path = snapshot_path(&self.dir, view.iteration);
+        let text = serde_json::to_string(&snapshot).map_err(|e| Error::encode(&path, e))?;
+        crate::results::write_atomic(&path, text.as_bytes())?;
         self.previous = Some(*p);
         Ok(())
     }

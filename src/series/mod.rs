@@ -1,0 +1,310 @@
+//! `polyrsa run`'s series of packings (`--collectors N --seed S`: seeds S..S+N-1), in three
+//! parts: the plan ([`plan`]: a fresh run, or the resume of an interrupted one, with what it
+//! refuses), the scheduler of the packings over the workers ([`schedule`]: the per-seed loop,
+//! the state-file lifecycle, results.json) and the progress display on stderr ([`progress`]).
+//! Every file name comes from results::per_packing. A caller (the CLI, a binding) describes the
+//! series as a [`SeriesRequest`] and calls [`run`] (or [`SeriesRequest::prepare`] and
+//! [`Plan::run`]); tests build a [`Plan`] from a [`Config`] directly.
+//!
+//! A state file exists while its packing is unfinished: written before the first iteration
+//! (so that even a crash leaves something to start again from), rewritten at checkpoints and
+//! when the packing stops unsaturated, removed once results.json records it saturated (which
+//! is at most RESULTS_EVERY later: a crash in between resumes to the same packing).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use crate::backend::{self, Backend, BackendKind, Devices};
+use crate::engine::Config;
+use crate::error::{short_number, Error, Result};
+use crate::kernel::PrecisionKind;
+use crate::pipeline::PipelineKind;
+use crate::results::SeriesSummary;
+use crate::shape::Shape;
+
+pub mod plan;
+mod progress;
+pub mod schedule;
+
+pub use plan::Plan;
+
+/// Creates `dir` (and its parents) and proves it writable by writing and removing a probe file:
+/// the one output-folder probe, so that a folder that cannot be written fails before any work.
+pub fn prepare_folder(dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let probe = dir.join(".polyrsa-write-test");
+    std::fs::write(&probe, b"")?;
+    std::fs::remove_file(&probe)
+}
+
+/// [`prepare_folder`] for an `--out` folder: a failure is bad input naming the flag.
+pub fn prepare_out(dir: &Path) -> Result<()> {
+    prepare_folder(dir)
+        .map_err(|e| Error::Input(format!("--out {}: cannot write there: {e}", dir.display())))
+}
+
+/// The limits a resume applies afresh (`--max-iterations` counts the iterations before the
+/// resume too; `--max-seconds` this invocation's seconds).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Limits {
+    pub max_iterations: Option<u64>,
+    pub max_seconds: Option<f64>,
+}
+
+/// How [`Plan::run`] reports and what it writes beside the packings.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options {
+    /// every iteration's state in OUT/snapshots/ (results::per_packing's name)
+    pub snapshots: bool,
+    /// no progress line and no iteration lines on stderr
+    pub quiet: bool,
+    /// one line per finished iteration on stderr instead of the progress line
+    pub log_iterations: bool,
+    /// testing: act as if interrupted once this many iterations have finished in this call
+    pub interrupt_after_iterations: Option<u64>,
+    /// save the packing in progress to its state file this often (None: only at its start and
+    /// when it stops), so a SIGKILL or a preemption loses at most this much work
+    pub checkpoint_seconds: Option<f64>,
+}
+
+/// How a series ended.
+#[derive(Clone, Debug)]
+pub enum End {
+    /// every packing done, saturated or at a limit: the series as results.json records it
+    Finished(SeriesSummary),
+    /// interrupted; the state is saved for `--resume` (exit 130)
+    Interrupted,
+}
+
+/// A whole `polyrsa run`: a new series or the resume of one, where its packings run, and how it
+/// reports. [`run`] carries it out; `SeriesRequest::default()` is `polyrsa run` with no flags
+/// (the thesis case, into `out/`).
+#[derive(Clone, Debug)]
+pub struct SeriesRequest {
+    /// a new series, or the folder of an interrupted one to continue
+    pub start: Start,
+    /// where the kernels run; None: `auto` for a new series, the backend the packings started
+    /// on for a resume
+    pub backend: Option<BackendKind>,
+    /// with the CPU backend, this many packings side by side (each on its own backend, their
+    /// kernels sharing the cores); at least 1
+    pub packings_at_once: usize,
+    /// GPUs for the packings, one packing on each at a time (None: GPU 0 only)
+    pub devices: Option<Devices>,
+    /// stop a packing (unsaturated, its state saved) at this many iterations or seconds; a
+    /// resume applies them afresh
+    pub limits: Limits,
+    /// the progress display, snapshots and checkpoints
+    pub options: Options,
+}
+
+impl Default for SeriesRequest {
+    fn default() -> Self {
+        SeriesRequest {
+            start: Start::Fresh(FreshSeries::default()),
+            backend: None,
+            packings_at_once: 1,
+            devices: None,
+            limits: Limits::default(),
+            options: Options {
+                checkpoint_seconds: Some(DEFAULT_CHECKPOINT_SECONDS),
+                ..Options::default()
+            },
+        }
+    }
+}
+
+/// `--checkpoint-seconds`' default: a SIGKILL or a preemption loses at most 5 minutes of work.
+pub const DEFAULT_CHECKPOINT_SECONDS: f64 = 300.0;
+
+/// How a series starts.
+#[derive(Clone, Debug)]
+pub enum Start {
+    /// a new series
+    Fresh(FreshSeries),
+    /// the interrupted (or limit-stopped) series in this folder, continued from its state files
+    Resume(PathBuf),
+}
+
+/// A new series: the packings' configuration as asked for (`None`: polyrsa chooses, `auto`),
+/// how many, and where they go. `FreshSeries::default()` is the thesis case: dimer x=0.5 on
+/// 75x75 cells, seed 0, one packing, into `out/`.
+#[derive(Clone, Debug)]
+pub struct FreshSeries {
+    pub shape: Shape,
+    /// world size in cells (periodic boundaries)
+    pub world: (u32, u32),
+    /// cell side; None: the shape's enclosing diameter 2R (it must be at least that)
+    pub cell_size: Option<f64>,
+    /// K, candidates per iteration; None: auto (about one per cell, see Config::with_choices)
+    pub added: Option<u32>,
+    /// T, the rejected fraction above which voxels split (0 <= T < 1); None: auto
+    pub threshold: Option<f64>,
+    /// at most this many voxels; None: auto (what half the device's free memory holds)
+    pub voxel_cap: Option<u64>,
+    /// the first packing's seed; the others follow (seed, seed+1, ...)
+    pub seed: u64,
+    pub pipeline: PipelineKind,
+    /// the kernels' arithmetic; None: the backend's choice (f64 on the CPU)
+    pub precision: Option<PrecisionKind>,
+    /// packings in the series (at least 1)
+    pub collectors: u64,
+    /// make only shard I of N (1-based) of the series' seeds; `merge` joins the shards
+    pub shard: Option<(u64, u64)>,
+    /// output folder: results.json, packing.csv (packing_SEED.csv for several), state files
+    pub out: PathBuf,
+    /// remove an earlier run's files in `out` instead of refusing to start
+    pub force: bool,
+}
+
+impl Default for FreshSeries {
+    fn default() -> Self {
+        let config = Config::default();
+        FreshSeries {
+            shape: config.shape,
+            world: (config.cells_x, config.cells_y),
+            cell_size: None,
+            added: None,
+            threshold: None,
+            voxel_cap: None,
+            seed: 0,
+            pipeline: config.pipeline,
+            precision: None,
+            collectors: 1,
+            shard: None,
+            out: PathBuf::from("out"),
+            force: false,
+        }
+    }
+}
+
+impl FreshSeries {
+    /// The configuration of the series' first packing on `backend`: its free memory sizes the
+    /// `auto` voxel cap, and it knows the `auto` precision. [`Plan::fresh`] validates it.
+    pub fn config(&self, backend: &dyn Backend, limits: Limits) -> Config {
+        let (cells_x, cells_y) = self.world;
+        let memory = backend.free_memory().unwrap_or(1 << 30);
+        let mut config = Config {
+            shape: self.shape.clone(),
+            cells_x,
+            cells_y,
+            cell_size: self.cell_size,
+            seed: self.seed,
+            pipeline: self.pipeline,
+            precision: self.precision.unwrap_or(backend.auto_precision()),
+            max_iterations: limits.max_iterations,
+            max_seconds: limits.max_seconds,
+            ..Config::default()
+        }
+        .with_choices(self.added, self.threshold, self.voxel_cap, memory);
+        if self.precision.is_none() {
+            config.auto.push("precision".to_string());
+        }
+        config
+    }
+}
+
+impl SeriesRequest {
+    /// The output folder: the new series' `out`, or the folder resumed.
+    pub fn out(&self) -> &Path {
+        match &self.start {
+            Start::Fresh(fresh) => &fresh.out,
+            Start::Resume(dir) => dir,
+        }
+    }
+
+    /// Checks the request, plans the series (every refusal of [`Plan::fresh`] and
+    /// [`Plan::resume`], before any work) and opens its backends. None (after saying so on
+    /// stderr) when a resume finds every packing saturated.
+    pub fn prepare(&self) -> Result<Option<Prepared>> {
+        if let Some(seconds) = self.options.checkpoint_seconds {
+            if !(seconds.is_finite() && seconds >= 0.0) {
+                return Err(Error::Input(format!(
+                    "--checkpoint-seconds: {} must be a finite number of seconds, at least 0",
+                    short_number(seconds)
+                )));
+            }
+        }
+        let (plan, backend) = match &self.start {
+            Start::Resume(dir) => {
+                let Some(plan) = Plan::resume(dir, self.limits)? else {
+                    return Ok(None);
+                };
+                // a resume keeps the backend the packings ran on unless told otherwise
+                let backend = select_backend(self.backend.unwrap_or(plan.started_on()))?;
+                (plan, backend)
+            }
+            Start::Fresh(fresh) => {
+                // the `auto` voxel cap depends on the memory of the device in use
+                let backend = select_backend(self.backend.unwrap_or(BackendKind::Auto))?;
+                let config = fresh.config(backend.as_ref(), self.limits);
+                let (config, collectors) = match fresh.shard {
+                    Some((index, count)) => {
+                        let (offset, share) =
+                            crate::merge::shard_seeds(fresh.collectors, index, count)?;
+                        let seed = fresh.seed.checked_add(offset).ok_or_else(|| {
+                            Error::Input(format!("--seed {}: too large for --shard", fresh.seed))
+                        })?;
+                        (Config { seed, ..config }, share)
+                    }
+                    None => (config, fresh.collectors),
+                };
+                let plan = Plan::fresh(config, collectors, &fresh.out, fresh.force)?;
+                (plan, backend)
+            }
+        };
+        let workers = backend::workers(backend, self.packings_at_once, self.devices.as_ref())?;
+        Ok(Some(Prepared { plan, workers }))
+    }
+}
+
+/// A planned series and the backends its packings run on ([`SeriesRequest::prepare`]).
+pub struct Prepared {
+    pub plan: Plan,
+    /// one packing runs on each at a time
+    pub workers: Vec<Box<dyn Backend>>,
+}
+
+/// Carries out `request`: plans the series, makes its packings and writes its files. Stops
+/// after the packings in progress once `interrupt` is set (a signal handler's flag). None when
+/// a resume found nothing left to do.
+pub fn run(request: &SeriesRequest, interrupt: &Arc<AtomicBool>) -> Result<Option<End>> {
+    let Some(Prepared { plan, mut workers }) = request.prepare()? else {
+        return Ok(None);
+    };
+    plan.run(&mut workers, &request.options, interrupt)
+        .map(Some)
+}
+
+/// The backend of `kind`, its warnings (e.g. no GPU: the CPU emulation) on stderr.
+pub fn select_backend(kind: BackendKind) -> Result<Box<dyn Backend>> {
+    backend::select(kind, &mut |warning| tell!("warning: {warning}"))
+}
+
+/// The line `run` prints on stdout at the end: theta mean +- standard error over the saturated
+/// packings, and whether that is final (every packing saturated) or not.
+pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
+    let theta = match series.theta {
+        Some(t) => match t.se {
+            Some(se) => format!("theta = {:.6} +- {se:.6} (standard error)", t.mean),
+            None => format!("theta = {:.6}", t.mean),
+        },
+        None => "theta: none (no saturated packing)".to_string(),
+    };
+    let plural = |n: u64| if n == 1 { "" } else { "s" };
+    if series.complete() {
+        let n = series.packings;
+        format!("{theta}, {n} packing{}, all saturated", plural(n))
+    } else {
+        format!(
+            "{theta}, from the {} saturated of {} packing{}: NOT FINAL, {} not saturated \
+             (continue with: polyrsa run --resume {})",
+            series.saturated,
+            series.collectors,
+            plural(series.collectors),
+            series.collectors - series.saturated,
+            out.display()
+        )
+    }
+}
