@@ -70,7 +70,7 @@ impl Build {
 /// contraction off so that results match the host build bit for bit. Needs libnvrtc, not a GPU.
 pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
     if !nvrtc_present() {
-        return Err(Error::Runtime(NVRTC_MISSING.into()));
+        return Err(Error::Failed(NVRTC_MISSING.into()));
     }
     let options = CompileOptions {
         arch: Some(arch),
@@ -80,15 +80,16 @@ pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
         ..Default::default()
     };
     compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
-        Error::Runtime(format!(
-            "NVRTC could not compile kernels/stages.cu ({}): {e}",
+        let what = format!(
+            "NVRTC could not compile kernels/stages.cu ({})",
             build.precision.name()
-        ))
+        );
+        Error::device(what, e)
     })
 }
 
 fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
-    move |e| Error::Runtime(format!("CUDA {what}: {e}"))
+    move |e| Error::device(format!("CUDA {what}"), e)
 }
 
 /// The kernels for `arch` in `precision`, from the on-disk cache when a sound entry exists for
@@ -298,7 +299,7 @@ struct Kernels {
 pub fn device_count() -> Result<u32> {
     // SAFETY: only tries to dlopen the libraries.
     if !unsafe { cudarc::driver::sys::is_culib_present() } {
-        return Err(Error::Runtime(
+        return Err(Error::Failed(
             "the NVIDIA driver library libcuda.so was not found".into(),
         ));
     }
@@ -318,16 +319,16 @@ impl CudaBackend {
     pub fn on_device(ordinal: u32) -> Result<Self> {
         // SAFETY: only tries to dlopen the libraries.
         if !unsafe { cudarc::driver::sys::is_culib_present() } {
-            return Err(Error::Runtime(
+            return Err(Error::Failed(
                 "the NVIDIA driver library libcuda.so was not found".into(),
             ));
         }
         if !nvrtc_present() {
-            return Err(Error::Runtime(NVRTC_MISSING.into()));
+            return Err(Error::Failed(NVRTC_MISSING.into()));
         }
         let count = CudaContext::device_count().map_err(driver_error("driver"))?;
         if count < 1 {
-            return Err(Error::Runtime("no CUDA device is present".into()));
+            return Err(Error::Failed("no CUDA device is present".into()));
         }
         if ordinal as i32 >= count {
             return Err(Error::Input(format!(
@@ -375,7 +376,7 @@ impl CudaBackend {
         let function = |name: &str| {
             module
                 .load_function(name)
-                .map_err(|e| Error::Runtime(format!("CUDA kernel lookup of {name}: {e}")))
+                .map_err(|e| Error::device(format!("CUDA kernel lookup of {name}"), e))
         };
         let table = table::ALL
             .iter()
@@ -476,7 +477,7 @@ impl<'a> CudaDevice<'a> {
             .iter()
             .find(|k| k.build == build)
             .ok_or_else(|| {
-                Error::Runtime(format!(
+                Error::Failed(format!(
                     "the {} kernels are not loaded",
                     build.precision.name()
                 ))
@@ -540,7 +541,7 @@ impl<'a> CudaDevice<'a> {
         let tiles = count.div_ceil(SCAN_TILE).max(1);
         let (totals, deeper) = levels
             .split_first_mut()
-            .ok_or_else(|| Error::Runtime("scan levels not prepared".into()))?;
+            .ok_or_else(|| Error::Failed("scan levels not prepared".into()))?;
         let (mut data_address, mut count32) = (data, count as u32);
         let mut totals_address = CudaDevice::address(totals);
         let mut arguments = [
@@ -658,7 +659,7 @@ impl Device for CudaDevice<'_> {
         items: usize,
     ) -> Result<()> {
         if precision != self.kernels.build.precision {
-            return Err(Error::Runtime(format!(
+            return Err(Error::Failed(format!(
                 "{}: launched in {} on the {} kernels",
                 kernel.name,
                 precision.name(),
