@@ -1,23 +1,26 @@
-//! The engine on the CPU emulation: overlap-free, saturated, deterministic, physically right.
+//! The engine on every backend (`test_device!`: the CPU emulation, and the GPU where there is
+//! one): overlap-free, saturated, deterministic, physically right; the GPU's packings are the
+//! CPU emulation's, bit for bit.
 
 mod common;
 
 use common::{
-    assert_same_packing, both_pipelines, brute_force_overlaps, config, overlap_depth, pack,
+    assert_matches_cpu, assert_same_packing, both_pipelines, brute_force_overlaps, config,
+    overlap_depth, pack_on, test_device,
 };
-use polyrsa::backend::cpu::{self, CpuBackend};
+use polyrsa::backend::cpu;
 use polyrsa::check::Verifier;
 use polyrsa::engine::{self, Config, StopReason};
 use polyrsa::kernel::Double;
-use polyrsa::{Figure, Shape, Voxel};
+use polyrsa::{Backend, Figure, Shape, Voxel};
 use rand::{Rng, SeedableRng};
 
 fn world(outcome: &polyrsa::Outcome) -> (f64, f64) {
     (outcome.params.world_x, outcome.params.world_y)
 }
 
-#[test]
-fn packings_have_no_overlap_by_brute_force() {
+test_device!(packings_have_no_overlap_by_brute_force);
+fn packings_have_no_overlap_by_brute_force(backend: &mut dyn Backend) {
     let mut checked = 0;
     for (shape, cells) in [
         ("dimer_x05", 14),
@@ -29,7 +32,7 @@ fn packings_have_no_overlap_by_brute_force() {
         for seed in [1, 2] {
             let mut c = config(shape, cells, seed);
             c.added = 512;
-            let outcome = pack(&c);
+            let outcome = pack_on(&c, backend);
             assert!(outcome.saturated(), "{shape} seed {seed} did not saturate");
             assert!(
                 outcome.figures.len() > 20,
@@ -47,8 +50,8 @@ fn packings_have_no_overlap_by_brute_force() {
     assert!(checked > 1000);
 }
 
-#[test]
-fn saturated_packings_pass_the_probe() {
+test_device!(saturated_packings_pass_the_probe);
+fn saturated_packings_pass_the_probe(backend: &mut dyn Backend) {
     for (shape, cells) in [
         ("dimer_x05", 20),
         ("disk", 20),
@@ -56,7 +59,7 @@ fn saturated_packings_pass_the_probe() {
         ("config3", 10),
     ] {
         let c = config(shape, cells, 7);
-        let outcome = pack(&c);
+        let outcome = pack_on(&c, backend);
         assert_eq!(outcome.stop, StopReason::Saturated);
         assert!(outcome.remaining_voxels.is_empty());
         let verifier = Verifier::new(
@@ -73,11 +76,11 @@ fn saturated_packings_pass_the_probe() {
     }
 }
 
-#[test]
-fn the_probe_finds_space_in_an_unsaturated_packing() {
+test_device!(the_probe_finds_space_in_an_unsaturated_packing);
+fn the_probe_finds_space_in_an_unsaturated_packing(backend: &mut dyn Backend) {
     let mut c = config("dimer_x05", 20, 3);
     c.max_iterations = Some(2);
-    let outcome = pack(&c);
+    let outcome = pack_on(&c, backend);
     assert_eq!(outcome.stop, StopReason::IterationLimit);
     let verifier = Verifier::new(
         c.shape.disks(),
@@ -154,15 +157,15 @@ fn blocked_voxels_are_blocked_everywhere_inside() {
     );
 }
 
+test_device!(disks_saturate_at_the_literature_density);
 /// Saturated RSA of disks: theta = 0.54707 (Zhang & Torquato 2013; Ciesla & Ziff 2018).
-#[test]
-fn disks_saturate_at_the_literature_density() {
+fn disks_saturate_at_the_literature_density(backend: &mut dyn Backend) {
     let packings = 48;
     let densities: Vec<f64> = (0..packings)
         .map(|seed| {
             let mut c = config("disk", 40, 1000 + seed);
             c.added = 1024;
-            let outcome = pack(&c);
+            let outcome = pack_on(&c, backend);
             assert!(outcome.saturated());
             assert!(
                 outcome.figures.len() >= 1000,
@@ -185,11 +188,11 @@ fn disks_saturate_at_the_literature_density() {
     );
 }
 
-#[test]
-fn the_same_seed_gives_the_same_packing_and_other_seeds_differ() {
+test_device!(the_same_seed_gives_the_same_packing_and_other_seeds_differ);
+fn the_same_seed_gives_the_same_packing_and_other_seeds_differ(backend: &mut dyn Backend) {
     let c = config("dimer_x05", 18, 42);
-    let a = pack(&c);
-    let b = pack(&c);
+    let a = pack_on(&c, backend);
+    let b = pack_on(&c, backend);
     let bits = |o: &polyrsa::Outcome| {
         o.figures
             .iter()
@@ -197,24 +200,28 @@ fn the_same_seed_gives_the_same_packing_and_other_seeds_differ() {
             .collect::<Vec<_>>()
     };
     assert_eq!(bits(&a), bits(&b));
-    let other = pack(&Config {
-        seed: 43,
-        ..c.clone()
-    });
+    let other = pack_on(
+        &Config {
+            seed: 43,
+            ..c.clone()
+        },
+        backend,
+    );
     assert_ne!(bits(&a), bits(&other));
-    // the CPU emulation's result does not depend on how many threads run it
+    // the CPU emulation's result does not depend on how many threads run it (one thread here),
+    // and another backend's is the CPU emulation's
     let single = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
-    let one_thread = single.install(|| pack(&c));
+    let one_thread = single.install(|| common::pack(&c));
     assert_eq!(bits(&a), bits(&one_thread));
 }
 
-#[test]
-fn time_and_counts_are_consistent() {
+test_device!(time_and_counts_are_consistent);
+fn time_and_counts_are_consistent(backend: &mut dyn Backend) {
     let c = config("dimer_x09", 15, 9);
-    let outcome = pack(&c);
+    let outcome = pack_on(&c, backend);
     assert_eq!(outcome.times.len(), outcome.figures.len());
     assert!(
         outcome.times.windows(2).all(|w| w[0] < w[1]),
@@ -228,17 +235,17 @@ fn time_and_counts_are_consistent() {
     approx::assert_relative_eq!(first.time, expected, max_relative = 1e-12);
 }
 
+test_device!(a_voxel_cap_bounds_memory_but_never_progress);
 /// A voxel cap bounds memory, never progress: under caps down to the initial voxel count the
 /// runs saturate (splits cut short to two voxel sizes, refused ones deepening stage E's union
 /// test), never hold more voxels than the cap, and pass the overlap check and the probe.
-#[test]
-fn a_voxel_cap_bounds_memory_but_never_progress() {
+fn a_voxel_cap_bounds_memory_but_never_progress(backend: &mut dyn Backend) {
     for (cells, cap_per_cell, seed) in [(10, 1, 4), (20, 1, 5), (30, 1, 1), (30, 2, 1)] {
         let mut c = config("dimer_x05", cells, seed);
         c.added = 1024;
         c.voxel_cap = cap_per_cell * cells as u64 * cells as u64;
         c.max_iterations = Some(5000);
-        let outcome = pack(&c);
+        let outcome = pack_on(&c, backend);
         let what = format!("{cells}^2 cells, cap {}", c.voxel_cap);
         assert!(outcome.saturated(), "{what}: stopped {:?}", outcome.stop);
         assert!(outcome.splits_refused > 0, "{what}: the cap never bound");
@@ -252,11 +259,12 @@ fn a_voxel_cap_bounds_memory_but_never_progress() {
     }
 }
 
+test_device!(both_pipelines_make_the_same_packing_bit_for_bit);
 /// The device pipeline (stage C in rounds, grid insertion and squash by scans, split and
-/// rejection fused) makes the thesis pipeline's packing bit for bit, on the CPU emulation:
-/// shapes x seeds, with and without a voxel cap that cuts splits short.
-#[test]
-fn both_pipelines_make_the_same_packing_bit_for_bit() {
+/// rejection fused) makes the thesis pipeline's packing bit for bit, on every backend, and on
+/// the GPU both are the CPU emulation's: shapes x seeds, with and without a voxel cap that cuts
+/// splits short.
+fn both_pipelines_make_the_same_packing_bit_for_bit(backend: &mut dyn Backend) {
     let mut compared = 0;
     for (shape, cells, added, cap_per_cell) in [
         ("dimer_x05", 30, 2048, None),
@@ -274,9 +282,11 @@ fn both_pipelines_make_the_same_packing_bit_for_bit() {
             if let Some(per_cell) = cap_per_cell {
                 c.voxel_cap = per_cell * cells as u64 * cells as u64;
             }
-            let (device, thesis) = both_pipelines(&c, &mut CpuBackend::new());
+            let (device, thesis) = both_pipelines(&c, backend);
             assert!(device.saturated(), "{shape} seed {seed}");
-            assert_same_packing(&device, &thesis, &format!("{shape} {cells}^2 seed {seed}"));
+            let what = format!("{shape} {cells}^2 seed {seed}");
+            assert_same_packing(&device, &thesis, &what);
+            assert_matches_cpu(&c, backend, &device, &what);
             compared += device.figures.len();
         }
     }
@@ -316,8 +326,8 @@ fn kernel_sine_and_cosine_are_accurate() {
     assert!(worst < 1e-15, "worst error {worst}");
 }
 
-#[test]
-fn bad_configurations_are_errors_not_panics() {
+test_device!(bad_configurations_are_errors_not_panics);
+fn bad_configurations_are_errors_not_panics(backend: &mut dyn Backend) {
     let base = config("dimer_x05", 10, 0);
     let cases: Vec<(Config, &str)> = vec![
         (
@@ -364,7 +374,7 @@ fn bad_configurations_are_errors_not_panics() {
         ),
     ];
     for (c, flag) in cases {
-        let error = engine::run(&c, &mut CpuBackend::new(), None, &mut |_| {})
+        let error = engine::run(&c, backend, None, &mut |_| {})
             .err()
             .expect("must fail");
         assert_eq!(error.exit_code(), 2);
@@ -375,32 +385,34 @@ fn bad_configurations_are_errors_not_panics() {
     }
 }
 
+test_device!(the_sliver_of_seed_4042_goes_within_twice_the_median_peak);
 /// Seed 4042 at 100^2 cells (K 4096, T 0.9: the defaults when it was found) ends with every
 /// voxel in a sliver that two figures cover together and neither alone: before stage E's union
 /// test it never saturated (4.3M voxels, 7000 iterations without an insertion). Now it must
 /// saturate with a peak voxel count within 2x the median peak of seeds 4000-4041 (386,282).
-#[test]
-fn the_sliver_of_seed_4042_goes_within_twice_the_median_peak() {
+fn the_sliver_of_seed_4042_goes_within_twice_the_median_peak(backend: &mut dyn Backend) {
     let mut c = config("dimer_x05", 100, 4042);
     c.added = 4096;
     c.threshold = 0.9;
     c.voxel_cap = 1 << 22;
     c.max_iterations = Some(200);
-    let outcome = pack(&c);
+    let outcome = pack_on(&c, backend);
     assert!(outcome.saturated(), "stopped {:?}", outcome.stop);
     let peak = outcome.iterations.iter().map(|r| r.data.voxel_num).max();
     assert!(peak <= Some(2 * 386_282), "peak {peak:?} voxels");
     assert_eq!(outcome.splits_refused, 0);
 }
 
+test_device!(the_three_figure_sliver_of_config5_seed_5063_goes_within_twice_the_median_peak);
 /// Config5 seed 5063 at 20^2 cells (the defaults) once stalled where three figures' exclusion
 /// zones meet along a curve: 15 splits without an insertion, the voxels doubling per split to
 /// 889,786 (median peak of seeds 5000-5999: 7,789), 17.8 s against a median 0.034 s on 2
 /// cores. Stage E's certificate for the union of figures (rsa_voxel_union_blocked) removes
 /// those voxels: it must saturate with a peak within 2x of that median.
-#[test]
-fn the_three_figure_sliver_of_config5_seed_5063_goes_within_twice_the_median_peak() {
-    let outcome = pack(&config("config5", 20, 5063));
+fn the_three_figure_sliver_of_config5_seed_5063_goes_within_twice_the_median_peak(
+    backend: &mut dyn Backend,
+) {
+    let outcome = pack_on(&config("config5", 20, 5063), backend);
     assert!(outcome.saturated(), "stopped {:?}", outcome.stop);
     let peak = outcome.iterations.iter().map(|r| r.data.voxel_num).max();
     assert!(peak <= Some(2 * 7_789), "peak {peak:?} voxels");
@@ -554,12 +566,12 @@ fn the_union_certificate_never_removes_a_free_position() {
     );
 }
 
+test_device!(an_auto_batch_grows_with_the_voxels_of_a_thin_shape);
 /// An `auto` K grows with the voxels (config::VOXELS_PER_ATTEMPT), so a thin shape, whose
 /// splits keep nearly every child, cannot pile up voxels that a fixed K of 4096 attempts
 /// barely samples (fibrinogen at 60^2 cells: 28M voxels after five splits, then 80 s an
 /// iteration). An explicit K stays fixed; the thesis case keeps its K and T.
-#[test]
-fn an_auto_batch_grows_with_the_voxels_of_a_thin_shape() {
+fn an_auto_batch_grows_with_the_voxels_of_a_thin_shape(backend: &mut dyn Backend) {
     let auto = config("fibrinogen", 14, 0).with_choices(None, None, Some(1 << 24), 0);
     let fixed = Config {
         added: auto.added,
@@ -573,7 +585,7 @@ fn an_auto_batch_grows_with_the_voxels_of_a_thin_shape() {
     let thesis = Config::default().with_choices(None, None, None, 1 << 30);
     assert_eq!((thesis.added, thesis.threshold), (4096, 0.9));
 
-    let (grown, kept) = (pack(&auto), pack(&fixed));
+    let (grown, kept) = (pack_on(&auto, backend), pack_on(&fixed, backend));
     for (outcome, what) in [(&grown, "auto K"), (&kept, "fixed K")] {
         assert!(outcome.saturated(), "{what}: stopped {:?}", outcome.stop);
         let w = world(outcome);

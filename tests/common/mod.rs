@@ -1,10 +1,127 @@
 //! Helpers shared by the integration tests: an independent brute-force geometry (the standard
-//! library's sin/cos, every pair, no grid) and a quick way to run a packing.
+//! library's sin/cos, every pair, no grid), a quick way to run a packing, and `test_device!`,
+//! which makes one packing-level test body into a test for every backend.
+//!
+//! # Tests for every backend
+//!
+//! `test_device!(name);` next to `fn name(backend: &mut dyn polyrsa::Backend)` makes the tests
+//! `name::cpu` and `name::cuda` (as candle's `test_device!` does). `name::cpu` always runs.
+//! `name::cuda` runs the body on the GPU when `polyrsa::backend::select(BackendKind::Cuda)`
+//! opens one, and otherwise prints `SKIPPED name::cuda: ...` and passes, so that CI (no GPU,
+//! `--no-default-features`) runs the CPU variants only. With `POLYRSA_REQUIRE_GPU=1` a missing
+//! GPU fails every cuda variant instead (as HOOMD-blue's GPU-required fixture does): on a GPU
+//! machine a skip must not pass for a result. Tests that run the binary take the backend's name
+//! (`backend.name()`) as their `--backend`.
+//!
+//! # The GPU suite
+//!
+//! Every cuda variant of every test file, on a GPU machine, in one command:
+//!
+//! ```text
+//! tests/gpu-suite.sh build target/gpu-suite   # here: release test binaries with the cuda feature
+//! tests/gpu-suite.sh run target/gpu-suite     # there: POLYRSA_REQUIRE_GPU=1, one test at a time
+//! ```
+//!
+//! `build` runs `cargo test --release --no-run`, copies the test binaries and the polyrsa
+//! binary (stripped of debug information, to travel light) into the folder; `run` runs each test
+//! binary's `::cuda` tests with `POLYRSA_REQUIRE_GPU=1`,
+//! `LD_LIBRARY_PATH=/usr/local/cuda/lib64` and `--test-threads=1` (one GPU, one test at a time),
+//! points the tests that run the binary at the folder's polyrsa (`POLYRSA_BIN`: the path cargo
+//! compiled in is this machine's) and prints one line per binary and a total; it exits non-zero
+//! if any test failed or none ran.
 #![allow(dead_code)]
 
 use polyrsa::backend::cpu::CpuBackend;
 use polyrsa::engine::{self, Config, Outcome};
-use polyrsa::{Figure, Shape};
+use polyrsa::{Backend, BackendKind, Figure, Shape};
+
+/// `test_device!(name);` turns `fn name(backend: &mut dyn polyrsa::Backend)` into the tests
+/// `name::cpu` and `name::cuda` (see the module's documentation). Attributes before the name
+/// (`#[ignore = "..."]`, say) go to both tests.
+macro_rules! test_device {
+    ($(#[$attribute:meta])* $name:ident) => {
+        mod $name {
+            $(#[$attribute])*
+            #[test]
+            fn cpu() {
+                $crate::common::on_backend(
+                    polyrsa::BackendKind::Cpu,
+                    concat!(stringify!($name), "::cpu"),
+                    super::$name,
+                );
+            }
+
+            $(#[$attribute])*
+            #[test]
+            fn cuda() {
+                $crate::common::on_backend(
+                    polyrsa::BackendKind::Cuda,
+                    concat!(stringify!($name), "::cuda"),
+                    super::$name,
+                );
+            }
+        }
+    };
+}
+pub(crate) use test_device;
+
+/// Whether `POLYRSA_REQUIRE_GPU=1`: a GPU test without a GPU then fails instead of skipping.
+pub fn gpu_required() -> bool {
+    std::env::var("POLYRSA_REQUIRE_GPU").is_ok_and(|value| value == "1")
+}
+
+/// The backend of `kind` for the test `test`; None (with a note on stderr) when the test skips
+/// because no GPU is usable. Panics, naming the cause, when `POLYRSA_REQUIRE_GPU=1` and the GPU
+/// cannot be opened.
+pub fn backend_for(kind: BackendKind, test: &str) -> Option<Box<dyn Backend>> {
+    let warn = &mut |line: &str| eprintln!("{test}: {line}");
+    match (polyrsa::backend::select(kind, warn), kind) {
+        (Ok(backend), BackendKind::Cpu) => Some(backend),
+        (Ok(backend), _) => {
+            eprintln!("{test}: on {}", backend.device());
+            Some(backend)
+        }
+        (Err(error), BackendKind::Cpu) => panic!("{test}: the CPU backend: {error}"),
+        (Err(error), _) if gpu_required() => panic!(
+            "{test}: POLYRSA_REQUIRE_GPU=1 but no usable GPU: {error} (unset it to skip the \
+             GPU tests where there is no GPU)"
+        ),
+        (Err(error), _) => {
+            eprintln!(
+                "SKIPPED {test}: no usable GPU ({error}); POLYRSA_REQUIRE_GPU=1 makes this a \
+                 failure"
+            );
+            None
+        }
+    }
+}
+
+/// Runs `body` on the backend of `kind` (what `test_device!` expands to), or skips it as
+/// `backend_for` says.
+pub fn on_backend(kind: BackendKind, test: &str, body: fn(&mut dyn Backend)) {
+    if let Some(mut backend) = backend_for(kind, test) {
+        body(backend.as_mut());
+    }
+}
+
+/// The kind of `backend`, from its name ("cpu" or "cuda").
+pub fn kind_of(backend: &dyn Backend) -> BackendKind {
+    match backend.name() {
+        "cpu" => BackendKind::Cpu,
+        "cuda" => BackendKind::Cuda,
+        other => panic!("a backend named {other:?}"),
+    }
+}
+
+/// Another backend of `backend`'s kind (a series' second worker: on the GPU, the same device).
+pub fn another_like(backend: &dyn Backend) -> Box<dyn Backend> {
+    polyrsa::backend::select(kind_of(backend), &mut |_| {}).expect("a second backend of the kind")
+}
+
+/// Whether `backend` is the CPU emulation (the reference the other backends must match).
+pub fn is_cpu(backend: &dyn Backend) -> bool {
+    backend.name() == "cpu"
+}
 
 pub fn config(shape: &str, cells: u32, seed: u64) -> Config {
     Config {
@@ -16,8 +133,26 @@ pub fn config(shape: &str, cells: u32, seed: u64) -> Config {
     }
 }
 
+/// The packing of `config` on the CPU emulation.
 pub fn pack(config: &Config) -> Outcome {
     engine::run(config, &mut CpuBackend::new(), None, &mut |_| {}).expect("run")
+}
+
+/// The packing of `config` on `backend`.
+pub fn pack_on(config: &Config, backend: &mut dyn Backend) -> Outcome {
+    engine::run(config, backend, None, &mut |_| {}).expect("run")
+}
+
+/// On a backend other than the CPU emulation, `outcome` (made there from `config`) must be the
+/// CPU emulation's packing of `config`, bit for bit; on the CPU there is nothing to compare.
+pub fn assert_matches_cpu(config: &Config, backend: &dyn Backend, outcome: &Outcome, what: &str) {
+    if !is_cpu(backend) {
+        assert_same_packing(
+            &pack(config),
+            outcome,
+            &format!("{what}: cpu vs {}", backend.name()),
+        );
+    }
 }
 
 /// Disk centres and radii of a figure, computed here and not by the kernels.
@@ -68,8 +203,17 @@ pub fn brute_force_overlaps(
 }
 
 /// The polyrsa binary of this build, run with `args`.
+/// The polyrsa binary the tests run: `POLYRSA_BIN` where set (tests/gpu-suite.sh sets it: test
+/// binaries carried to another machine find it there), else the one cargo built with them.
+pub fn polyrsa_binary() -> std::path::PathBuf {
+    match std::env::var_os("POLYRSA_BIN") {
+        Some(path) => path.into(),
+        None => env!("CARGO_BIN_EXE_polyrsa").into(),
+    }
+}
+
 pub fn polyrsa(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+    std::process::Command::new(polyrsa_binary())
         .args(args)
         .output()
         .expect("polyrsa runs")
@@ -84,10 +228,15 @@ pub fn scratch(name: &str) -> std::path::PathBuf {
 
 /// `polyrsa run --backend cpu --quiet --out DIR EXTRA...`, returning its output.
 pub fn run_in(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    run_on("cpu", dir, extra)
+}
+
+/// `polyrsa run --backend BACKEND --quiet --out DIR EXTRA...`, returning its output.
+pub fn run_on(backend: &str, dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "run",
         "--backend",
-        "cpu",
+        backend,
         "--quiet",
         "--out",
         dir.to_str().unwrap(),
@@ -98,10 +247,15 @@ pub fn run_in(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
 
 /// As `run_in`, and the run must succeed.
 pub fn run_into(dir: &std::path::Path, extra: &[&str]) {
-    let output = run_in(dir, extra);
+    run_into_on("cpu", dir, extra);
+}
+
+/// As `run_on`, and the run must succeed.
+pub fn run_into_on(backend: &str, dir: &std::path::Path, extra: &[&str]) {
+    let output = run_on(backend, dir, extra);
     assert!(
         output.status.success(),
-        "polyrsa run {extra:?}: {}",
+        "polyrsa run --backend {backend} {extra:?}: {}",
         String::from_utf8_lossy(&output.stderr)
     );
 }
