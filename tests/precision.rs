@@ -2,16 +2,18 @@
 //! when checked in double and truly saturated, its two pipelines agree bit for bit, it resumes
 //! bit for bit, its geometry keeps its precision far from the origin of a large world, and its
 //! stage E never removes a voxel that holds a position clear of every figure by twice the
-//! overlap margin (what `polyrsa check` probes for).
+//! overlap margin (what `polyrsa check` probes for). The packing tests run on every backend
+//! (`test_device!`: the CPU emulation, and the GPU where there is one).
 
 mod common;
 
 use common::{
-    assert_same_packing, both_pipelines, config, overlap_depth, run_in, run_into, scratch,
+    assert_matches_cpu, assert_same_packing, both_pipelines, config, overlap_depth, pack_on,
+    run_into_on, run_on, scratch, test_device,
 };
-use polyrsa::backend::cpu::CpuBackend;
 use polyrsa::check::{probe, Verifier};
 use polyrsa::kernel::{self, single, Precision, PrecisionKind, Single};
+use polyrsa::Backend;
 use rand::{Rng, SeedableRng};
 
 /// The smallest disk radius of a shape (2 r_min turns a relative overlap depth into a length).
@@ -30,8 +32,10 @@ fn f32_config(shape: &str, cells: u32, seed: u64) -> polyrsa::Config {
     }
 }
 
-#[test]
-fn f32_packings_are_overlap_free_in_double_saturated_and_the_same_in_both_pipelines() {
+test_device!(f32_packings_are_overlap_free_in_double_saturated_and_the_same_in_both_pipelines);
+fn f32_packings_are_overlap_free_in_double_saturated_and_the_same_in_both_pipelines(
+    backend: &mut dyn Backend,
+) {
     for (shape, cells, added, seed) in [
         ("dimer_x05", 30, 1024, 1u64),
         ("dimer_x09", 30, 1024, 2),
@@ -40,9 +44,10 @@ fn f32_packings_are_overlap_free_in_double_saturated_and_the_same_in_both_pipeli
     ] {
         let mut c = f32_config(shape, cells, seed);
         c.added = added;
-        let (device, thesis) = both_pipelines(&c, &mut CpuBackend::new());
+        let (device, thesis) = both_pipelines(&c, backend);
         assert!(device.saturated(), "{shape}: not saturated");
         assert_same_packing(&device, &thesis, &format!("{shape}: f32 device vs thesis"));
+        assert_matches_cpu(&c, backend, &device, &format!("{shape}: f32"));
         let p = &device.params;
         let world = (p.world_x, p.world_y);
         let margin = c.overlap_margin().expect("f32 has a margin");
@@ -73,13 +78,13 @@ fn f32_packings_are_overlap_free_in_double_saturated_and_the_same_in_both_pipeli
     }
 }
 
-#[test]
-fn f32_and_f64_are_different_streams_of_the_same_physics() {
+test_device!(f32_and_f64_are_different_streams_of_the_same_physics);
+fn f32_and_f64_are_different_streams_of_the_same_physics(backend: &mut dyn Backend) {
     // not a statistical test (results/f32 has that): the f32 run is its own packing, dense as
     // the f64 one within a few percent, and records its precision
     let c64 = config("dimer_x05", 40, 7);
     let c32 = f32_config("dimer_x05", 40, 7);
-    let (a, b) = (common::pack(&c64), common::pack(&c32));
+    let (a, b) = (pack_on(&c64, backend), pack_on(&c32, backend));
     assert!(a.saturated() && b.saturated());
     assert!(a.figures.len() != b.figures.len() || a.figures[0].x != b.figures[0].x);
     let (na, nb) = (a.figures.len() as f64, b.figures.len() as f64);
@@ -87,17 +92,26 @@ fn f32_and_f64_are_different_streams_of_the_same_physics() {
     assert!(b.single.is_some() && a.single.is_none());
 }
 
-#[test]
-fn an_interrupted_f32_run_resumes_to_the_uninterrupted_packing() {
+test_device!(an_interrupted_f32_run_resumes_to_the_uninterrupted_packing);
+fn an_interrupted_f32_run_resumes_to_the_uninterrupted_packing(backend: &mut dyn Backend) {
+    let on = backend.name();
     let args = ["--world", "30", "--seed", "5", "--precision", "f32"];
-    let full = scratch("f32-full");
-    run_into(&full, &args);
-    let dir = scratch("f32-cut");
+    let full = scratch(&format!("f32-full-{on}"));
+    run_into_on(on, &full, &args);
+    let dir = scratch(&format!("f32-cut-{on}"));
     let mut cut = args.to_vec();
     cut.extend(["--interrupt-after-iterations", "6"]);
-    let output = run_in(&dir, &cut);
+    let output = run_on(on, &dir, &cut);
     assert_eq!(output.status.code(), Some(130));
-    let resumed = common::polyrsa(&["run", "--resume", dir.to_str().unwrap(), "--quiet"]);
+    let resume = [
+        "run",
+        "--backend",
+        on,
+        "--resume",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ];
+    let resumed = common::polyrsa(&resume);
     assert!(
         resumed.status.success(),
         "{}",
@@ -252,15 +266,15 @@ fn f32_sine_and_cosine_stay_within_a_few_float_ulps() {
     assert!(worst < 4.0 * f32::EPSILON as f64, "worst error {worst:e}");
 }
 
+test_device!(f32_packings_that_once_stalled_saturate);
 /// Two f32 packings that once stalled. Seed 28 of the thesis case split its last voxels down to
 /// 2^-24 of a cell and stayed there; config2 seed 1000 at 30^2 grew 18 million voxels in a
 /// sliver between two figures: positions that the overlap test rejected (closer than the
 /// overlap margin) and that stage E could not remove while its margin was the smaller one.
 /// Now stage E's margin is the larger, and a finest voxel is decided exactly.
-#[test]
-fn f32_packings_that_once_stalled_saturate() {
+fn f32_packings_that_once_stalled_saturate(backend: &mut dyn Backend) {
     for (shape, cells, seed) in [("dimer_x05", 75, 28), ("config2", 30, 1000)] {
-        let outcome = common::pack(&f32_config(shape, cells, seed));
+        let outcome = pack_on(&f32_config(shape, cells, seed), backend);
         assert!(outcome.saturated(), "{shape} seed {seed}");
         let peak = outcome
             .iterations

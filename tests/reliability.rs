@@ -1,5 +1,8 @@
 //! Interruption, resume, limits, atomic writes and memory estimates (issue 5): an interrupted
-//! or limit-stopped run, resumed, gives the uninterrupted packing row for row.
+//! or limit-stopped run, resumed, gives the uninterrupted packing row for row. The tests that
+//! pack run on every backend (`test_device!`: the CPU emulation, and the GPU where there is
+//! one), those that run the binary with its `--backend`; the signal tests stay on the CPU
+//! emulation, where a run is slow enough for a signal to land mid-run.
 
 mod common;
 
@@ -7,22 +10,24 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use common::{config, polyrsa, run_in, scratch};
+use common::{config, pack_on, polyrsa, run_in, run_on, scratch, test_device};
 use polyrsa::backend::cpu::CpuBackend;
 use polyrsa::engine::{self, Config, Outcome, StopReason};
 use polyrsa::memory::{self, MemoryNeeds};
 use polyrsa::state::{self, Series};
+use polyrsa::Backend;
 use polyrsa::Shape;
 
 fn stderr(output: &std::process::Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
 
-fn resume(dir: &Path, extra: &[&str]) -> std::process::Output {
+/// `polyrsa run --backend ON --quiet --resume DIR EXTRA...`
+fn resume(on: &str, dir: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "run",
         "--backend",
-        "cpu",
+        on,
         "--quiet",
         "--resume",
         dir.to_str().unwrap(),
@@ -81,9 +86,10 @@ fn assert_same_packing(reference: &Path, resumed: &Path, file: &str) {
     }
 }
 
-fn reference(name: &str, extra: &[&str]) -> PathBuf {
-    let dir = scratch(name);
-    let output = run_in(&dir, extra);
+/// The uninterrupted run on the backend `on`, in a scratch folder of its own.
+fn reference(on: &str, name: &str, extra: &[&str]) -> PathBuf {
+    let dir = scratch(&format!("{name}-{on}"));
+    let output = run_on(on, &dir, extra);
     assert!(output.status.success(), "{}", stderr(&output));
     dir
 }
@@ -92,20 +98,23 @@ fn state_files(dir: &Path) -> Vec<PathBuf> {
     state::state_files(dir).unwrap()
 }
 
-#[test]
-fn resuming_an_interruption_at_any_iteration_gives_the_uninterrupted_packing() {
+test_device!(resuming_an_interruption_at_any_iteration_gives_the_uninterrupted_packing);
+fn resuming_an_interruption_at_any_iteration_gives_the_uninterrupted_packing(
+    backend: &mut dyn Backend,
+) {
+    let on = backend.name();
     let world = ["--world", "30", "--seed", "3"];
-    let full = reference("points-ref", &world);
+    let full = reference(on, "points-ref", &world);
     let iterations = json(&full.join("results.json"))["runs"][0]["summary"]["iterations"]
         .as_u64()
         .unwrap();
     assert!(iterations >= 8, "{iterations} iterations: too few to test");
     for point in [0, 1, 4, iterations / 2 + 1, iterations - 1] {
-        let dir = scratch(&format!("points-{point}"));
+        let dir = scratch(&format!("points-{point}-{on}"));
         let n = point.to_string();
         let mut args = world.to_vec();
         args.extend(["--interrupt-after-iterations", &n]);
-        let output = run_in(&dir, &args);
+        let output = run_on(on, &dir, &args);
         assert_eq!(output.status.code(), Some(130), "{}", stderr(&output));
         let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
         assert_eq!(summary["saturated"], false);
@@ -119,7 +128,7 @@ fn resuming_an_interruption_at_any_iteration_gives_the_uninterrupted_packing() {
         let whole = std::fs::read_to_string(full.join("packing.csv")).unwrap();
         assert!(whole.starts_with(&partial), "point {point}: a prefix");
 
-        let output = resume(&dir, &[]);
+        let output = resume(on, &dir, &[]);
         assert!(
             output.status.success(),
             "point {point}: {}",
@@ -134,21 +143,22 @@ fn resuming_an_interruption_at_any_iteration_gives_the_uninterrupted_packing() {
     }
 }
 
-#[test]
-fn a_run_interrupted_twice_resumes_twice_to_the_same_packing() {
+test_device!(a_run_interrupted_twice_resumes_twice_to_the_same_packing);
+fn a_run_interrupted_twice_resumes_twice_to_the_same_packing(backend: &mut dyn Backend) {
+    let on = backend.name();
     let world = ["--world", "25", "--shape", "dimer_x09"];
-    let full = reference("twice-ref", &world);
-    let dir = scratch("twice");
+    let full = reference(on, "twice-ref", &world);
+    let dir = scratch(&format!("twice-{on}"));
     let mut args = world.to_vec();
     args.extend(["--interrupt-after-iterations", "2"]);
-    assert_eq!(run_in(&dir, &args).status.code(), Some(130));
-    let output = resume(&dir, &["--interrupt-after-iterations", "3"]);
+    assert_eq!(run_on(on, &dir, &args).status.code(), Some(130));
+    let output = resume(on, &dir, &["--interrupt-after-iterations", "3"]);
     assert_eq!(output.status.code(), Some(130), "{}", stderr(&output));
     assert_eq!(
         json(&dir.join("results.json"))["runs"][0]["summary"]["iterations"],
         5
     );
-    assert!(resume(&dir, &[]).status.success());
+    assert!(resume(on, &dir, &[]).status.success());
     assert_same_packing(&full, &dir, "packing.csv");
     assert_same_results(&full, &dir);
 }
@@ -162,7 +172,7 @@ fn signal_a_run(dir: &Path, args: &[&str], after: u64, signal: &str) -> std::pro
 /// `polyrsa run --backend cpu --log-iterations ARGS`, sent `signal` once iteration `after - 1`
 /// (0-based) is reported on stderr.
 fn signal_polyrsa(args: &[&str], after: u64, signal: &str) -> std::process::Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+    let mut child = Command::new(common::polyrsa_binary())
         .args(["run", "--backend", "cpu", "--log-iterations"])
         .args(args)
         .stdout(Stdio::piped())
@@ -199,7 +209,7 @@ fn signal_polyrsa(args: &[&str], after: u64, signal: &str) -> std::process::Outp
 fn sigint_and_sigterm_to_a_real_run_save_a_state_that_resumes_exactly() {
     // big enough to take a second or more on 2 cores, so the signal lands mid-run
     let world = ["--world", "70", "--seed", "11"];
-    let full = reference("signal-ref", &world);
+    let full = reference("cpu", "signal-ref", &world);
     let total = json(&full.join("results.json"))["runs"][0]["summary"]["iterations"]
         .as_u64()
         .unwrap();
@@ -223,27 +233,30 @@ fn sigint_and_sigterm_to_a_real_run_save_a_state_that_resumes_exactly() {
             let name = entry.unwrap().file_name().into_string().unwrap();
             assert!(!name.contains(".tmp"), "{name}");
         }
-        let output = resume(&dir, &[]);
+        let output = resume("cpu", &dir, &[]);
         assert!(output.status.success(), "{}", stderr(&output));
         assert_same_packing(&full, &dir, "packing.csv");
         assert_same_results(&full, &dir);
     }
 }
 
-#[test]
-fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones() {
+test_device!(collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones);
+fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones(
+    backend: &mut dyn Backend,
+) {
+    let on = backend.name();
     let series = ["--world", "15", "--collectors", "3", "--seed", "7"];
-    let full = reference("series-ref", &series);
+    let full = reference(on, "series-ref", &series);
     let results = json(&full.join("results.json"));
     let first = results["runs"][0]["summary"]["iterations"]
         .as_u64()
         .unwrap();
     // interrupted in the second packing (seed 8)
-    let dir = scratch("series");
+    let dir = scratch(&format!("series-{on}"));
     let point = (first + 2).to_string();
     let mut args = series.to_vec();
     args.extend(["--interrupt-after-iterations", &point]);
-    let output = run_in(&dir, &args);
+    let output = run_on(on, &dir, &args);
     assert_eq!(output.status.code(), Some(130), "{}", stderr(&output));
     let partial = json(&dir.join("results.json"));
     let runs = partial["runs"].as_array().unwrap();
@@ -257,7 +270,7 @@ fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones() {
     let before = std::fs::metadata(&finished).unwrap().modified().unwrap();
     let bytes = std::fs::read(&finished).unwrap();
 
-    let output = resume(&dir, &[]);
+    let output = resume(on, &dir, &[]);
     assert!(output.status.success(), "{}", stderr(&output));
     assert_eq!(
         std::fs::metadata(&finished).unwrap().modified().unwrap(),
@@ -272,7 +285,7 @@ fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones() {
     assert!(state_files(&dir).is_empty());
     assert!(String::from_utf8_lossy(&output.stdout).contains("3 packings"));
     // resuming a finished run is nothing to do, and says so
-    let again = resume(&dir, &[]);
+    let again = resume(on, &dir, &[]);
     assert!(again.status.success());
     assert!(
         stderr(&again).contains("nothing to resume"),
@@ -281,18 +294,21 @@ fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones() {
     );
 }
 
-#[test]
-fn limits_end_unsaturated_with_the_state_saved_and_resume_to_the_full_packing() {
+test_device!(limits_end_unsaturated_with_the_state_saved_and_resume_to_the_full_packing);
+fn limits_end_unsaturated_with_the_state_saved_and_resume_to_the_full_packing(
+    backend: &mut dyn Backend,
+) {
+    let on = backend.name();
     let world = ["--world", "20", "--shape", "disk"];
-    let full = reference("limits-ref", &world);
+    let full = reference(on, "limits-ref", &world);
     for (limit, value, stop) in [
         ("--max-iterations", "3", "iteration_limit"),
         ("--max-seconds", "0.000001", "time_limit"),
     ] {
-        let dir = scratch(&format!("limit{limit}"));
+        let dir = scratch(&format!("limit{limit}-{on}"));
         let mut args = world.to_vec();
         args.extend([limit, value]);
-        let output = run_in(&dir, &args);
+        let output = run_on(on, &dir, &args);
         assert!(output.status.success(), "{limit}: {}", stderr(&output));
         assert!(stderr(&output).contains("--resume"), "{}", stderr(&output));
         let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
@@ -306,32 +322,33 @@ fn limits_end_unsaturated_with_the_state_saved_and_resume_to_the_full_packing() 
         if limit == "--max-iterations" {
             assert_eq!(summary["iterations"], 3);
             // a limit at or below what is done stops at once, still resumable
-            let output = resume(&dir, &["--max-iterations", "3"]);
+            let output = resume(on, &dir, &["--max-iterations", "3"]);
             assert!(output.status.success());
             assert!(dir.join("state.bin").exists());
         }
-        let output = resume(&dir, &[]);
+        let output = resume(on, &dir, &[]);
         assert!(output.status.success(), "{}", stderr(&output));
         assert_same_packing(&full, &dir, "packing.csv");
         assert_same_results(&full, &dir);
     }
 }
 
+test_device!(the_series_api_interrupts_resumes_and_refuses_like_the_cli);
 /// The series API the CLI uses, called directly: an interrupted series leaves the state of
 /// the packing in progress (none of the finished one), and its resume writes what an
 /// uninterrupted series writes; a used folder is refused unless forced.
-#[test]
-fn the_series_api_interrupts_resumes_and_refuses_like_the_cli() {
+fn the_series_api_interrupts_resumes_and_refuses_like_the_cli(backend: &mut dyn Backend) {
     use polyrsa::series::{End, Limits, Options, Plan};
     use std::sync::atomic::AtomicBool;
     use std::sync::Arc;
+    let on = backend.name();
     let run = |plan: Plan, options: &Options| {
-        let mut workers: Vec<Box<dyn polyrsa::Backend>> = vec![Box::new(CpuBackend::new())];
+        let mut workers = vec![common::another_like(backend)];
         plan.run(&mut workers, options, &Arc::new(AtomicBool::new(false)))
             .unwrap()
     };
     let base = config("dimer_x05", 12, 4);
-    let whole = scratch("series-api-whole");
+    let whole = scratch(&format!("series-api-whole-{on}"));
     let plan = Plan::fresh(base.clone(), 2, &whole, false).unwrap();
     let End::Finished(summary) = run(plan, &Options::default()) else {
         panic!("an uninterrupted series ends finished")
@@ -343,7 +360,7 @@ fn the_series_api_interrupts_resumes_and_refuses_like_the_cli() {
     assert!(error.to_string().contains("--force"), "{error}");
 
     // interrupted in the second packing (seed 5; the first takes 9 iterations)
-    let parted = scratch("series-api-parted");
+    let parted = scratch(&format!("series-api-parted-{on}"));
     let plan = Plan::fresh(base, 2, &parted, false).unwrap();
     assert_eq!(
         plan.series(),
@@ -359,7 +376,7 @@ fn the_series_api_interrupts_resumes_and_refuses_like_the_cli() {
     assert!(matches!(run(plan, &interrupted), End::Interrupted));
     assert_eq!(state_files(&parted), vec![parted.join("state_5.bin")]);
     let plan = Plan::resume(&parted, Limits::default()).unwrap().unwrap();
-    assert_eq!(plan.started_on(), polyrsa::BackendKind::Cpu);
+    assert_eq!(plan.started_on(), common::kind_of(backend));
     assert!(matches!(run(plan, &Options::default()), End::Finished(s) if s.complete()));
     assert_same_results(&whole, &parted);
     for file in ["packing_4.csv", "packing_5.csv"] {
@@ -438,13 +455,13 @@ fn a_device_that_fails_before_the_packing_leaves_a_starting_state_that_resumes()
     assert!(state_files(&lost).is_empty());
 }
 
+test_device!(engine_resume_from_every_iteration_matches_an_uninterrupted_run);
 /// The library's resume: stop at every iteration in turn, resume, get the same outcome bits.
-#[test]
-fn engine_resume_from_every_iteration_matches_an_uninterrupted_run() {
+fn engine_resume_from_every_iteration_matches_an_uninterrupted_run(backend: &mut dyn Backend) {
     for (shape, cells, seed) in [("dimer_x05", 14, 1), ("disk", 12, 2), ("config3", 6, 3)] {
         let mut c = config(shape, cells, seed);
         c.added = 512;
-        let full = common::pack(&c);
+        let full = pack_on(&c, backend);
         assert!(full.saturated());
         for stop_at in 1..full.iterations.len() as u64 {
             let partial = engine::run(
@@ -452,14 +469,13 @@ fn engine_resume_from_every_iteration_matches_an_uninterrupted_run() {
                     max_iterations: Some(stop_at),
                     ..c.clone()
                 },
-                &mut CpuBackend::new(),
+                backend,
                 None,
                 &mut |_| {},
             )
             .unwrap();
             assert_eq!(partial.stop, StopReason::IterationLimit);
-            let resumed =
-                engine::resume(&c, partial, &mut CpuBackend::new(), None, &mut |_| {}).unwrap();
+            let resumed = engine::resume(&c, partial, backend, None, &mut |_| {}).unwrap();
             assert_same_outcome(&full, &resumed, &format!("{shape} at {stop_at}"));
         }
     }
@@ -487,13 +503,13 @@ fn assert_same_outcome(a: &Outcome, b: &Outcome, what: &str) {
     assert_eq!(a.params.voxel_side.to_bits(), b.params.voxel_side.to_bits());
 }
 
+test_device!(the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing);
 /// The starting state (written before the first iteration, so that a crash leaves something to
 /// resume) stores no voxels: reading makes the configuration's initial ones again, in either
 /// precision, and the resumed packing is the uninterrupted one, bit for bit.
-#[test]
-fn the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing() {
+fn the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing(backend: &mut dyn Backend) {
     use polyrsa::kernel::PrecisionKind;
-    let dir = scratch("start-state");
+    let dir = scratch(&format!("start-state-{}", backend.name()));
     std::fs::create_dir_all(&dir).unwrap();
     let series = Series {
         first_seed: 4,
@@ -504,8 +520,7 @@ fn the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing() {
             precision,
             ..config("dimer_x05", 24, 4)
         };
-        let mut backend = CpuBackend::new();
-        let mut packing = engine::Packing::new(&c, &mut backend).unwrap();
+        let mut packing = engine::Packing::new(&c, backend).unwrap();
         let path = dir.join("state.bin");
         state::write_start(&path, &c, &series, &packing.starting_outcome()).unwrap();
         assert!(
@@ -513,6 +528,7 @@ fn the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing() {
             "{precision:?}: voxels were stored"
         );
         let stored = packing.outcome_so_far(StopReason::Interrupted).unwrap();
+        drop(packing); // it holds the backend, which the resume below takes
         let saved = state::read_state(&path).unwrap();
         assert_eq!(saved.outcome.remaining_voxels.len(), 24 * 24);
         let bits = |o: &Outcome| {
@@ -531,10 +547,9 @@ fn the_starting_state_stores_no_voxels_and_resumes_to_the_same_packing() {
             stored.single.as_ref().map(|s| format!("{:?}", s.voxels)),
             "{precision:?}: the f32 arrays"
         );
-        let resumed =
-            engine::resume(&c, saved.outcome, &mut CpuBackend::new(), None, &mut |_| {}).unwrap();
+        let resumed = engine::resume(&c, saved.outcome, backend, None, &mut |_| {}).unwrap();
         assert!(resumed.saturated());
-        assert_same_outcome(&common::pack(&c), &resumed, "resumed from the start");
+        assert_same_outcome(&pack_on(&c, backend), &resumed, "resumed from the start");
     }
 }
 
@@ -557,14 +572,14 @@ fn format_2_of(format_3: &[u8]) -> Vec<u8> {
     bytes
 }
 
-#[test]
-fn the_state_file_reads_back_bit_for_bit_and_rejects_damage() {
-    let dir = scratch("state-file");
+test_device!(the_state_file_reads_back_bit_for_bit_and_rejects_damage);
+fn the_state_file_reads_back_bit_for_bit_and_rejects_damage(backend: &mut dyn Backend) {
+    let dir = scratch(&format!("state-file-{}", backend.name()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut c = config("fibrinogen", 8, 5);
     c.max_iterations = Some(4);
     c.cell_size = Some(1.25);
-    let outcome = common::pack(&c);
+    let outcome = pack_on(&c, backend);
     assert!(!outcome.remaining_voxels.is_empty() && !outcome.figures.is_empty());
     let series = Series {
         first_seed: 3,
@@ -810,7 +825,7 @@ fn bad_resumes_exit_2_and_name_the_folder_or_file() {
 #[test]
 fn sigkill_loses_only_the_work_since_the_last_checkpoint() {
     let world = ["--world", "70", "--seed", "11"];
-    let full = reference("kill-ref", &world);
+    let full = reference("cpu", "kill-ref", &world);
     let total = json(&full.join("results.json"))["runs"][0]["summary"]["iterations"]
         .as_u64()
         .unwrap();
@@ -839,7 +854,7 @@ fn sigkill_loses_only_the_work_since_the_last_checkpoint() {
     // after "iteration k done" at most that iteration's checkpoint can be missing
     assert!(resumed_at[0].1 >= 1, "{resumed_at:?}");
     assert!(resumed_at[1].1 >= resumed_at[0].0 - 1, "{resumed_at:?}");
-    let output = resume(&dir, &[]);
+    let output = resume("cpu", &dir, &[]);
     assert!(output.status.success(), "{}", stderr(&output));
     assert_same_packing(&full, &dir, "packing.csv");
     assert_same_results(&full, &dir);
@@ -851,9 +866,9 @@ fn sigkill_loses_only_the_work_since_the_last_checkpoint() {
 #[test]
 fn a_failure_mid_packing_exits_3_and_names_the_last_checkpoint() {
     let world = ["--world", "70", "--seed", "11"];
-    let full = reference("fault-ref", &world);
+    let full = reference("cpu", "fault-ref", &world);
     let dir = scratch("fault");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+    let mut child = Command::new(common::polyrsa_binary())
         .args([
             "run",
             "--backend",
@@ -891,7 +906,7 @@ fn a_failure_mid_packing_exits_3_and_names_the_last_checkpoint() {
         "{text}"
     );
     std::fs::remove_dir(&blocker).unwrap();
-    let output = resume(&dir, &[]);
+    let output = resume("cpu", &dir, &[]);
     assert!(output.status.success(), "{}", stderr(&output));
     assert_same_packing(&full, &dir, "packing.csv");
 }
