@@ -1,22 +1,24 @@
-//! The GPU gives the same packings as the CPU emulation, row for row (bit for bit). Runs when a
-//! CUDA device is usable and says plainly that it was skipped when not; build it with the
-//! default features and run the test binary on a GPU machine.
+//! The GPU gives the same packings as the CPU emulation, row for row (bit for bit). Its GPU
+//! tests are `test_device!(name, gpu_only)` tests: `name::cuda` runs when a CUDA device is usable
+//! and says plainly that it was skipped when not (with POLYRSA_REQUIRE_GPU=1 it fails instead).
+//! On a GPU machine: tests/gpu-suite.sh (tests/common/mod.rs says how).
 
 mod common;
 
+use common::test_device;
+use polyrsa::Backend;
+
+test_device!(pipelines_equal_cpu_packings_bit_for_bit, gpu_only);
 /// Both pipelines on the GPU make the CPU emulation's packing, bit for bit, in both precisions:
-/// shapes x seeds, with a voxel cap that cuts splits short in some (two voxel sizes). Needs a
-/// GPU: run it with `--ignored` there (results/ keeps the log).
-#[cfg(feature = "cuda")]
-#[test]
-#[ignore = "needs a CUDA GPU: run with --ignored on one"]
-fn gpu_pipelines_equal_cpu_packings_bit_for_bit() {
+/// shapes x seeds, with a voxel cap that cuts splits short in some (two voxel sizes). GPU only:
+/// on the CPU it would compare the CPU emulation with itself, for minutes on 2 cores; engine.rs's
+/// both_pipelines_make_the_same_packing_bit_for_bit compares the CPU's two pipelines (and, on
+/// the GPU, the GPU's with the CPU's, for other shapes and caps).
+fn pipelines_equal_cpu_packings_bit_for_bit(backend: &mut dyn Backend) {
     use common::{assert_same_packing, both_pipelines, config, pack};
-    use polyrsa::backend::cuda::CudaBackend;
     use polyrsa::kernel::PrecisionKind;
 
-    let mut gpu = CudaBackend::new().expect("a usable GPU");
-    eprintln!("GPU: {}", polyrsa::Backend::device(&gpu));
+    let on = backend.name();
     let mut compared = 0;
     for (shape, cells, added, cap, precision) in [
         ("dimer_x05", 40, 2048, None, PrecisionKind::F64),
@@ -51,14 +53,14 @@ fn gpu_pipelines_equal_cpu_packings_bit_for_bit() {
                 c.voxel_cap = cap;
             }
             let cpu = pack(&c);
-            let (device, thesis) = both_pipelines(&c, &mut gpu);
+            let (device, thesis) = both_pipelines(&c, backend);
             let what = format!("{shape} {} seed {seed}", precision.name());
             assert!(cpu.saturated(), "{what}");
-            assert_same_packing(&cpu, &device, &format!("{what}: gpu device"));
-            assert_same_packing(&cpu, &thesis, &format!("{what}: gpu thesis"));
+            assert_same_packing(&cpu, &device, &format!("{what}: {on} device"));
+            assert_same_packing(&cpu, &thesis, &format!("{what}: {on} thesis"));
             compared += cpu.figures.len();
             eprintln!(
-                "{shape} {cells}^2 {} seed {seed}: {} figures identical (cpu, gpu device, gpu thesis; {:.3} s / {:.3} s on the GPU)",
+                "{shape} {cells}^2 {} seed {seed}: {} figures identical (cpu, {on} device, {on} thesis; {:.3} s / {:.3} s on {on})",
                 precision.name(),
                 cpu.figures.len(),
                 device.total_seconds,
@@ -69,22 +71,20 @@ fn gpu_pipelines_equal_cpu_packings_bit_for_bit() {
     assert!(compared > 10_000);
 }
 
+test_device!(two_workers_on_one_device_write_the_files_of_one, gpu_only);
 /// Issue 12 on one GPU: two workers sharing it (`--devices 0,0`) make the series one worker
-/// makes, file for file (each packing depends only on its seed). Needs a GPU.
-#[cfg(feature = "cuda")]
-#[test]
-#[ignore = "needs a CUDA GPU: run with --ignored on one"]
-fn gpu_two_workers_on_one_gpu_write_the_files_of_one() {
-    use polyrsa::backend::cuda::CudaBackend;
+/// makes, file for file (each packing depends only on its seed). GPU only: shards.rs tests the
+/// CPU's workers side by side (`--packings-at-once`) in seconds, where this takes a minute.
+fn two_workers_on_one_device_write_the_files_of_one(backend: &mut dyn Backend) {
     use polyrsa::series::{Options, Plan};
     use std::sync::atomic::AtomicBool;
     use std::sync::Arc;
+    let on = backend.name();
     let make = |name: &str, workers: usize| {
-        let dir = common::scratch(name);
-        let mut backends: Vec<Box<dyn polyrsa::Backend>> = (0..workers)
-            .map(|_| {
-                Box::new(CudaBackend::on_device(0).expect("GPU 0")) as Box<dyn polyrsa::Backend>
-            })
+        let dir = common::scratch(&format!("{name}-{on}"));
+        // on the GPU, select opens device 0 each time: the workers share it
+        let mut backends: Vec<Box<dyn Backend>> = (0..workers)
+            .map(|_| common::another_like(backend))
             .collect();
         let plan = Plan::fresh(common::config("dimer_x05", 100, 7), 6, &dir, false).unwrap();
         let quiet = Options {
@@ -95,14 +95,16 @@ fn gpu_two_workers_on_one_gpu_write_the_files_of_one() {
             .unwrap();
         dir
     };
-    let (one, two) = (make("gpu-one-worker", 1), make("gpu-two-workers", 2));
+    let (one, two) = (make("one-worker", 1), make("two-workers", 2));
     for seed in 7..13 {
         let file = format!("packing_{seed}.csv");
         let a = std::fs::read(one.join(&file)).unwrap();
         let b = std::fs::read(two.join(&file)).unwrap();
         assert!(a == b, "{file} differs between one and two workers");
     }
-    eprintln!("devices 0,0: the 6 packings of two workers equal those of one, byte for byte");
+    eprintln!(
+        "{on}: the 6 packings of two workers on one device equal those of one, byte for byte"
+    );
 }
 
 /// Without a usable GPU, `--backend cuda` is a runtime failure (exit 3) that names what is
@@ -111,7 +113,7 @@ fn gpu_two_workers_on_one_gpu_write_the_files_of_one() {
 fn without_a_gpu_cuda_exits_3_and_auto_falls_back() {
     let dir = std::env::temp_dir().join(format!("polyrsa-gpu-fallback-{}", std::process::id()));
     let run = |backend: &str| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+        std::process::Command::new(common::polyrsa_binary())
             .args([
                 "run",
                 "--world",

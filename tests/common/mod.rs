@@ -38,6 +38,10 @@ use polyrsa::{Backend, BackendKind, Figure, Shape};
 /// `test_device!(name);` turns `fn name(backend: &mut dyn polyrsa::Backend)` into the tests
 /// `name::cpu` and `name::cuda` (see the module's documentation). Attributes before the name
 /// (`#[ignore = "..."]`, say) go to both tests.
+///
+/// `test_device!(name, gpu_only);` makes `name::cuda` alone, for a body whose CPU variant would
+/// only repeat another test at great cost (a comparison of the GPU with the CPU emulation would
+/// compare the CPU with itself); say at the body which test covers the CPU.
 macro_rules! test_device {
     ($(#[$attribute:meta])* $name:ident) => {
         mod $name {
@@ -51,15 +55,23 @@ macro_rules! test_device {
                 );
             }
 
-            $(#[$attribute])*
-            #[test]
-            fn cuda() {
-                $crate::common::on_backend(
-                    polyrsa::BackendKind::Cuda,
-                    concat!(stringify!($name), "::cuda"),
-                    super::$name,
-                );
-            }
+            $crate::common::test_device!(@cuda $(#[$attribute])* $name);
+        }
+    };
+    ($(#[$attribute:meta])* $name:ident, gpu_only) => {
+        mod $name {
+            $crate::common::test_device!(@cuda $(#[$attribute])* $name);
+        }
+    };
+    (@cuda $(#[$attribute:meta])* $name:ident) => {
+        $(#[$attribute])*
+        #[test]
+        fn cuda() {
+            $crate::common::on_backend(
+                polyrsa::BackendKind::Cuda,
+                concat!(stringify!($name), "::cuda"),
+                super::$name,
+            );
         }
     };
 }
