@@ -75,7 +75,7 @@ run)
     filter=${FILTER:-::cuda}
     logs=${LOGS:-$dir}
     mkdir -p "$logs" || exit 2
-    passed=0 failed=0 binaries=0 broken=""
+    passed=0 failed=0 binaries=0 broken="" without=""
     for test in "$dir"/*; do
         [ -x "$test" ] && [ -f "$test" ] && [ "$(basename "$test")" != polyrsa ] || continue
         name=$(basename "$test")
@@ -89,13 +89,20 @@ run)
         f=$(sed -n 's/.* \([0-9]*\) failed.*/\1/p' <<<"$result")
         passed=$((passed + ${p:-0}))
         failed=$((failed + ${f:-0}))
-        if [ "$status" -ne 0 ]; then
-            broken="$broken $name"
-            grep -E '^test .* FAILED$|^---- ' "$log" | sed 's/^/    /'
+        if [ "$status" -eq 0 ] && [ "${p:-0}" -eq 0 ]; then
+            without="$without $name"
+            continue
         fi
         printf '%-14s exit %d: %s passed, %s failed (log: %s)\n' \
             "$name" "$status" "${p:-?}" "${f:-?}" "$log"
+        if [ "$status" -ne 0 ]; then
+            broken="$broken $name"
+            # the failing tests, and the first failure's message (the line after "panicked at")
+            grep -E '^test .* FAILED$' "$log" | sed 's/^/    /'
+            grep -m1 -A1 'panicked at' "$log" | tail -1 | sed 's/^/    first failure: /'
+        fi
     done
+    [ -n "$without" ] && echo "no $filter tests in:$without"
     echo "gpu suite ($filter): $passed passed, $failed failed, in $binaries test binaries${broken:+; failing:$broken}"
     [ -z "$broken" ] && [ "$passed" -gt 0 ]
     ;;

@@ -99,7 +99,11 @@ pub fn backend_for(kind: BackendKind, test: &str) -> Option<Box<dyn Backend>> {
              GPU tests where there is no GPU)"
         ),
         (Err(error), _) => {
-            eprintln!(
+            // straight to stderr, past libtest's capture (which hides a passing test's
+            // eprintln!): a skip must show in every run's log, not pass for a GPU result
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
                 "SKIPPED {test}: no usable GPU ({error}); POLYRSA_REQUIRE_GPU=1 makes this a \
                  failure"
             );
