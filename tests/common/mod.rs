@@ -29,7 +29,8 @@
 //! points the tests that run the binary at the folder's polyrsa (`POLYRSA_BIN`: the path cargo
 //! compiled in is this machine's) and prints one line per binary and a total; it exits non-zero
 //! if any test failed or none ran.
-#![allow(dead_code)]
+// each test file takes what it needs of these (and some not the macro)
+#![allow(dead_code, unused_macros)]
 
 use polyrsa::backend::cpu::CpuBackend;
 use polyrsa::engine::{self, Config, Outcome};
@@ -75,6 +76,7 @@ macro_rules! test_device {
         }
     };
 }
+#[allow(unused_imports)] // in the test files that have no test per backend
 pub(crate) use test_device;
 
 /// Whether `POLYRSA_REQUIRE_GPU=1`: a GPU test without a GPU then fails instead of skipping.
