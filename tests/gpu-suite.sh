@@ -10,7 +10,8 @@
 # (the tests that run the binary: the path cargo compiled into them is the build machine's), and
 # runs each binary's `::cuda` tests one at a time (--test-threads=1: one GPU). FILTER (default
 # ::cuda) picks other tests; extra arguments go to every test binary (e.g. --nocapture); each
-# binary's output goes to LOGS/NAME.log (default: DIR).
+# binary's output goes to LOGS/NAME.log (default: DIR). BINARIES="engine gpu" runs only those
+# test binaries (to split the suite over calls with a time limit).
 # It prints one line per binary and a total, and exits 1 if a test failed or none ran.
 set -uo pipefail
 
@@ -79,6 +80,9 @@ run)
     for test in "$dir"/*; do
         [ -x "$test" ] && [ -f "$test" ] && [ "$(basename "$test")" != polyrsa ] || continue
         name=$(basename "$test")
+        if [ -n "${BINARIES:-}" ] && [[ " $BINARIES " != *" $name "* ]]; then
+            continue
+        fi
         binaries=$((binaries + 1))
         log="$logs/$name.log"
         "$test" "$filter" --test-threads=1 "$@" >"$log" 2>&1

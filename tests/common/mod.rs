@@ -11,7 +11,8 @@
 //! `--no-default-features`) runs the CPU variants only. With `POLYRSA_REQUIRE_GPU=1` a missing
 //! GPU fails every cuda variant instead (as HOOMD-blue's GPU-required fixture does): on a GPU
 //! machine a skip must not pass for a result. Tests that run the binary take the backend's name
-//! (`backend.name()`) as their `--backend`.
+//! (`backend.name()`) as their `--backend`. `test_device!(name, gpu_only);` makes `name::cuda`
+//! alone, for a body whose CPU variant would only repeat another test at great cost.
 //!
 //! # The GPU suite
 //!
@@ -27,8 +28,10 @@
 //! binary's `::cuda` tests with `POLYRSA_REQUIRE_GPU=1`,
 //! `LD_LIBRARY_PATH=/usr/local/cuda/lib64` and `--test-threads=1` (one GPU, one test at a time),
 //! points the tests that run the binary at the folder's polyrsa (`POLYRSA_BIN`: the path cargo
-//! compiled in is this machine's) and prints one line per binary and a total; it exits non-zero
-//! if any test failed or none ran.
+//! compiled in is this machine's) and prints a line for each binary with GPU tests, its
+//! failures, and a total; it exits non-zero if any test failed or none ran. The folder is about
+//! 36 MB; through the device machine: carry `target/gpu-suite`, run
+//! `LOGS=$OUT tests/gpu-suite.sh run target/gpu-suite` (the logs come back).
 // each test file takes what it needs of these (and some not the macro)
 #![allow(dead_code, unused_macros)]
 
