@@ -1,16 +1,22 @@
 //! `polyrsa check`: verification of a written packing that shares no code with the engine (its
 //! own geometry with the standard library's sin/cos and its own bucket grid): every pair
 //! overlap-free under periodic boundaries, counts and density consistent with results.json, and
-//! a saturation probe of uniform random trial insertions.
+//! a saturation probe of uniform random trial insertions, and the exact saturation test of
+//! [`exact`] (voxels over the whole configuration space: a proof, or a free position).
+
+pub mod exact;
 
 use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 
 use crate::backend::Figure;
-use crate::error::{Error, Result};
+use crate::cli::CheckArgs;
+use crate::error::{short_number, Error, Result};
 use crate::results::{packing_path, read_packing, read_results};
 use crate::shape::Disk;
+
+pub use exact::{ExactCheck, Verdict};
 
 /// A periodic world holding placed polydisks, with a bucket grid for neighbour queries.
 pub struct Verifier {
@@ -33,8 +39,13 @@ impl Verifier {
             .map(|d| d.x.hypot(d.y) + d.r)
             .fold(0.0, f64::max);
         let reach = 2.0 * radius;
-        // buckets at least `reach` wide, and at least 3 per side so that the 3x3 scan is complete
-        let buckets = world.map(|w| ((w / reach).floor() as usize).max(1));
+        // buckets at least `reach` wide (the 3x3 scan is then complete; with fewer than 3 per
+        // side it scans them all), and no more than about four per figure: a huge world with
+        // few figures needs no fine grid, and must not allocate one
+        let most = (4 * figures.len()).max(16) as f64;
+        let fit = world.map(|w| (w / reach).floor().clamp(1.0, most));
+        let shrink = ((fit[0] * fit[1]) / most).sqrt().max(1.0);
+        let buckets = fit.map(|n| ((n / shrink).floor() as usize).max(1));
         let mut verifier = Verifier {
             disks: disks.to_vec(),
             reach,
@@ -184,6 +195,51 @@ pub struct RunCheck {
     pub precision: String,
     /// how far a probe trial had to clear every figure to count as free ([`probe_clearance`])
     pub probe_clearance: f64,
+    /// the world's sides, x and y
+    pub world: [f64; 2],
+    /// data rows (numbered from 1) whose centre lies outside the world, the first few, and how
+    /// many there are
+    pub rows_outside: Vec<usize>,
+    pub rows_outside_count: usize,
+    /// the exact saturation test, when it ran
+    pub exact: Option<ExactCheck>,
+    /// whether the user asked for the exact test (`--exact`): then "undecided" fails the check
+    pub exact_forced: bool,
+}
+
+/// Whether `polyrsa check` runs the exact saturation test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExactMode {
+    /// for packings of at most [`EXACT_AUTO_FIGURES`] figures
+    Auto,
+    On,
+    Off,
+}
+
+/// The largest packing the exact test runs on by default: on a 2-core machine it takes about a
+/// second or less up to this size for the builtin shapes (measured: see the commit).
+pub const EXACT_AUTO_FIGURES: usize = 2000;
+
+/// What `polyrsa check` does for each packing.
+#[derive(Clone, Debug)]
+pub struct CheckOptions {
+    pub probes: u64,
+    pub seed: u64,
+    pub exact: ExactMode,
+    /// voxels the exact test may examine per packing before it answers "undecided"
+    pub exact_voxels: u64,
+}
+
+impl CheckOptions {
+    /// The probe only, as `bench` and the older callers used it.
+    pub fn probe_only(probes: u64, seed: u64) -> CheckOptions {
+        CheckOptions {
+            probes,
+            seed,
+            exact: ExactMode::Off,
+            exact_voxels: 0,
+        }
+    }
 }
 
 /// The relative overlap depth below which two figures count as touching, not overlapping: the
@@ -299,6 +355,11 @@ impl RunCheck {
             probe_free: 0,
             precision: String::new(),
             probe_clearance: 0.0,
+            world: [0.0; 2],
+            rows_outside: Vec::new(),
+            rows_outside_count: 0,
+            exact: None,
+            exact_forced: false,
         }
     }
 
@@ -313,9 +374,21 @@ impl RunCheck {
             )];
         }
         let word = |good: bool, yes: &'static str, no: &'static str| if good { yes } else { no };
+        let outside = match self.rows_outside_count {
+            0 => String::new(),
+            n => format!(", {n} row{} OUTSIDE the world", word(n == 1, "", "s")),
+        };
+        let exact = match &self.exact {
+            None => String::new(),
+            Some(e) => match &e.verdict {
+                Verdict::Saturated => ", exact: saturated".to_string(),
+                Verdict::Free { .. } => ", exact: NOT saturated".to_string(),
+                Verdict::Undecided { .. } => ", exact: undecided".to_string(),
+            },
+        };
         let mut lines = vec![format!(
-            "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}, probe {}/{} \
-             trials fit{}: {}",
+            "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}{outside}, \
+             probe {}/{} trials fit{exact}{}: {}",
             self.figures,
             self.overlapping_pairs,
             word(self.overlapping_pairs == 1, "", "s"),
@@ -327,6 +400,56 @@ impl RunCheck {
             word(self.claimed_saturated, " (claimed saturated)", ""),
             word(self.passed(), "ok", "FAILED")
         )];
+        if let Some(e) = &self.exact {
+            lines.push(format!(
+                "  exact test: {} voxel{} tested, deepest split {}, {:.2} s, angles [0, {}) ({}), \
+                 rounding tolerance {:.1e}{}",
+                e.voxels_tested,
+                word(e.voxels_tested == 1, "", "s"),
+                e.deepest_split,
+                e.seconds,
+                short_number(e.angle_range),
+                e.angle_range_reason,
+                e.tolerance,
+                match e.clearance > 0.0 {
+                    true => format!(", clearance {:.3e}", e.clearance),
+                    false => String::new(),
+                }
+            ));
+            match &e.verdict {
+                Verdict::Saturated => lines.push(
+                    "  exact test: no voxel left: every position overlaps a placed figure \
+                     (saturated, a proof)"
+                        .to_string(),
+                ),
+                Verdict::Free { position } => lines.push(format!(
+                    "  exact test: free position x={}, y={}, angle={}: a figure there overlaps \
+                     none{}",
+                    position[0],
+                    position[1],
+                    position[2],
+                    match e.clearance > 0.0 {
+                        true => " (clearing every figure by the clearance)",
+                        false => "",
+                    }
+                )),
+                Verdict::Undecided { reason } => lines.push(format!(
+                    "  exact test: undecided: {reason}; saturation is not proven{}",
+                    match self.exact_forced {
+                        true => " (--exact asked for a proof)",
+                        false => " (the probe's verdict stands; --exact makes this a failure)",
+                    }
+                )),
+            }
+        }
+        for row in &self.rows_outside {
+            lines.push(format!(
+                "  outside the world [0, {}) x [0, {}): row {row} of {}",
+                short_number(self.world[0]),
+                short_number(self.world[1]),
+                self.file
+            ));
+        }
         if self.probe_clearance > 0.0 {
             lines.push(format!(
                 "  {} run: overlaps checked in f64 (relative tolerance {OVERLAP_TOLERANCE:e}); \
@@ -347,17 +470,124 @@ impl RunCheck {
     }
 
     pub fn passed(&self) -> bool {
+        let exact_agrees = match self.exact.as_ref().map(|e| &e.verdict) {
+            None | Some(Verdict::Saturated) => true,
+            Some(Verdict::Free { .. }) => !self.claimed_saturated,
+            Some(Verdict::Undecided { .. }) => !(self.claimed_saturated && self.exact_forced),
+        };
         self.problem.is_none()
             && self.overlapping_pairs == 0
+            && self.rows_outside_count == 0
             && self.count_matches
             && self.density_matches
             && self.area_matches
             && (!self.claimed_saturated || self.probe_free == 0)
+            && exact_agrees
     }
 }
 
-/// Checks every run of the results.json in `dir` against its packing file.
+/// `polyrsa check DIR`: checks every packing, prints each one's report, and says whether all
+/// passed.
+pub fn command(args: &CheckArgs) -> Result<bool> {
+    let exact = match (args.exact, args.no_exact) {
+        (true, _) => ExactMode::On,
+        (_, true) => ExactMode::Off,
+        _ => ExactMode::Auto,
+    };
+    if args.exact_voxels == 0 {
+        return Err(Error::Input(
+            "--exact-voxels: must be at least 1".to_string(),
+        ));
+    }
+    let options = CheckOptions {
+        probes: args.probes,
+        seed: args.seed,
+        exact,
+        exact_voxels: args.exact_voxels,
+    };
+    let checks = check_dir_with(&args.dir, &options)?;
+    for c in &checks {
+        for line in c.report() {
+            crate::say!("{line}");
+        }
+    }
+    Ok(checks.iter().all(RunCheck::passed))
+}
+
+/// Checks every run of the results.json in `dir` against its packing file (the probe only).
 pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunCheck>> {
+    check_dir_with(dir, &CheckOptions::probe_only(probe_trials, seed))
+}
+
+/// The world's sides from a run's recorded geometry, refused (exit 2, naming the field) when
+/// the geometry cannot describe a packing polyrsa wrote: a cell size that is not a positive
+/// finite length or is below the shape's enclosing diameter (the engine refuses those), a world
+/// whose area overflows, or a recorded density that does not follow from the same record's
+/// figure count, figure area and world (a changed cell_size or world size shows there).
+fn world_of(run: &crate::results::RunRecord, disks: &[Disk], what: &str) -> Result<[f64; 2]> {
+    let c = &run.configuration;
+    let bad = |message: String| Err(Error::Input(format!("{what}: {message}")));
+    if !(c.cell_size.is_finite() && c.cell_size > 0.0) {
+        return bad(format!(
+            "cell_size {} must be a positive, finite length",
+            short_number(c.cell_size)
+        ));
+    }
+    let diameter = 2.0
+        * disks
+            .iter()
+            .map(|d| d.x.hypot(d.y) + d.r)
+            .fold(0.0, f64::max);
+    if c.cell_size < diameter * (1.0 - 1e-12) {
+        return bad(format!(
+            "cell_size {} is below the shape's enclosing diameter {} (polyrsa never writes \
+             that)",
+            short_number(c.cell_size),
+            short_number(diameter)
+        ));
+    }
+    let [cells_x, cells_y] = c.cell_num_world_size;
+    if cells_x == 0 || cells_y == 0 {
+        return bad(format!(
+            "cell_num_world_size {cells_x}x{cells_y} must be at least one cell each way"
+        ));
+    }
+    let world = [cells_x as f64 * c.cell_size, cells_y as f64 * c.cell_size];
+    let area = world[0] * world[1];
+    if !area.is_finite() {
+        return bad(format!(
+            "cell_size {} makes the world area overflow",
+            short_number(c.cell_size)
+        ));
+    }
+    if !(c.fig_area.is_finite() && c.fig_area > 0.0) {
+        return bad(format!(
+            "fig_area {} must be a positive, finite area",
+            short_number(c.fig_area)
+        ));
+    }
+    let recorded = run.summary.density;
+    let implied = run.summary.fig_num as f64 * c.fig_area / area;
+    if !recorded.is_finite() || (recorded - implied).abs() > 1e-6 * implied.max(recorded) {
+        return bad(format!(
+            "the geometry disagrees with itself: fig_num {} x fig_area {} / world {} x {} \
+             (cell_num_world_size {cells_x}x{cells_y}, cell_size {}) is density {}, but \
+             density is {}; one of cell_size, cell_num_world_size, fig_area, fig_num or \
+             density was changed",
+            run.summary.fig_num,
+            short_number(c.fig_area),
+            short_number(world[0]),
+            short_number(world[1]),
+            short_number(c.cell_size),
+            short_number(implied),
+            short_number(recorded)
+        ));
+    }
+    Ok(world)
+}
+
+/// Checks every run of the results.json in `dir` against its packing file.
+pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck>> {
     let results_path = dir.join("results.json");
     let results = read_results(&results_path)?;
     if results.runs.is_empty() {
@@ -370,6 +600,21 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
     for (index, run) in results.runs.iter().enumerate() {
         let path = packing_path(dir, &results, index);
         let c = &run.configuration;
+        let what = format!("{}: run {index}", results_path.display());
+        if c.fig_radiuses.len() != c.fig_positions.len()
+            || c.fig_positions.iter().flatten().any(|v| !v.is_finite())
+        {
+            return Err(Error::Input(format!(
+                "{what}: fig_radiuses and fig_positions must be as many, with finite positions"
+            )));
+        }
+        let disks = c.disks();
+        if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {
+            return Err(Error::Input(format!(
+                "{what}: fig_radiuses must be positive"
+            )));
+        }
+        let world = world_of(run, &disks, &what)?;
         let figures = match read_packing(&path) {
             Ok(figures) => figures,
             Err(e) => {
@@ -378,17 +623,15 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
                 continue;
             }
         };
-        let disks = c.disks();
-        if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {
-            return Err(Error::Input(format!(
-                "{}: run {index}: fig_radiuses must be positive",
-                results_path.display()
-            )));
-        }
-        let world = [
-            c.cell_num_world_size[0] as f64 * c.cell_size,
-            c.cell_num_world_size[1] as f64 * c.cell_size,
-        ];
+        // a centre outside the world is a fault of the packing, like an overlap (exit 1, the
+        // row named), not of its description: the file reads, and the row can be pointed at.
+        // The world's far edge is the same place as 0, so it is accepted.
+        let outside: Vec<usize> = figures
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| !(0.0..=world[0]).contains(&f.x) || !(0.0..=world[1]).contains(&f.y))
+            .map(|(row, _)| row + 1)
+            .collect();
         let precision = c.precision.clone().unwrap_or_else(|| "f64".to_string());
         let clearance = probe_clearance(&precision, c.overlap_margin);
         let verifier = Verifier::new(&disks, world, &figures).with_clearance(clearance);
@@ -402,9 +645,24 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
         let free = probe(
             &verifier,
             world,
-            probe_trials,
-            seed.wrapping_add(index as u64),
+            options.probes,
+            options.seed.wrapping_add(index as u64),
         );
+        let run_exact = match options.exact {
+            ExactMode::On => true,
+            ExactMode::Off => false,
+            ExactMode::Auto => figures.len() <= EXACT_AUTO_FIGURES,
+        };
+        let exact = run_exact.then(|| {
+            exact::exact_saturation(&exact::ExactInput {
+                disks: &disks,
+                world,
+                figures: &figures,
+                recorded_angle_range: c.angle_range,
+                clearance,
+                budget: options.exact_voxels,
+            })
+        });
         checks.push(RunCheck {
             seed: c.seed,
             file: path.display().to_string(),
@@ -416,10 +674,15 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
             density_matches: (run.summary.density - density).abs() <= 1e-9 * density.max(1e-300),
             area_matches: (c.fig_area - area).abs() <= area_bound,
             claimed_saturated: run.summary.saturated.unwrap_or(false),
-            probe_trials,
+            probe_trials: options.probes,
             probe_free: free,
             precision,
             probe_clearance: clearance,
+            world,
+            rows_outside_count: outside.len(),
+            rows_outside: outside.into_iter().take(5).collect(),
+            exact,
+            exact_forced: options.exact == ExactMode::On,
         });
     }
     Ok(checks)

@@ -172,6 +172,16 @@ pub struct CheckArgs {
     /// Seed of the probe's random trials
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Run the exact saturation test (voxels over all positions and angles: a proof, or a free
+    /// position) whatever the size; "undecided" then fails [default: on up to 2000 figures]
+    #[arg(long, conflicts_with = "no_exact")]
+    pub exact: bool,
+    /// Skip the exact saturation test (the probe only)
+    #[arg(long)]
+    pub no_exact: bool,
+    /// Voxels the exact test may examine per packing before it answers "undecided"
+    #[arg(long, default_value_t = 200_000_000)]
+    pub exact_voxels: u64,
 }
 
 #[derive(Args)]

@@ -188,13 +188,7 @@ fn run_command(args: &RunArgs) -> Result<bool> {
 }
 
 fn check_command(args: &CheckArgs) -> Result<bool> {
-    let checks = check::check_dir(&args.dir, args.probes, args.seed)?;
-    for c in &checks {
-        for line in c.report() {
-            polyrsa::say!("{line}");
-        }
-    }
-    Ok(checks.iter().all(check::RunCheck::passed))
+    check::command(args)
 }
 
 fn main() -> ExitCode {
