@@ -210,15 +210,17 @@ pub struct RunCheck {
 /// Whether `polyrsa check` runs the exact saturation test.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExactMode {
-    /// for packings of at most [`EXACT_AUTO_FIGURES`] figures
+    /// for packings whose figures x disks^2 is at most [`EXACT_AUTO_WORK`]
     Auto,
     On,
     Off,
 }
 
-/// The largest packing the exact test runs on by default: on a 2-core machine it takes about a
-/// second or less up to this size for the builtin shapes (measured: see the commit).
-pub const EXACT_AUTO_FIGURES: usize = 2000;
+/// The largest packing the exact test runs on by default, as figures x disks per figure^2 (its
+/// time grows about so: 1 to 2e-5 s per unit on the 2-core development machine, measured for
+/// the dimers, config3 and fibrinogen), so that the default check takes a few seconds at most:
+/// a dimer packing of 75,000 figures, a fibrinogen packing of 560.
+pub const EXACT_AUTO_WORK: usize = 300_000;
 
 /// What `polyrsa check` does for each packing.
 #[derive(Clone, Debug)]
@@ -651,7 +653,9 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
         let run_exact = match options.exact {
             ExactMode::On => true,
             ExactMode::Off => false,
-            ExactMode::Auto => figures.len() <= EXACT_AUTO_FIGURES,
+            ExactMode::Auto => {
+                figures.len().saturating_mul(disks.len() * disks.len()) <= EXACT_AUTO_WORK
+            }
         };
         let exact = run_exact.then(|| {
             exact::exact_saturation(&exact::ExactInput {

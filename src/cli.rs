@@ -173,7 +173,8 @@ pub struct CheckArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Run the exact saturation test (voxels over all positions and angles: a proof, or a free
-    /// position) whatever the size; "undecided" then fails [default: on up to 2000 figures]
+    /// position) whatever the size; "undecided" then fails [default: on where figures x
+    /// disks per figure^2 is at most 300,000: a few seconds]
     #[arg(long, conflicts_with = "no_exact")]
     pub exact: bool,
     /// Skip the exact saturation test (the probe only)

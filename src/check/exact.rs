@@ -23,7 +23,7 @@
 //! together are handled by going deep (down to [`MIN_EXTENT_RELATIVE`]); a voxel at that bound
 //! that neither goes nor has a free centre makes the answer "undecided".
 
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -156,8 +156,9 @@ struct Space<'a> {
     deepest: AtomicU64,
     at_bound: AtomicU64,
     out_of_budget: AtomicBool,
-    /// the lowest starting voxel with a free centre so far (later ones stop early)
-    first_free_root: AtomicUsize,
+    /// a free centre was found: every thread stops (which one is reported can then depend on
+    /// the threads' timing; each is checked free the same way)
+    found_free: AtomicBool,
     free: Mutex<Vec<(usize, [f64; 3])>>,
 }
 
@@ -171,12 +172,9 @@ struct Scratch {
 
 impl Space<'_> {
     /// Tests `voxel`, whose per-disk lists start at `scratch.ranges[level..]`, then its children
-    /// (depth first). Returns false when the test must stop (budget, or an earlier root's free
-    /// point makes this one moot).
+    /// (depth first). Returns false when the test must stop (the budget, or a free point found).
     fn visit(&self, root: usize, voxel: Voxel, level: usize, scratch: &mut Scratch) -> bool {
-        if self.out_of_budget.load(Ordering::Relaxed)
-            || self.first_free_root.load(Ordering::Relaxed) < root
-        {
+        if self.out_of_budget.load(Ordering::Relaxed) || self.found_free.load(Ordering::Relaxed) {
             return false;
         }
         if self.tested.fetch_add(1, Ordering::Relaxed) >= self.budget {
@@ -228,7 +226,7 @@ impl Space<'_> {
         if free {
             let mut found = self.free.lock().unwrap_or_else(|e| e.into_inner());
             found.push((root, centre));
-            self.first_free_root.fetch_min(root, Ordering::Relaxed);
+            self.found_free.store(true, Ordering::Relaxed);
             keep_going = false;
         } else if spread.max(angle_term) < self.min_extent {
             self.at_bound.fetch_add(1, Ordering::Relaxed);
@@ -363,7 +361,7 @@ pub fn exact_saturation(input: &ExactInput) -> ExactCheck {
         deepest: AtomicU64::new(0),
         at_bound: AtomicU64::new(0),
         out_of_budget: AtomicBool::new(false),
-        first_free_root: AtomicUsize::new(usize::MAX),
+        found_free: AtomicBool::new(false),
         free: Mutex::new(Vec::new()),
     };
     let roots = buckets[0] * buckets[1] * slices;
