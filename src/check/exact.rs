@@ -111,15 +111,15 @@ pub fn angle_range_for(disks: &[Disk], recorded: Option<f64>) -> (f64, f64, Stri
         (
             range,
             error,
-            format!("the recorded angle range (check found the shape symmetric under it)"),
+            "the recorded angle range: a symmetry of the shape by check's own test".to_string(),
         )
     } else {
         (
             full,
             0.0,
             format!(
-                "the full circle (the recorded angle range {range} is not a symmetry of the \
-                 shape by check's own test)"
+                "the full circle: the recorded angle range {range} is not a symmetry of the \
+                 shape by check's own test"
             ),
         )
     }
