@@ -8,8 +8,10 @@
 # `run` sets POLYRSA_REQUIRE_GPU=1 (a test that finds no usable GPU fails, never skips),
 # LD_LIBRARY_PATH=/usr/local/cuda/lib64 (libnvrtc; CUDA_LIB overrides the folder) and POLYRSA_BIN
 # (the tests that run the binary: the path cargo compiled into them is the build machine's), and
-# runs each binary's `::cuda` tests one at a time (--test-threads=1: one GPU). FILTER (default
-# ::cuda) picks other tests; extra arguments go to every test binary (e.g. --nocapture); each
+# runs each binary's `::cuda` tests one at a time (--test-threads=1: one GPU), and every test of
+# tests/behaviour.rs with POLYRSA_BEHAVIOUR_BACKEND=cuda (the fixture set: GPU packings equal
+# the committed CPU-made files byte for byte; run it from the repository root, where
+# tests/fixtures/ is). FILTER (default ::cuda) picks other tests; extra arguments go to every test binary (e.g. --nocapture); each
 # binary's output goes to LOGS/NAME.log (default: DIR). BINARIES="engine gpu" runs only those
 # test binaries (to split the suite over calls with a time limit).
 # It prints one line per binary and a total, and exits 1 if a test failed or none ran.
@@ -85,7 +87,13 @@ run)
         fi
         binaries=$((binaries + 1))
         log="$logs/$name.log"
-        "$test" "$filter" --test-threads=1 "$@" >"$log" 2>&1
+        if [ "$name" = behaviour ] && [ -z "${FILTER:-}" ]; then
+            # the no-behaviour-change fixtures (tests/behaviour.rs): all of them, on the GPU
+            POLYRSA_BEHAVIOUR_BACKEND=cuda POLYRSA_BEHAVIOUR_BINARY="$POLYRSA_BIN" \
+                "$test" --test-threads=1 "$@" >"$log" 2>&1
+        else
+            "$test" "$filter" --test-threads=1 "$@" >"$log" 2>&1
+        fi
         status=$?
         # libtest's closing line: "test result: ok. 12 passed; 0 failed; ..."
         result=$(grep '^test result:' "$log" | tail -1)
