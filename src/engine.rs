@@ -12,7 +12,9 @@ use crate::error::{Error, Result};
 use crate::kernel::{Figure, Params, Voxel};
 use crate::kernel::{HostArrays, SingleArrays};
 pub use crate::pipeline::StageTimes;
-use crate::pipeline::{IterationPlan, Pipeline, Resident, SplitOutcome};
+use crate::pipeline::{
+    IterationPlan, Pipeline, PipelineRequest, Resident, SplitOutcome, VoxelLevel,
+};
 
 /// The state after one iteration (results.json "data").
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -143,6 +145,8 @@ pub struct Checkpoint<'c> {
 /// `Packing::new` and [`Packing::run`]; a resumed run is `Packing::from_outcome`.
 pub struct Packing<'a> {
     config: Config,
+    /// the shape and world (the pipeline owns the voxel level)
+    constants: Params,
     pipeline: Box<dyn Pipeline + 'a>,
     backend: &'static str,
     device: String,
@@ -179,10 +183,17 @@ impl<'a> Packing<'a> {
     ) -> Result<Packing<'a>> {
         let (name, device) = (backend.name(), backend.device());
         crate::trace("building the pipeline");
-        let pipeline = backend.pipeline(config.pipeline, config.precision, params, start)?;
+        let pipeline = backend.pipeline(PipelineRequest {
+            kind: config.pipeline,
+            precision: config.precision,
+            constants: params,
+            level: VoxelLevel::of(&params),
+            start,
+        })?;
         crate::trace("pipeline built");
         Ok(Packing {
             config: config.clone(),
+            constants: params,
             pipeline,
             backend: name,
             device,
@@ -371,14 +382,19 @@ impl<'a> Packing<'a> {
         outcome
     }
 
+    /// The kernels' parameters after the last iteration: the constants at the pipeline's level.
+    pub fn params(&self) -> Params {
+        self.pipeline.level().applied(&self.constants)
+    }
+
     /// One iteration of the pipeline, A to E, and its record.
     pub fn step(&mut self, observe: &mut dyn FnMut(&IterationView)) -> Result<()> {
         let iteration = self.iterations.len() as u64;
         let iteration_start = Instant::now();
-        let p = *self.pipeline.params();
         // Each attempt in the voxels stands for world/voxel-measure attempts over the world.
         let count = self.pipeline.voxel_count();
-        let voxel_measure = crate::pipeline::voxel_measure(&p, count);
+        let level = self.pipeline.level();
+        let voxel_measure = crate::pipeline::voxel_measure(&self.constants, &level, count);
         let added = self.config.added_for(count);
         let plan = IterationPlan {
             iteration,
@@ -397,7 +413,7 @@ impl<'a> Packing<'a> {
         self.time += added as f64 * plan.time_step;
         timers.iteration = iteration_start.elapsed().as_secs_f64();
 
-        let params = *self.pipeline.params();
+        let params = self.params();
         let figures = self.pipeline.figure_count();
         let record = IterationRecord {
             timers,
@@ -433,7 +449,7 @@ impl<'a> Packing<'a> {
     /// down from the pipeline (no figures yet; the voxels are the configuration's initial ones).
     pub fn starting_outcome(&self) -> Outcome {
         Outcome {
-            params: *self.pipeline.params(),
+            params: self.params(),
             figures: Vec::new(),
             times: Vec::new(),
             iterations: Vec::new(),
@@ -452,7 +468,7 @@ impl<'a> Packing<'a> {
     pub fn outcome_so_far(&mut self, stop: StopReason) -> Result<Outcome> {
         let resident = self.pipeline.download()?;
         Ok(Outcome {
-            params: *self.pipeline.params(),
+            params: self.params(),
             figures: resident.arrays.figures,
             times: resident.times,
             iterations: self.iterations.clone(),

@@ -405,10 +405,7 @@ impl polyrsa::Backend for LostDevice {
     }
     fn pipeline(
         &mut self,
-        _kind: polyrsa::pipeline::PipelineKind,
-        _precision: polyrsa::kernel::PrecisionKind,
-        _params: polyrsa::backend::Params,
-        _start: Option<polyrsa::pipeline::Resident>,
+        _request: polyrsa::pipeline::PipelineRequest,
     ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
         Err(polyrsa::Error::device(
             "CUDA context",

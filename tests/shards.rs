@@ -217,10 +217,7 @@ impl polyrsa::Backend for FailingWorker {
     }
     fn pipeline(
         &mut self,
-        _kind: polyrsa::pipeline::PipelineKind,
-        _precision: polyrsa::kernel::PrecisionKind,
-        _params: polyrsa::kernel::Params,
-        _start: Option<polyrsa::pipeline::Resident>,
+        _request: polyrsa::pipeline::PipelineRequest,
     ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
         Err(polyrsa::Error::device("CUDA launch", "device lost"))
     }

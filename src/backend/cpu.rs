@@ -9,12 +9,12 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{Backend, Params};
+use super::Backend;
 use crate::error::Result;
-use crate::kernel::device::{Device, Element, HostRange, KernelInfo, MARKS};
+use crate::kernel::device::{Device, Element, HostRange, RawLaunch, MARKS};
 use crate::kernel::PrecisionKind;
 pub use crate::kernel::{figures_overlap, philox, sincos, voxel_blocked_by};
-use crate::pipeline::{self, Pipeline, PipelineKind, Resident};
+use crate::pipeline::{self, Pipeline, PipelineRequest};
 
 /// Items per rayon task: large enough to amortise scheduling, small enough to balance load.
 const CHUNK: usize = 256;
@@ -137,17 +137,13 @@ impl Device for CpuDevice {
         Ok(())
     }
 
-    unsafe fn launch_raw(
-        &mut self,
-        kernel: &KernelInfo,
-        precision: PrecisionKind,
-        params: *const c_void,
-        arguments: *const c_void,
-        _arguments_size: usize,
-        items: usize,
-    ) -> Result<()> {
-        let range = kernel.host(precision);
-        let pointers = LaunchPointers { params, arguments };
+    unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()> {
+        let range = launch.kernel.host(launch.precision);
+        let items = launch.items;
+        let pointers = LaunchPointers {
+            params: launch.params,
+            arguments: launch.arguments,
+        };
         (0..items.div_ceil(CHUNK))
             .into_par_iter()
             .for_each(|chunk| {
@@ -213,13 +209,7 @@ impl Backend for CpuBackend {
         PrecisionKind::F64
     }
 
-    fn pipeline(
-        &mut self,
-        kind: PipelineKind,
-        precision: PrecisionKind,
-        params: Params,
-        start: Option<Resident>,
-    ) -> Result<Box<dyn Pipeline + '_>> {
-        pipeline::on_device(CpuDevice::default(), kind, precision, params, start)
+    fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
+        pipeline::on_device(CpuDevice::default(), request)
     }
 }

@@ -17,11 +17,11 @@ use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
 use rayon::prelude::*;
 
 use super::ptx_cache::{self, CacheOutcome};
-use super::{Backend, Params};
+use super::Backend;
 use crate::error::{Error, Result};
-use crate::kernel::device::{self as table, Device, Element, KernelInfo, MARKS};
+use crate::kernel::device::{self as table, Device, Element, RawLaunch, MARKS};
 use crate::kernel::{kernel_source, PrecisionKind, RSA_BLOCK_SIZE, RSA_MAX_DISKS, SCAN_KERNELS};
-use crate::pipeline::{self, Pipeline, PipelineKind, Resident};
+use crate::pipeline::{self, Pipeline, PipelineRequest};
 
 const NVRTC_MISSING: &str =
     "libnvrtc (CUDA runtime compiler) was not found; add /usr/local/cuda/lib64 to LD_LIBRARY_PATH";
@@ -413,17 +413,11 @@ impl Backend for CudaBackend {
         PrecisionKind::for_compute_capability(self.capability.0, self.capability.1)
     }
 
-    fn pipeline(
-        &mut self,
-        kind: PipelineKind,
-        precision: PrecisionKind,
-        params: Params,
-        start: Option<Resident>,
-    ) -> Result<Box<dyn Pipeline + '_>> {
-        let build = Build::new(precision, params.disk_count);
+    fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
+        let build = Build::new(request.precision, request.constants.disk_count);
         self.load(build)?;
         let device = CudaDevice::new(self, build)?;
-        pipeline::on_device(device, kind, precision, params, start)
+        pipeline::on_device(device, request)
     }
 }
 
@@ -649,15 +643,14 @@ impl Device for CudaDevice<'_> {
             .map_err(driver_error("memset"))
     }
 
-    unsafe fn launch_raw(
-        &mut self,
-        kernel: &KernelInfo,
-        precision: PrecisionKind,
-        params: *const c_void,
-        arguments: *const c_void,
-        _arguments_size: usize,
-        items: usize,
-    ) -> Result<()> {
+    unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()> {
+        let RawLaunch {
+            kernel,
+            precision,
+            params,
+            arguments,
+            items,
+        } = launch;
         if precision != self.kernels.build.precision {
             return Err(Error::Failed(format!(
                 "{}: launched in {} on the {} kernels",

@@ -17,7 +17,7 @@ pub use crate::kernel::{
 use crate::error::Error;
 use crate::error::Result;
 use crate::kernel::PrecisionKind;
-use crate::pipeline::{Pipeline, PipelineKind, Resident};
+use crate::pipeline::{Pipeline, PipelineRequest};
 
 /// Send: a series hands each of its workers' backends to a thread of its own (src/series.rs).
 pub trait Backend: Send {
@@ -29,15 +29,8 @@ pub trait Backend: Send {
     fn free_memory(&self) -> Option<u64>;
     /// The precision `--precision auto` takes here: f64 on the CPU and on GPUs with fast FP64.
     fn auto_precision(&self) -> PrecisionKind;
-    /// A pipeline of `kind` in `precision` on this backend, starting from `start` (None: a fresh
-    /// packing).
-    fn pipeline(
-        &mut self,
-        kind: PipelineKind,
-        precision: PrecisionKind,
-        params: Params,
-        start: Option<Resident>,
-    ) -> Result<Box<dyn Pipeline + '_>>;
+    /// The pipeline `request` asks for, on this backend.
+    fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>>;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

@@ -131,21 +131,12 @@ pub trait Device {
         begin: usize,
         end: usize,
     ) -> Result<()>;
-    /// Runs `kernel` of `precision`'s build over `items` items; `params` and `arguments` point at
-    /// that build's Params and at the kernel's raw argument struct.
+    /// Runs one kernel launch ([`RawLaunch`]).
     ///
     /// # Safety
-    /// The pointers are valid for the call, and the buffers they name hold every element the
-    /// kernel indexes for these items.
-    unsafe fn launch_raw(
-        &mut self,
-        kernel: &KernelInfo,
-        precision: PrecisionKind,
-        params: *const c_void,
-        arguments: *const c_void,
-        arguments_size: usize,
-        items: usize,
-    ) -> Result<()>;
+    /// The launch's pointers are valid for the call, and the buffers they name hold every
+    /// element the kernel indexes for its items.
+    unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()>;
     /// Exclusive prefix sum of `data[..count]` in place. (Integer sums: the result does not
     /// depend on how the work is split, so every device gives the same.)
     fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()>;
@@ -157,6 +148,17 @@ pub trait Device {
     fn mark(&mut self, index: usize) -> Result<()>;
     /// Seconds between two marks (both complete by now).
     fn seconds_between(&mut self, from: usize, to: usize) -> Result<f64>;
+}
+
+/// One launch as a device receives it: `kernel` of `precision`'s build over `items` items, with
+/// `params` and `arguments` pointing at that build's Params and at the kernel's raw argument
+/// struct.
+pub struct RawLaunch<'a> {
+    pub kernel: &'a KernelInfo,
+    pub precision: PrecisionKind,
+    pub params: *const c_void,
+    pub arguments: *const c_void,
+    pub items: usize,
 }
 
 /// Build P's Params, as its kernels get them (so that a launch knows its build).
@@ -186,14 +188,13 @@ pub fn launch<D: Device + ?Sized, P: Precision, A: Arguments<D, P>>(
     // SAFETY: `params` is build P's Params and `raw` the kernel's argument struct (the list
     // type ties them); the pipelines size every buffer for the items they launch.
     unsafe {
-        device.launch_raw(
-            kernel.info(),
-            P::KIND,
-            (params as *const P::Params).cast(),
-            (&raw as *const A::Raw).cast(),
-            std::mem::size_of::<A::Raw>(),
+        device.launch_raw(RawLaunch {
+            kernel: kernel.info(),
+            precision: P::KIND,
+            params: (params as *const P::Params).cast(),
+            arguments: (&raw as *const A::Raw).cast(),
             items,
-        )
+        })
     }
 }
 

@@ -6,7 +6,7 @@
 
 use super::{
     bucket_bits, decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split,
-    StageTimes, StepReport,
+    StageTimes, StepReport, VoxelLevel,
 };
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
@@ -80,8 +80,10 @@ pub(super) fn download<D: Device, T: Element>(
 
 pub struct DevicePipeline<D: Device, P: Precision> {
     device: D,
-    /// the host's parameters (double, world units); `kernel_params` is this build's of them
-    params: Params,
+    /// the shape and world (the host's, double, world units) ...
+    constants: Params,
+    /// ... and the voxel level, which this pipeline owns; `kernel_params` is build P's of both
+    level: VoxelLevel,
     kernel_params: KernelParams<P>,
     figure_count: usize,
     voxel_count: usize,
@@ -166,7 +168,8 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             counters: device.alloc(COUNTERS)?,
             candidate_count: 0,
             rounds: 1,
-            params,
+            constants: params,
+            level: VoxelLevel::of(&params),
             kernel_params,
             device,
         })
@@ -281,7 +284,7 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         ensure(device, &mut self.keep, count)?;
         ensure(device, &mut self.kept, count + 1)?;
         ensure(device, &mut self.spare, after)?;
-        let kernel = match self.params.cover_depth {
+        let kernel = match self.level.cover_depth {
             0 => &table::SPLIT_AND_REJECT_VOXELS,
             _ => &table::SPLIT_AND_REJECT_VOXELS_COVERED,
         };
@@ -300,7 +303,7 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         device.scan(&mut self.kept, count + 1)?;
         let fine_end = match split {
             Some(split) => split.end as usize,
-            None => (self.params.fine_voxels as usize).min(count),
+            None => (self.level.fine_voxels as usize).min(count),
         };
         device.copy(&self.kept, count, &mut self.counters, KEPT, 1)?;
         device.copy(&self.kept, fine_end, &mut self.counters, KEPT_FINE, 1)?;
@@ -317,13 +320,13 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         device.mark(4)?;
         let counters: [u32; COUNTERS] = device.read_counters(&self.counters)?;
         if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
-            return Err(NeighbourGrid::full(self.params.cell_capacity));
+            return Err(NeighbourGrid::full(self.constants.cell_capacity));
         }
         if let Some(split) = split {
-            split.resize(&mut self.params);
+            split.resize(&mut self.level);
         }
-        self.params.fine_voxels = counters[KEPT_FINE];
-        self.kernel_params = KernelParams::of(&self.params);
+        self.level.fine_voxels = counters[KEPT_FINE];
+        self.kernel_params = KernelParams::of(&self.level.applied(&self.constants));
         self.voxel_count = counters[KEPT] as usize;
         Ok(())
     }
@@ -349,8 +352,8 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
 }
 
 impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
-    fn params(&self) -> &Params {
-        &self.params
+    fn level(&self) -> VoxelLevel {
+        self.level
     }
 
     fn voxel_count(&self) -> u64 {
@@ -401,10 +404,11 @@ impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
         let accepted = self.reject_against_new(plan)?;
         self.device.mark(3)?;
         // unsplit voxels were tested against every older figure already: E needs only the new
-        self.params.first_figure = first_new as u32;
+        self.level.first_figure = first_new as u32;
         let voxels = self.voxel_count as u64;
-        let (split, outcome) = decide_split::<P>(plan, &mut self.params, voxels, accepted);
-        self.kernel_params = KernelParams::of(&self.params);
+        let level = &mut self.level;
+        let (split, outcome) = decide_split::<P>(plan, &self.constants, level, voxels, accepted);
+        self.kernel_params = KernelParams::of(&self.level.applied(&self.constants));
         self.split_and_reject_voxels(split)?; // records mark 4 before its read: all are done
         let device = &mut self.device;
         timers.generation = device.seconds_between(0, 1)?;
@@ -422,7 +426,7 @@ impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
         let figures = download(&mut self.device, &self.figures, self.figure_count)?;
         let voxels = download(&mut self.device, &self.voxels, self.voxel_count)?;
         Ok(Resident {
-            arrays: P::host_arrays(&self.params, figures, voxels),
+            arrays: P::host_arrays(&self.constants, figures, voxels),
             times,
         })
     }
@@ -431,6 +435,10 @@ impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
         let count = self.candidate_count;
         let candidates = download(&mut self.device, &self.candidates, count)?;
         let status = download(&mut self.device, &self.status, count)?;
-        Ok(CandidateFates::of::<P>(&self.params, &candidates, status))
+        Ok(CandidateFates::of::<P>(
+            &self.constants,
+            &candidates,
+            status,
+        ))
     }
 }

@@ -42,6 +42,48 @@ impl PipelineKind {
     }
 }
 
+/// The voxel level: what changes from one iteration to the next (the voxels' sizes, how many of
+/// them are fine, stage E's cover depth and first figure). The pipeline owns it; the shape and
+/// world constants of [`Params`] are the configuration's and never change during a packing. The
+/// kernels get both in one Params ([`VoxelLevel::applied`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoxelLevel {
+    /// the fine voxels' spatial side and angular side (world units)
+    pub voxel_side: f64,
+    pub voxel_angle: f64,
+    /// voxels [0, fine_voxels) have the fine size, the rest twice it (kernels/rsa.h, Voxel)
+    pub fine_voxels: u32,
+    /// stage E's union test and sub-voxel depth ([`cover_depth`])
+    pub cover_depth: u32,
+    /// stage E tests unsplit voxels only against figures from this index on
+    pub first_figure: u32,
+}
+
+impl VoxelLevel {
+    /// The level `params` holds.
+    pub fn of(params: &Params) -> Self {
+        VoxelLevel {
+            voxel_side: params.voxel_side,
+            voxel_angle: params.voxel_angle,
+            fine_voxels: params.fine_voxels,
+            cover_depth: params.cover_depth,
+            first_figure: params.first_figure,
+        }
+    }
+
+    /// The constants of `constants` at this level: the Params a kernel launch gets.
+    pub fn applied(&self, constants: &Params) -> Params {
+        Params {
+            voxel_side: self.voxel_side,
+            voxel_angle: self.voxel_angle,
+            fine_voxels: self.fine_voxels,
+            cover_depth: self.cover_depth,
+            first_figure: self.first_figure,
+            ..*constants
+        }
+    }
+}
+
 /// A split of the voxels [begin, end) into eight each (stage D), as the voxel cap allows.
 ///
 /// The rule, shared by both pipelines: voxels come in at most two sizes, the fine ones first
@@ -57,14 +99,16 @@ pub struct Split {
     pub new_level: bool,
     /// voxels each splits into: 8, or 4 when the angle is never split (kernel::children)
     pub children: u32,
+    /// the split halves the angle too (`Params::split_angle`)
+    pub splits_angle: bool,
 }
 
 impl Split {
-    /// The split of `count` voxels (the first `params.fine_voxels` fine) under `cap`; None when
-    /// not one more voxel fits.
-    pub fn plan(params: &Params, count: u64, cap: u64) -> Option<Split> {
-        let children = kernel::children(params);
-        let fine = params.fine_voxels as u64;
+    /// The split of `count` voxels (the first `level.fine_voxels` fine) of a shape and world
+    /// `constants` under `cap`; None when not one more voxel fits.
+    pub fn plan(constants: &Params, level: &VoxelLevel, count: u64, cap: u64) -> Option<Split> {
+        let children = kernel::children(constants);
+        let fine = level.fine_voxels as u64;
         let room = cap.saturating_sub(count) / (children - 1);
         let coarse = count - fine.min(count);
         let (begin, candidates, new_level) = match coarse {
@@ -77,6 +121,7 @@ impl Split {
             end: (begin + split) as u32,
             new_level,
             children: children as u32,
+            splits_angle: constants.split_angle != 0,
         })
     }
 
@@ -91,11 +136,11 @@ impl Split {
     }
 
     /// The sizes after the split.
-    pub fn resize(&self, params: &mut Params) {
+    pub fn resize(&self, level: &mut VoxelLevel) {
         if self.new_level {
-            params.voxel_side *= 0.5;
-            if params.split_angle != 0 {
-                params.voxel_angle *= 0.5;
+            level.voxel_side *= 0.5;
+            if self.splits_angle {
+                level.voxel_angle *= 0.5;
             }
         }
     }
@@ -156,12 +201,12 @@ impl IterationPlan {
 /// cap cut short) counts as the [`kernel::children`] fine ones it splits into, as stage A draws
 /// it. The dimensionless time of an attempt is the shape's area over this measure times the
 /// voxel volume.
-pub fn voxel_measure(params: &Params, count: u64) -> f64 {
-    let fine = (params.fine_voxels as u64).min(count);
-    (fine + kernel::children(params) * (count - fine)) as f64
-        * params.voxel_side
-        * params.voxel_side
-        * (params.voxel_angle / params.angle_range)
+pub fn voxel_measure(constants: &Params, level: &VoxelLevel, count: u64) -> f64 {
+    let fine = (level.fine_voxels as u64).min(count);
+    (fine + kernel::children(constants) * (count - fine)) as f64
+        * level.voxel_side
+        * level.voxel_side
+        * (level.voxel_angle / constants.angle_range)
 }
 
 /// Buckets for the device stage C's candidate grid: a power of two at least twice the
@@ -173,15 +218,32 @@ pub fn bucket_bits(candidates: usize) -> u32 {
         .max(1)
 }
 
-/// A pipeline of `kind` in `precision` on `device`, starting from `start` (None: a fresh
-/// packing): the one place where the pipeline and the build are chosen, for every backend.
+/// What a backend is asked to open: a pipeline of `kind` in `precision` for `params`, starting
+/// from `start` (None: a fresh packing).
+pub struct PipelineRequest {
+    pub kind: PipelineKind,
+    pub precision: PrecisionKind,
+    /// the shape and world (the configuration's; a pipeline never changes them)
+    pub constants: Params,
+    /// the voxel level to start at (the initial one, or a saved packing's)
+    pub level: VoxelLevel,
+    pub start: Option<Resident>,
+}
+
+/// The pipeline `request` asks for, on `device`: the one place where the pipeline and the build
+/// are chosen, for every backend.
 pub fn on_device<'a, D: Device + 'a>(
     device: D,
-    kind: PipelineKind,
-    precision: PrecisionKind,
-    params: Params,
-    start: Option<Resident>,
+    request: PipelineRequest,
 ) -> Result<Box<dyn Pipeline + 'a>> {
+    let PipelineRequest {
+        kind,
+        precision,
+        constants,
+        level,
+        start,
+    } = request;
+    let params = level.applied(&constants);
     Ok(match (kind, precision) {
         (PipelineKind::Device, PrecisionKind::F64) => {
             Box::new(DevicePipeline::<D, Double>::new(device, params, start)?)
@@ -254,8 +316,8 @@ impl CandidateFates {
 }
 
 pub trait Pipeline {
-    /// sizes and counts after the last iteration (voxel sizes, `fine_voxels`)
-    fn params(&self) -> &Params;
+    /// the voxel level after the last iteration (sizes, `fine_voxels`, cover depth)
+    fn level(&self) -> VoxelLevel;
     fn voxel_count(&self) -> u64;
     fn figure_count(&self) -> u64;
     /// One iteration, A to E; `timers` gets the seconds of each stage.
@@ -283,21 +345,22 @@ pub fn grid_of<P: Precision>(params: &Params, figures: &[P::Figure]) -> Result<N
 /// cap has no room for.
 pub fn decide_split<P: Precision>(
     plan: &IterationPlan,
-    params: &mut Params,
+    constants: &Params,
+    level: &mut VoxelLevel,
     count: u64,
     accepted: u64,
 ) -> (Option<Split>, SplitOutcome) {
     let rejected_fraction = (plan.added as u64 - accepted) as f64 / plan.added as f64;
     let resolvable = |split: &Split| {
-        !split.new_level || 0.5 * params.voxel_side >= P::FINEST_VOXEL * params.cell_size
+        !split.new_level || 0.5 * level.voxel_side >= P::FINEST_VOXEL * constants.cell_size
     };
     let decision = match rejected_fraction > plan.threshold {
         false => (None, SplitOutcome::NotAsked),
-        true => match Split::plan(params, count, plan.voxel_cap).filter(resolvable) {
+        true => match Split::plan(constants, level, count, plan.voxel_cap).filter(resolvable) {
             Some(split) => (Some(split), SplitOutcome::Done),
             None => (None, SplitOutcome::Refused),
         },
     };
-    params.cover_depth = cover_depth(params.cover_depth, decision.1, accepted);
+    level.cover_depth = cover_depth(level.cover_depth, decision.1, accepted);
     decision
 }

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use super::device::{ensure, upload};
 use super::{
     decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, StageTimes,
-    StepReport,
+    StepReport, VoxelLevel,
 };
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
@@ -21,9 +21,12 @@ use crate::kernel::{
 };
 
 /// Everything the thesis pipeline's host stages read and write, in the arrays of one build of
-/// the kernels. `params` is the host's (double, world units).
+/// the kernels. `constants` and `level` are the host's (double, world units).
 pub struct PackingState<P: Precision> {
-    pub params: Params,
+    /// the shape and world
+    pub constants: Params,
+    /// the voxel level, which the pipeline owns
+    pub level: VoxelLevel,
     /// placed figures in placement order
     pub figures: Vec<P::Figure>,
     pub grid: NeighbourGrid,
@@ -60,6 +63,13 @@ pub struct ThesisPipeline<D: Device, P: Precision> {
     squashed: Vec<P::Voxel>,
 }
 
+impl<P: Precision> PackingState<P> {
+    /// The kernels' parameters at the current level.
+    fn kernel_params(&self) -> KernelParams<P> {
+        KernelParams::of(&self.level.applied(&self.constants))
+    }
+}
+
 impl<D: Device, P: Precision> ThesisPipeline<D, P> {
     pub fn new(mut device: D, params: Params, start: Option<Resident>) -> Result<Self> {
         let (Arrays { figures, voxels }, times) = match start {
@@ -77,7 +87,8 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             }
         };
         let state = PackingState {
-            params,
+            constants: params,
+            level: VoxelLevel::of(&params),
             grid: grid_of::<P>(&params, &figures)?,
             figures,
             voxels,
@@ -118,7 +129,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
         launch(
             device,
             &table::GENERATE,
-            &KernelParams::of(&self.state.params),
+            &self.state.kernel_params(),
             arguments,
             count,
         )?;
@@ -136,7 +147,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             candidates: &arrays.candidates,
             status: &mut arrays.status,
         };
-        let params = KernelParams::of(&state.params);
+        let params = state.kernel_params();
         launch(
             device,
             &table::REJECT_AGAINST_EXISTING,
@@ -164,7 +175,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
         device.synchronize()
     }
 
-    /// Stage D: the voxels of `split` become [`super::Split::children`] each; `state.params`
+    /// Stage D: the voxels of `split` become [`super::Split::children`] each; `state.level`
     /// still has the sizes before the split.
     fn split_voxels(&mut self, split: super::Split) -> Result<()> {
         let (device, arrays) = (&mut self.device, &mut self.on_device);
@@ -177,7 +188,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             split_end: split.end,
             split: &mut arrays.split,
         };
-        let params = KernelParams::of(&self.state.params);
+        let params = self.state.kernel_params();
         launch(device, &table::SPLIT_VOXELS, &params, arguments, count)?;
         std::mem::swap(&mut arrays.voxels, &mut arrays.split);
         arrays.voxel_count = after;
@@ -189,7 +200,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
         let (device, arrays, state) = (&mut self.device, &mut self.on_device, &mut self.state);
         let count = arrays.voxel_count;
         ensure(device, &mut arrays.rejected, count)?;
-        let kernel = match state.params.cover_depth {
+        let kernel = match state.level.cover_depth {
             0 => &table::REJECT_VOXELS,
             _ => &table::REJECT_VOXELS_COVERED,
         };
@@ -200,13 +211,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             cell_entries: &arrays.cell_entries,
             rejected: &mut arrays.rejected,
         };
-        launch(
-            device,
-            kernel,
-            &KernelParams::of(&state.params),
-            arguments,
-            count,
-        )?;
+        launch(device, kernel, &state.kernel_params(), arguments, count)?;
         device.download(&arrays.voxels, count, &mut state.voxels)?;
         device.download(&arrays.rejected, count, &mut state.voxel_rejected)
     }
@@ -225,8 +230,8 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
 }
 
 impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
-    fn params(&self) -> &Params {
-        &self.state.params
+    fn level(&self) -> VoxelLevel {
+        self.state.level
     }
 
     fn voxel_count(&self) -> u64 {
@@ -256,17 +261,18 @@ impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
         let clock = Instant::now();
         // unsplit voxels were tested against every older figure already: E needs only the new
         let state = &mut self.state;
-        state.params.first_figure = first_new as u32;
+        state.level.first_figure = first_new as u32;
         let count = state.voxels.len() as u64;
-        let mut fine_end = state.params.fine_voxels as u64;
-        let (split, outcome) = decide_split::<P>(plan, &mut state.params, count, accepted);
+        let mut fine_end = state.level.fine_voxels as u64;
+        let level = &mut state.level;
+        let (split, outcome) = decide_split::<P>(plan, &state.constants, level, count, accepted);
         if let Some(split) = split {
             self.split_voxels(split)?;
-            let params = &mut self.state.params;
-            split.resize(params);
+            let level = &mut self.state.level;
+            split.resize(level);
             fine_end = split.fine_end();
-            params.fine_voxels = fine_end as u32;
-            params.first_figure = 0;
+            level.fine_voxels = fine_end as u32;
+            level.first_figure = 0;
         }
         timers.split_voxels = clock.elapsed().as_secs_f64();
 
@@ -284,7 +290,11 @@ impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
     fn download(&mut self) -> Result<Resident> {
         let state = &self.state;
         Ok(Resident {
-            arrays: P::host_arrays(&state.params, state.figures.clone(), state.voxels.clone()),
+            arrays: P::host_arrays(
+                &state.constants,
+                state.figures.clone(),
+                state.voxels.clone(),
+            ),
             times: self.times.clone(),
         })
     }
@@ -292,7 +302,7 @@ impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
     fn candidate_fates(&mut self) -> Result<CandidateFates> {
         let state = &self.state;
         Ok(CandidateFates::of::<P>(
-            &state.params,
+            &state.constants,
             &state.candidates,
             state.candidate_status.clone(),
         ))
@@ -308,7 +318,7 @@ fn reject_against_new<P: Precision>(
     times: &mut Vec<f64>,
 ) -> Result<()> {
     let first_new = state.figures.len() as u32;
-    let params = P::kernel_params(&state.params);
+    let params = state.kernel_params().0;
     for (item, candidate) in state.candidates.iter().enumerate() {
         if state.candidate_status[item] != RSA_CANDIDATE_UNDECIDED {
             continue;
@@ -382,5 +392,5 @@ fn squash_voxels<P: Precision>(
         fine_marks.par_chunks(PART).map(survivors).sum()
     };
     std::mem::swap(&mut state.voxels, spare);
-    state.params.fine_voxels = fine as u32;
+    state.level.fine_voxels = fine as u32;
 }
