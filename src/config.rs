@@ -15,7 +15,7 @@ pub const MAX_VOXEL_CAP: u64 = (u32::MAX / 2) as u64;
 /// Bytes one voxel can take at the cap in either pipeline: the voxel array and the next one
 /// (split output or compaction target), its keep mask and its scanned count. (A double-build
 /// voxel; the single build's is smaller, so this bounds both.)
-pub const BYTES_PER_VOXEL: u64 = 2 * std::mem::size_of::<crate::backend::Voxel>() as u64 + 1 + 4;
+pub const BYTES_PER_VOXEL: u64 = 2 * std::mem::size_of::<crate::kernel::Voxel>() as u64 + 1 + 4;
 
 /// `auto` K: about one candidate per cell in multiples of 4096, at least the thesis's 4096 (so
 /// the thesis case, 75x75 cells, keeps its K). A large world needs a large batch to keep the

@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::backend::Figure;
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
+use crate::kernel::Figure;
 use crate::shape::Disk;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

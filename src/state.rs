@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::backend::ptx_cache::Fnv;
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
 use crate::kernel::{single, Arrays, Double, Precision, PrecisionKind, Single, SingleArrays};
@@ -136,21 +137,6 @@ pub fn state_files(dir: &Path) -> Result<Vec<PathBuf>> {
         .collect();
     files.sort();
     Ok(files)
-}
-
-/// FNV-1a 64: enough to catch a damaged or hand-edited file (this is not security). Also the
-/// key and checksum hash of the kernel cache (backend::ptx_cache); `.0` is the hash so far.
-pub(crate) struct Fnv(pub(crate) u64);
-
-impl Fnv {
-    pub(crate) fn new() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-    pub(crate) fn update(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-        }
-    }
 }
 
 /// The checksum of a state file: CRC-32 (crc32fast, several GB/s), zero-extended to the 8

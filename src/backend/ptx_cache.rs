@@ -26,7 +26,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::Result;
-use crate::state::Fnv;
 
 /// Bumped whenever the layout changes: an old entry then reads as damaged and is rebuilt.
 const MAGIC: &str = "polyrsa ptx cache v1\n";
@@ -219,4 +218,19 @@ fn store(dir: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&temporary);
     }
     written
+}
+
+/// FNV-1a 64: enough to catch a damaged or hand-edited file (this is not security). The kernel
+/// cache's key and checksum hash, and the checksum of format-2 state files (src/state.rs); `.0` is the hash so far.
+pub(crate) struct Fnv(pub(crate) u64);
+
+impl Fnv {
+    pub(crate) fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    pub(crate) fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
 }
