@@ -13,7 +13,7 @@ use crate::kernel::{Figure, Params, Voxel};
 use crate::kernel::{HostArrays, SingleArrays};
 pub use crate::pipeline::StageTimes;
 use crate::pipeline::{
-    IterationPlan, Pipeline, PipelineRequest, Resident, SplitOutcome, VoxelLevel,
+    HostPacking, IterationPlan, Pipeline, PipelineRequest, SplitOutcome, VoxelLevel,
 };
 
 /// The state after one iteration (results.json "data").
@@ -24,9 +24,10 @@ pub struct IterationData {
     pub voxel_fraction: f64,
     pub fig_num: u64,
     pub density: f64,
-    /// figures placed in this iteration (absent from the thesis code's files)
-    #[serde(default)]
-    pub added: u64,
+    /// figures placed in this iteration (results.json's `added`, absent from the thesis code's
+    /// files; elsewhere "added" is K, the thesis's added_fig_num)
+    #[serde(default, rename = "added")]
+    pub placed: u64,
     /// K of this iteration: candidates generated (an `auto` K grows with the voxels,
     /// config::Config::added_for; absent from the thesis code's files)
     #[serde(default)]
@@ -176,7 +177,7 @@ impl<'a> Packing<'a> {
         config: &Config,
         backend: &'a mut dyn Backend,
         params: Params,
-        start: Option<Resident>,
+        start: Option<HostPacking>,
         iterations: Vec<IterationRecord>,
         splits_refused: u64,
         earlier_seconds: f64,
@@ -288,7 +289,7 @@ impl<'a> Packing<'a> {
             .params
             .cover_depth
             .min(crate::kernel::RSA_MAX_COVER_DEPTH);
-        let start = Resident {
+        let start = HostPacking {
             arrays: HostArrays {
                 figures: saved.figures,
                 voxels: saved.remaining_voxels,
@@ -395,13 +396,13 @@ impl<'a> Packing<'a> {
         let count = self.pipeline.voxel_count();
         let level = self.pipeline.level();
         let voxel_measure = crate::pipeline::voxel_measure(&self.constants, &level, count);
-        let added = self.config.added_for(count);
+        let attempts = self.config.added_for(count);
         let plan = IterationPlan {
             iteration,
-            added,
+            attempts,
             time: self.time,
             time_step: self.area / voxel_measure.min(self.world_area),
-            threshold: self.config.threshold_for(added),
+            threshold: self.config.threshold_for(attempts),
             voxel_cap: self.config.voxel_cap,
         };
         let first_new = self.pipeline.figure_count() as usize;
@@ -410,7 +411,7 @@ impl<'a> Packing<'a> {
         if report.split == SplitOutcome::Refused {
             self.splits_refused += 1;
         }
-        self.time += added as f64 * plan.time_step;
+        self.time += attempts as f64 * plan.time_step;
         timers.iteration = iteration_start.elapsed().as_secs_f64();
 
         let params = self.params();
@@ -422,8 +423,8 @@ impl<'a> Packing<'a> {
                 voxel_fraction: params.voxel_side / params.cell_size,
                 fig_num: figures,
                 density: figures as f64 * self.area / self.world_area,
-                added: report.accepted,
-                attempts: added as u64,
+                placed: report.accepted,
+                attempts: attempts as u64,
                 time: self.time,
             },
         };

@@ -227,7 +227,7 @@ fn time_and_counts_are_consistent(backend: &mut dyn Backend) {
         outcome.times.windows(2).all(|w| w[0] < w[1]),
         "placement times must increase"
     );
-    let added: u64 = outcome.iterations.iter().map(|r| r.data.added).sum();
+    let added: u64 = outcome.iterations.iter().map(|r| r.data.placed).sum();
     assert_eq!(added as usize, outcome.figures.len());
     // in the first iteration the voxels cover the world, so time = attempts * area / world area
     let first = &outcome.iterations[0].data;

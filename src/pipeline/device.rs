@@ -5,8 +5,8 @@
 //! line, what the GPU runs.
 
 use super::{
-    bucket_bits, decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, Split,
-    StageTimes, StepReport, VoxelLevel,
+    bucket_bits, decide_split, grid_of, CandidateFates, HostPacking, IterationPlan, Pipeline,
+    Split, StageTimes, StepReport, VoxelLevel,
 };
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
@@ -117,7 +117,7 @@ pub struct DevicePipeline<D: Device, P: Precision> {
 impl<D: Device, P: Precision> DevicePipeline<D, P> {
     /// A pipeline on `device` from `start` (None: a fresh packing, whose voxels the device
     /// makes itself, one per cell).
-    pub fn new(mut device: D, params: Params, start: Option<Resident>) -> Result<Self> {
+    pub fn new(mut device: D, params: Params, start: Option<HostPacking>) -> Result<Self> {
         let kernel_params = KernelParams::<P>::of(&params);
         let (figures, voxels, times) = match start {
             Some(start) => {
@@ -365,7 +365,7 @@ impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
     }
 
     fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
-        let count = plan.added as usize;
+        let count = plan.attempts as usize;
         self.candidate_count = count;
         let device = &mut self.device;
         ensure(device, &mut self.candidates, count)?;
@@ -421,11 +421,11 @@ impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
         })
     }
 
-    fn download(&mut self) -> Result<Resident> {
+    fn download(&mut self) -> Result<HostPacking> {
         let times = self.times()?;
         let figures = download(&mut self.device, &self.figures, self.figure_count)?;
         let voxels = download(&mut self.device, &self.voxels, self.voxel_count)?;
-        Ok(Resident {
+        Ok(HostPacking {
             arrays: P::host_arrays(&self.constants, figures, voxels),
             times,
         })

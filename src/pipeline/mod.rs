@@ -178,8 +178,8 @@ pub struct StageTimes {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IterationPlan {
     pub iteration: u64,
-    /// K
-    pub added: u32,
+    /// K: the candidates this iteration generates
+    pub attempts: u32,
     /// dimensionless time before the iteration, and what each attempt adds to it
     pub time: f64,
     pub time_step: f64,
@@ -227,7 +227,7 @@ pub struct PipelineRequest {
     pub constants: Params,
     /// the voxel level to start at (the initial one, or a saved packing's)
     pub level: VoxelLevel,
-    pub start: Option<Resident>,
+    pub start: Option<HostPacking>,
 }
 
 /// The pipeline `request` asks for, on `device`: the one place where the pipeline and the build
@@ -277,7 +277,7 @@ pub struct StepReport {
 
 /// A packing's arrays on the host: what a pipeline starts from and what it downloads.
 #[derive(Clone, Debug, Default)]
-pub struct Resident {
+pub struct HostPacking {
     /// figures and voxels (world coordinates, and the single build's own arrays beside them)
     pub arrays: HostArrays,
     /// dimensionless time of each figure's placement
@@ -285,7 +285,7 @@ pub struct Resident {
 }
 
 /// The arrays of a saved packing, in build P's types, and their placement times.
-fn own_arrays<P: Precision>(start: Resident) -> Result<(Arrays<P>, Vec<f64>)> {
+fn own_arrays<P: Precision>(start: HostPacking) -> Result<(Arrays<P>, Vec<f64>)> {
     let arrays = P::own_arrays(start.arrays).ok_or_else(|| {
         Error::Input(format!(
             "resume: the saved packing is not in {} precision",
@@ -323,7 +323,7 @@ pub trait Pipeline {
     /// One iteration, A to E; `timers` gets the seconds of each stage.
     fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport>;
     /// Figures, placement times and voxels, brought to the host.
-    fn download(&mut self) -> Result<Resident>;
+    fn download(&mut self) -> Result<HostPacking>;
     /// The last iteration's candidates and their fates, brought to the host.
     fn candidate_fates(&mut self) -> Result<CandidateFates>;
 }
@@ -350,7 +350,7 @@ pub fn decide_split<P: Precision>(
     count: u64,
     accepted: u64,
 ) -> (Option<Split>, SplitOutcome) {
-    let rejected_fraction = (plan.added as u64 - accepted) as f64 / plan.added as f64;
+    let rejected_fraction = (plan.attempts as u64 - accepted) as f64 / plan.attempts as f64;
     let resolvable = |split: &Split| {
         !split.new_level || 0.5 * level.voxel_side >= P::FINEST_VOXEL * constants.cell_size
     };

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use super::device::{ensure, upload};
 use super::{
-    decide_split, grid_of, CandidateFates, IterationPlan, Pipeline, Resident, StageTimes,
+    decide_split, grid_of, CandidateFates, HostPacking, IterationPlan, Pipeline, StageTimes,
     StepReport, VoxelLevel,
 };
 use crate::error::Result;
@@ -71,7 +71,7 @@ impl<P: Precision> PackingState<P> {
 }
 
 impl<D: Device, P: Precision> ThesisPipeline<D, P> {
-    pub fn new(mut device: D, params: Params, start: Option<Resident>) -> Result<Self> {
+    pub fn new(mut device: D, params: Params, start: Option<HostPacking>) -> Result<Self> {
         let (Arrays { figures, voxels }, times) = match start {
             Some(start) => super::own_arrays::<P>(start)?,
             None => {
@@ -244,11 +244,11 @@ impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
 
     fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let clock = Instant::now();
-        self.generate(plan.iteration, plan.added as usize)?;
+        self.generate(plan.iteration, plan.attempts as usize)?;
         timers.generation = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
-        self.reject_against_existing(plan.added as usize)?;
+        self.reject_against_existing(plan.attempts as usize)?;
         timers.reject_vs_existing = clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -287,9 +287,9 @@ impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
         })
     }
 
-    fn download(&mut self) -> Result<Resident> {
+    fn download(&mut self) -> Result<HostPacking> {
         let state = &self.state;
-        Ok(Resident {
+        Ok(HostPacking {
             arrays: P::host_arrays(
                 &state.constants,
                 state.figures.clone(),

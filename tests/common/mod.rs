@@ -311,12 +311,12 @@ pub fn assert_same_packing(a: &Outcome, b: &Outcome, what: &str) {
             (
                 x.data.voxel_num,
                 x.data.voxel_fraction.to_bits(),
-                x.data.added
+                x.data.placed
             ),
             (
                 y.data.voxel_num,
                 y.data.voxel_fraction.to_bits(),
-                y.data.added
+                y.data.placed
             ),
             "{what}: iteration {i} differs"
         );
