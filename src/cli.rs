@@ -90,7 +90,9 @@ pub struct RunArgs {
     pub threshold: Option<f64>,
     /// Voxel cap: at most this many voxels exist; a split that would pass it splits only what
     /// fits (voxels of two sizes) and counts the refusal in results.json [default: auto: what
-    /// half the device's free memory holds]
+    /// half the device's free memory holds]. With --resume: a new cap for the packings from
+    /// now on, when the stored one no longer fits the free memory (they then differ from an
+    /// uninterrupted run's; results.json records the change)
     #[arg(long, allow_negative_numbers = true)]
     pub voxel_cap: Option<u64>,
     /// Seed of the counter-based random stream: the same seed gives the same packing
@@ -114,7 +116,9 @@ pub struct RunArgs {
     /// Stop a packing (not saturated, state saved for --resume) once it has made this many iterations
     #[arg(long, allow_negative_numbers = true)]
     pub max_iterations: Option<u64>,
-    /// Stop a packing (not saturated, state saved for --resume) after this many seconds of this invocation
+    /// Stop the run after this many seconds of this invocation: the packings in progress stop
+    /// (not saturated, state saved for --resume) and no other starts (results.json lists the
+    /// seeds not made; --resume makes them)
     #[arg(long, allow_negative_numbers = true)]
     pub max_seconds: Option<f64>,
     /// With the CPU backend, make N packings of the series side by side, each on its own
@@ -144,10 +148,13 @@ pub struct RunArgs {
     )]
     pub checkpoint_seconds: f64,
     /// Output folder for results.json and packing.csv (packing_SEED.csv with --collectors)
-    #[arg(long, default_value = "out")]
-    pub out: PathBuf,
-    /// Replace the files of an earlier run in --out (results.json, packings, state files,
-    /// snapshots, pictures), which polyrsa otherwise refuses to touch
+    /// [default: out, where a finished run is replaced, with a notice; an unfinished one is
+    /// kept]
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace the files of an earlier run in --out (results.json, packings, state files, and
+    /// the files polyrsa wrote in snapshots/, pictures/ and analysis/; a file of yours there
+    /// stays), which polyrsa otherwise refuses to touch
     #[arg(long)]
     pub force: bool,
     /// No progress line on stderr
@@ -158,12 +165,12 @@ pub struct RunArgs {
     pub snapshots: bool,
     /// Continue the interrupted (or limit-stopped) run in OUTDIR from its state files; the result
     /// is the packing an uninterrupted run would have made. Only --backend, --devices,
-    /// --max-iterations, --max-seconds, --checkpoint-seconds, --packings-at-once, --quiet and
-    /// --log-iterations may be given with it (limits apply afresh; --max-iterations counts the
-    /// iterations before the resume too)
+    /// --max-iterations, --max-seconds, --checkpoint-seconds, --packings-at-once, --quiet,
+    /// --log-iterations and --voxel-cap may be given with it (limits apply afresh;
+    /// --max-iterations counts the iterations before the resume too)
     #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
         "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
-        "voxel_cap", "seed", "collectors", "out", "snapshots", "force", "shard", "pipeline",
+        "seed", "collectors", "out", "snapshots", "force", "shard", "pipeline",
         "precision",
     ])]
     pub resume: Option<PathBuf>,
@@ -482,8 +489,10 @@ impl RunArgs {
                 precision: self.precision,
                 collectors: self.collectors,
                 shard: self.shard,
-                out: self.out.clone(),
+                out: self.out.clone().unwrap_or_else(|| PathBuf::from("out")),
                 force: self.force,
+                // the README's first command must work every time on a machine where it worked
+                replace_finished: self.out.is_none(),
             }),
         };
         Ok(SeriesRequest {
@@ -494,6 +503,7 @@ impl RunArgs {
             limits: Limits {
                 max_iterations: self.max_iterations,
                 max_seconds: self.max_seconds,
+                voxel_cap: self.resume.as_ref().and(self.voxel_cap),
             },
             options: Options {
                 checkpoint_seconds: Some(self.checkpoint_seconds),

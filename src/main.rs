@@ -13,21 +13,36 @@ use polyrsa::pictures;
 use polyrsa::series::{self, End};
 use polyrsa::{check, Result};
 
+/// Signals closer together than this are one interrupt: GNU `timeout` sends its signal to the
+/// run and then to the run's process group, and a wrapper script may pass a Ctrl-C on to a
+/// run that got it already, so one interrupt can arrive twice a moment apart (issue 26: 1 in
+/// 12 such interrupts quit without saving). A person who means "quit now" presses again later.
+const SAME_INTERRUPT: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// SIGINT and SIGTERM set the returned flag, which the engine polls between iterations; a
-/// second signal quits at once (files already written stay as they were: writes are atomic).
+/// second interrupt, at least SAME_INTERRUPT after the first, quits at once (files already
+/// written stay as they were: writes are atomic).
 fn interrupt_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let handler_flag = flag.clone();
+    // when the first interrupt came (ctrlc runs the handler on one thread, one call at a time)
+    let mut first: Option<std::time::Instant> = None;
     let installed = ctrlc::set_handler(move || {
-        if handler_flag.swap(true, Ordering::SeqCst) {
-            polyrsa::tell!(
-                "\npolyrsa: interrupted again: quitting without saving the current packing"
-            );
-            std::process::exit(130);
+        match first {
+            Some(at) if at.elapsed() >= SAME_INTERRUPT => {
+                polyrsa::tell!(
+                    "\npolyrsa: interrupted again: quitting without saving the current packing"
+                );
+                std::process::exit(130);
+            }
+            // the same interrupt delivered twice: already being handled
+            Some(_) => return,
+            None => first = Some(std::time::Instant::now()),
         }
+        handler_flag.store(true, Ordering::SeqCst);
         polyrsa::tell!(
             "\npolyrsa: interrupted: finishing the current iteration, then saving the state \
-             (interrupt again to quit at once without saving)"
+             (interrupt again, a second from now or later, to quit at once without saving)"
         );
     });
     if let Err(e) = installed {

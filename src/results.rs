@@ -58,6 +58,10 @@ pub struct SeriesSummary {
     pub saturated: u64,
     /// the packing fraction over the saturated packings only
     pub theta: Option<Statistics>,
+    /// the seeds not finished yet (no record, or not saturated), as inclusive ranges
+    /// [first, last] in the series' order: what `run --resume` makes (absent when none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unfinished: Vec<[u64; 2]>,
 }
 
 impl SeriesSummary {
@@ -67,12 +71,44 @@ impl SeriesSummary {
             .filter(|r| r.summary.saturated == Some(true))
             .map(|r| r.summary.density)
             .collect();
+        // the places in the series (seed - first, wrapping) of the saturated packings
+        let mut done: Vec<u64> = runs
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.summary.saturated == Some(true))
+            .map(|(i, r)| r.configuration.seed.unwrap_or(i as u64).wrapping_sub(first_seed))
+            .filter(|&k| k < collectors)
+            .collect();
+        done.sort_unstable();
+        done.dedup();
+        let mut unfinished = Vec::new();
+        let mut next = 0u64;
+        let mut gap = |from: u64, to: u64| {
+            // places from..=to, as seed ranges (split where the seeds wrap past u64::MAX)
+            let (a, b) = (first_seed.wrapping_add(from), first_seed.wrapping_add(to));
+            if a <= b {
+                unfinished.push([a, b]);
+            } else {
+                unfinished.push([a, u64::MAX]);
+                unfinished.push([0, b]);
+            }
+        };
+        for &k in &done {
+            if k > next {
+                gap(next, k - 1);
+            }
+            next = k + 1;
+        }
+        if next < collectors {
+            gap(next, collectors - 1);
+        }
         SeriesSummary {
             first_seed,
             collectors,
             packings: runs.len() as u64,
             saturated: saturated.len() as u64,
             theta: Statistics::of(&saturated),
+            unfinished,
         }
     }
 
@@ -122,6 +158,11 @@ pub struct Configuration {
     /// chose (`auto`)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub auto: Vec<String>,
+    /// the series' first voxel cap, when `run --resume --voxel-cap` changed it and this
+    /// packing was made (or continued) under the new one, `voxel_num_treshold`: it then
+    /// differs from the packing of an uninterrupted series
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub voxel_cap_changed_from: Option<u64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -173,6 +214,7 @@ impl RunRecord {
                 overlap_margin: config.overlap_margin(),
                 angle_range: Some(p.angle_range),
                 auto: config.auto.clone(),
+                voxel_cap_changed_from: None,
             },
             iterations: outcome.iterations.clone(),
             summary: Summary {
@@ -352,8 +394,9 @@ pub fn is_per_packing(name: &str, stem: &str, extension: &str) -> bool {
             .is_some_and(|seed| seed.parse::<u64>().is_ok())
 }
 
-/// The files and folders a run leaves in its output folder (results::per_packing's names, and
-/// the pictures folder), sorted: what `run` refuses to overwrite without --force.
+/// The files and folders a run leaves in its output folder (results::per_packing's names,
+/// series.json, and the pictures and analysis folders), sorted: what `run` refuses to
+/// overwrite without --force. (The folder lock, `.polyrsa-lock`, is not one: it stays.)
 pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = match std::fs::read_dir(dir) {
         Ok(entries) => entries,
@@ -364,16 +407,94 @@ pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
         .flatten()
         .filter(|entry| {
             let name = entry.file_name().to_string_lossy().into_owned();
-            name == "results.json"
-                || name == "pictures"
-                || is_per_packing(&name, "packing", ".csv")
-                || is_per_packing(&name, "state", ".bin")
-                || is_per_packing(&name, "snapshots", "")
+            is_run_file(&name) || name == "pictures" || name == "analysis"
         })
         .map(|entry| entry.path())
         .collect();
     files.sort();
     Ok(files)
+}
+
+/// A name `run` gives a file or folder at the top of its output folder.
+fn is_run_file(name: &str) -> bool {
+    name == "results.json"
+        || name == "series.json"
+        || is_per_packing(name, "packing", ".csv")
+        || is_per_packing(name, "state", ".bin")
+        || is_per_packing(name, "snapshots", "")
+}
+
+/// `name` without the `.tmpPID` of a temporary left by a killed write (write_atomic_with).
+fn without_temporary(name: &str) -> &str {
+    match name.rsplit_once(".tmp") {
+        Some((stem, pid)) if !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) => stem,
+        _ => name,
+    }
+}
+
+/// Is `name` a file polyrsa writes into the folder `folder` of a run (pictures/: `draw` and
+/// `plot`; analysis/: `analyze`; snapshots*/: `run --snapshots`)? Only these are removed with
+/// an old run: a user's file beside them stays.
+pub fn is_own_file(folder: &str, name: &str) -> bool {
+    let name = without_temporary(name);
+    let picture = |stems: &dyn Fn(&str) -> bool| {
+        name.rsplit_once('.')
+            .is_some_and(|(stem, ext)| (ext == "png" || ext == "svg") && stems(stem))
+    };
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    match folder {
+        "pictures" => picture(&|stem| {
+            is_per_packing(stem, "packing", "")
+                || stem == "iterations"
+                || stem == "density"
+                || stem
+                    .strip_prefix("iteration_")
+                    .and_then(|rest| rest.split_once('_'))
+                    .is_some_and(|(number, _)| digits(number))
+        }),
+        "analysis" => {
+            matches!(
+                name,
+                "analysis.json" | "theta_t.csv" | "g_r.csv" | "angles.csv"
+            ) || picture(&|stem| matches!(stem, "theta_t" | "approach" | "g_r" | "angles"))
+        }
+        _ if is_per_packing(folder, "snapshots", "") => name
+            .strip_prefix("iteration_")
+            .and_then(|rest| rest.strip_suffix(".json"))
+            .is_some_and(digits),
+        _ => false,
+    }
+}
+
+/// Removes an earlier run's files from its output folder (those of [`run_files`]): the files at
+/// the top, and in its folders only the files polyrsa wrote ([`is_own_file`]), each folder
+/// then removed if nothing else is left in it. A left-over temporary of a run file
+/// (`results.json.tmp123`, from a killed write) goes too.
+pub fn remove_run_files(dir: &Path) -> Result<()> {
+    let cannot = |path: &Path, e: std::io::Error| {
+        Error::Input(format!("--force: cannot remove {}: {e}", path.display()))
+    };
+    let entries = std::fs::read_dir(dir).map_err(|e| cannot(dir, e))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        let folder = matches!(name.as_str(), "pictures" | "analysis")
+            || is_per_packing(&name, "snapshots", "");
+        if folder && path.is_dir() {
+            let inner = std::fs::read_dir(&path).map_err(|e| cannot(&path, e))?;
+            for file in inner.flatten() {
+                let file_name = file.file_name().to_string_lossy().into_owned();
+                if is_own_file(&name, &file_name) && !file.path().is_dir() {
+                    std::fs::remove_file(file.path()).map_err(|e| cannot(&file.path(), e))?;
+                }
+            }
+            // kept when a user's file is left in it
+            let _ = std::fs::remove_dir(&path);
+        } else if is_run_file(without_temporary(&name)) && !path.is_dir() {
+            std::fs::remove_file(&path).map_err(|e| cannot(&path, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// packing.csv or packing_SEED.csv of run `index` in a results.json (its series summary says

@@ -57,6 +57,17 @@ impl Series {
         let first = self.first_seed;
         (0..self.collectors).map(move |k| first.wrapping_add(k))
     }
+
+    /// The place of `seed` in the series (0 for the first seed), if it is one of its seeds:
+    /// arithmetic, never a walk over the seeds (a series may have 2^64 - 1 of them).
+    pub fn index_of(&self, seed: u64) -> Option<u64> {
+        let k = seed.wrapping_sub(self.first_seed);
+        (k < self.collectors).then_some(k)
+    }
+
+    pub fn contains(&self, seed: u64) -> bool {
+        self.index_of(seed).is_some()
+    }
 }
 
 /// An unfinished packing as saved: its configuration, its series and how far it got.
@@ -273,21 +284,7 @@ fn write(
     let header = Header {
         format: FORMAT,
         version: format!("polyrsa {}", env!("CARGO_PKG_VERSION")),
-        config: SavedConfig {
-            disks: config.shape.disks().to_vec(),
-            cells_x: config.cells_x,
-            cells_y: config.cells_y,
-            cell_size: config.cell_size,
-            added: config.added,
-            threshold: config.threshold,
-            voxel_cap: config.voxel_cap,
-            seed: config.seed,
-            max_iterations: config.max_iterations,
-            max_seconds: config.max_seconds,
-            pipeline: config.pipeline,
-            precision: config.precision,
-            auto: config.auto.clone(),
-        },
+        config: saved_config(config),
         series: *series,
         stop: outcome.stop,
         total_seconds: outcome.total_seconds,
@@ -460,37 +457,9 @@ pub fn read_state(path: &Path) -> Result<SavedPacking> {
         return Err(bad("checksum mismatch: the file is damaged".into()));
     }
 
-    let c = &header.config;
-    let shape =
-        Shape::from_centred_disks(c.disks.clone()).map_err(|e| bad(format!("shape: {e}")))?;
-    let same_bits = shape.disks().len() == c.disks.len()
-        && shape.disks().iter().zip(&c.disks).all(|(a, b)| {
-            a.x.to_bits() == b.x.to_bits()
-                && a.y.to_bits() == b.y.to_bits()
-                && a.r.to_bits() == b.r.to_bits()
-        });
-    if !same_bits {
-        return Err(bad(
-            "shape: its disks do not rebuild to the same bits (not a file polyrsa wrote)".into(),
-        ));
-    }
-    let config = Config {
-        shape,
-        cells_x: c.cells_x,
-        cells_y: c.cells_y,
-        cell_size: c.cell_size,
-        added: c.added,
-        threshold: c.threshold,
-        voxel_cap: c.voxel_cap,
-        seed: c.seed,
-        max_iterations: c.max_iterations,
-        max_seconds: c.max_seconds,
-        pipeline: c.pipeline,
-        precision: c.precision,
-        auto: c.auto.clone(),
-    };
+    let config = config_of(&header.config).map_err(bad)?;
     config.validate().map_err(|e| bad(e.to_string()))?;
-    if header.series.collectors == 0 || !header.series.seeds().any(|seed| seed == config.seed) {
+    if !header.series.contains(config.seed) {
         return Err(bad(format!(
             "seed {} is not in its series (seeds from {}, {} packings)",
             config.seed, header.series.first_seed, header.series.collectors
@@ -615,4 +584,116 @@ fn single_arrays(
 fn initial_voxels<P: Precision>(params: &Params) -> Vec<P::Voxel> {
     let cells = params.cells_x as usize * params.cells_y as usize;
     crate::kernel::initial_voxels::<P>(&P::kernel_params(params), cells)
+}
+
+fn saved_config(config: &Config) -> SavedConfig {
+    SavedConfig {
+        disks: config.shape.disks().to_vec(),
+        cells_x: config.cells_x,
+        cells_y: config.cells_y,
+        cell_size: config.cell_size,
+        added: config.added,
+        threshold: config.threshold,
+        voxel_cap: config.voxel_cap,
+        seed: config.seed,
+        max_iterations: config.max_iterations,
+        max_seconds: config.max_seconds,
+        pipeline: config.pipeline,
+        precision: config.precision,
+        auto: config.auto.clone(),
+    }
+}
+
+/// The configuration a state or series file stores, its shape rebuilt to the same bits and
+/// validated (a message for the caller to name the file in).
+fn config_of(c: &SavedConfig) -> std::result::Result<Config, String> {
+    let shape = Shape::from_centred_disks(c.disks.clone()).map_err(|e| format!("shape: {e}"))?;
+    let same_bits = shape.disks().len() == c.disks.len()
+        && shape.disks().iter().zip(&c.disks).all(|(a, b)| {
+            a.x.to_bits() == b.x.to_bits()
+                && a.y.to_bits() == b.y.to_bits()
+                && a.r.to_bits() == b.r.to_bits()
+        });
+    if !same_bits {
+        return Err(
+            "shape: its disks do not rebuild to the same bits (not a file polyrsa wrote)".into(),
+        );
+    }
+    let config = Config {
+        shape,
+        cells_x: c.cells_x,
+        cells_y: c.cells_y,
+        cell_size: c.cell_size,
+        added: c.added,
+        threshold: c.threshold,
+        voxel_cap: c.voxel_cap,
+        seed: c.seed,
+        max_iterations: c.max_iterations,
+        max_seconds: c.max_seconds,
+        pipeline: c.pipeline,
+        precision: c.precision,
+        auto: c.auto.clone(),
+    };
+    config.validate().map_err(|e| e.to_string())?;
+    Ok(config)
+}
+
+/// `series.json`: what every packing of a series starts from (the first seed's configuration)
+/// and the series, written when the series starts and kept while the folder lives, so that a
+/// resume can make the packings that never started (a series stopped by --max-seconds, or
+/// ended by a failure, leaves no state file for them). Small JSON; the limits in it are
+/// those of the invocation that wrote it (a resume applies its own).
+pub struct SeriesFile {
+    pub config: Config,
+    pub series: Series,
+    /// the voxel cap the series started with, when a `--resume --voxel-cap` changed it since:
+    /// the packings made under the new cap differ from those of an uninterrupted series
+    pub voxel_cap_changed_from: Option<u64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct SeriesHeader {
+    format: u32,
+    version: String,
+    config: SavedConfig,
+    series: Series,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    voxel_cap_changed_from: Option<u64>,
+}
+
+/// The series file of a run folder.
+pub fn series_path(dir: &Path) -> PathBuf {
+    dir.join("series.json")
+}
+
+pub fn write_series(path: &Path, file: &SeriesFile) -> Result<()> {
+    let header = SeriesHeader {
+        format: FORMAT,
+        version: format!("polyrsa {}", env!("CARGO_PKG_VERSION")),
+        config: saved_config(&file.config),
+        series: file.series,
+        voxel_cap_changed_from: file.voxel_cap_changed_from,
+    };
+    let text = serde_json::to_string_pretty(&header).map_err(|e| Error::encode(path, e))?;
+    crate::results::write_atomic(path, text.as_bytes())
+}
+
+/// Reads a series file back; damage is an input error naming the file.
+pub fn read_series(path: &Path) -> Result<SeriesFile> {
+    let bad = |message: String| Error::Input(format!("{}: {message}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let header: SeriesHeader = serde_json::from_str(&text)
+        .map_err(|e| bad(format!("line {}: {e}", e.line())))?;
+    let config = config_of(&header.config).map_err(bad)?;
+    if !header.series.contains(config.seed) {
+        return Err(bad(format!(
+            "seed {} is not in its series (seeds from {}, {} packings)",
+            config.seed, header.series.first_seed, header.series.collectors
+        )));
+    }
+    Ok(SeriesFile {
+        config,
+        series: header.series,
+        voxel_cap_changed_from: header.voxel_cap_changed_from,
+    })
 }

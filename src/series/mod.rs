@@ -23,19 +23,35 @@ use crate::pipeline::PipelineKind;
 use crate::results::SeriesSummary;
 use crate::shape::Shape;
 
+pub mod lock;
 pub mod plan;
 mod progress;
 pub mod schedule;
 
-pub use plan::Plan;
+pub use plan::{Earlier, Plan};
 
-/// Creates `dir` (and its parents) and proves it writable by writing and removing a probe file:
-/// the one output-folder probe, so that a folder that cannot be written fails before any work.
+/// Creates `dir` (and its parents) and proves it writable by creating and removing a probe
+/// file: the one output-folder probe, so that a folder that cannot be written fails before any
+/// work. The probe is created new (never opened if it exists) under a name of this process's,
+/// so that a file of the user's is never the one removed.
 pub fn prepare_folder(dir: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let probe = dir.join(".polyrsa-write-test");
-    std::fs::write(&probe, b"")?;
-    std::fs::remove_file(&probe)
+    for attempt in 0u32.. {
+        let probe = dir.join(format!(
+            ".polyrsa-write-test.{}.{attempt}",
+            std::process::id()
+        ));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&probe)
+        {
+            Ok(_) => return std::fs::remove_file(&probe),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && attempt < 100 => {}
+            Err(e) => return Err(e),
+        }
+    }
+    unreachable!("the loop returns")
 }
 
 /// [`prepare_folder`] for an `--out` folder: a failure is bad input naming the flag.
@@ -45,11 +61,16 @@ pub fn prepare_out(dir: &Path) -> Result<()> {
 }
 
 /// The limits a resume applies afresh (`--max-iterations` counts the iterations before the
-/// resume too; `--max-seconds` this invocation's seconds).
+/// resume too; `--max-seconds` this invocation's seconds, over the whole series: once they
+/// have passed, the packings in progress stop and no other starts).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Limits {
     pub max_iterations: Option<u64>,
     pub max_seconds: Option<f64>,
+    /// a resume only: the voxel cap of the packings from now on, in place of the stored one
+    /// (for when free memory no longer holds it; results.json records the change). A new
+    /// series takes its cap from [`FreshSeries::voxel_cap`].
+    pub voxel_cap: Option<u64>,
 }
 
 /// How [`Plan::run`] reports and what it writes beside the packings.
@@ -156,6 +177,10 @@ pub struct FreshSeries {
     pub out: PathBuf,
     /// remove an earlier run's files in `out` instead of refusing to start
     pub force: bool,
+    /// replace a finished run in `out` (with a notice) instead of refusing to start: what the
+    /// CLI asks where --out is not given, so that `polyrsa run` into its default folder works
+    /// every time (an unfinished run there is still refused)
+    pub replace_finished: bool,
 }
 
 impl Default for FreshSeries {
@@ -175,6 +200,7 @@ impl Default for FreshSeries {
             shard: None,
             out: PathBuf::from("out"),
             force: false,
+            replace_finished: false,
         }
     }
 }
@@ -250,8 +276,16 @@ impl SeriesRequest {
                     }
                     None => (config, fresh.collectors),
                 };
-                let plan = Plan::fresh(config, collectors, &fresh.out, fresh.force)?;
-                (plan, backend)
+                // the backends before the folder: a refused run leaves no new --out behind
+                let workers =
+                    backend::workers(backend, self.packings_at_once, self.devices.as_ref())?;
+                let earlier = match (fresh.force, fresh.replace_finished) {
+                    (true, _) => Earlier::Remove,
+                    (false, true) => Earlier::ReplaceFinished,
+                    (false, false) => Earlier::Refuse,
+                };
+                let plan = Plan::fresh_in(config, collectors, &fresh.out, earlier)?;
+                return Ok(Some(Prepared { plan, workers }));
             }
         };
         let workers = backend::workers(backend, self.packings_at_once, self.devices.as_ref())?;

@@ -6,13 +6,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use super::lock::{self, FolderLock};
 use super::{prepare_out, Limits};
 use crate::backend::BackendKind;
 use crate::engine::Config;
 use crate::error::{Error, Result};
 use crate::memory;
 use crate::results::{self, RunRecord};
-use crate::state::{self, SavedPacking, Series};
+use crate::state::{self, SavedPacking, Series, SeriesFile};
 
 /// What a `run` works through: the series of packings, where it writes, and what is already
 /// there from an earlier, interrupted invocation.
@@ -24,64 +25,117 @@ pub struct Plan {
     pub(super) records: BTreeMap<u64, RunRecord>,
     /// unfinished packings by seed
     pub(super) saved: BTreeMap<u64, SavedPacking>,
+    /// the series' first voxel cap where `--resume --voxel-cap` changed it (results.json says
+    /// so of the packings made under the new one)
+    pub(super) voxel_cap_changed_from: Option<u64>,
+    /// the output folder's lock, held while the plan lives (its run included)
+    pub(super) _lock: FolderLock,
+}
+
+/// What [`Plan::fresh_in`] does with an earlier run's files in the output folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Earlier {
+    /// refuse to start (bad input), saying how to continue or replace that run
+    Refuse,
+    /// replace a finished run (every packing saturated, no state file) with a notice; refuse
+    /// an unfinished one: `polyrsa run` into its default folder, which must work every time
+    ReplaceFinished,
+    /// remove them (`--force`): only the files polyrsa wrote
+    Remove,
 }
 
 impl Plan {
     /// A new series of `collectors` packings of `base` (seeds from `base.seed`) into `out`.
     /// Refuses (bad input) an invalid configuration, an `out` that cannot be written, one that
-    /// holds another run's files (unless `force`, which removes them first) and a packing that
-    /// cannot fit in this host's memory.
+    /// holds another run's files (unless `force`, which removes them first), one in use by
+    /// another run, and a packing that cannot fit in this host's memory.
     pub fn fresh(base: Config, collectors: u64, out: &Path, force: bool) -> Result<Plan> {
+        let earlier = match force {
+            true => Earlier::Remove,
+            false => Earlier::Refuse,
+        };
+        Plan::fresh_in(base, collectors, out, earlier)
+    }
+
+    /// [`Plan::fresh`], with `earlier` saying what to do with an earlier run's files. Every
+    /// check that needs no folder comes first, so that a refused run leaves no new folder.
+    pub fn fresh_in(base: Config, collectors: u64, out: &Path, earlier: Earlier) -> Result<Plan> {
         base.validate()?;
         if collectors == 0 {
             return Err(Error::Input("--collectors: must be at least 1".into()));
         }
+        memory::check_host(&base)?;
         prepare_out(out)?;
-        let earlier = results::run_files(out)?;
-        if !earlier.is_empty() {
-            let names: Vec<String> = earlier
+        let lock = lock::lock(out, "--out")?;
+        let files = results::run_files(out)?;
+        if !files.is_empty() {
+            let names: Vec<String> = files
                 .iter()
                 .take(4)
                 .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
                 .collect();
-            let more = if earlier.len() > 4 { ", ..." } else { "" };
-            if !force {
-                return Err(Error::Input(format!(
-                    "--out {}: holds the files of another run ({}{more}); continue that run \
-                     with --resume {}, or pass --force to remove them and start afresh",
-                    out.display(),
-                    names.join(", "),
+            let listed = format!(
+                "{}{}",
+                names.join(", "),
+                if files.len() > 4 { ", ..." } else { "" }
+            );
+            let finished = finished_run(out);
+            match (earlier, finished) {
+                (Earlier::Remove, _) => {}
+                (Earlier::ReplaceFinished, true) => tell!(
+                    "note: replacing the finished run in {} ({listed}); give --out to keep \
+                     a run",
                     out.display()
-                )));
+                ),
+                (_, true) => {
+                    return Err(Error::Input(format!(
+                        "--out {}: holds a finished run ({listed}); pass --force to replace it, \
+                         or choose another --out",
+                        out.display()
+                    )))
+                }
+                (_, false) => {
+                    return Err(Error::Input(format!(
+                        "--out {}: holds the files of an unfinished run ({listed}); continue \
+                         it with: polyrsa run --resume {}, or pass --force to remove them and \
+                         start afresh",
+                        out.display(),
+                        out.display()
+                    )))
+                }
             }
-            for path in &earlier {
-                let removed = match path.is_dir() {
-                    true => std::fs::remove_dir_all(path),
-                    false => std::fs::remove_file(path),
-                };
-                removed.map_err(|e| {
-                    Error::Input(format!("--force: cannot remove {}: {e}", path.display()))
-                })?;
-            }
+            results::remove_run_files(out)?;
         }
-        let plan = Plan {
-            series: Series {
-                first_seed: base.seed,
-                collectors,
+        let series = Series {
+            first_seed: base.seed,
+            collectors,
+        };
+        // what a resume makes the packings that never started from
+        state::write_series(
+            &state::series_path(out),
+            &SeriesFile {
+                config: base.clone(),
+                series,
+                voxel_cap_changed_from: None,
             },
+        )?;
+        Ok(Plan {
+            series,
             base,
             out: out.to_path_buf(),
             records: BTreeMap::new(),
             saved: BTreeMap::new(),
-        };
-        plan.check_memory()?;
-        Ok(plan)
+            voxel_cap_changed_from: None,
+            _lock: lock,
+        })
     }
 
-    /// The interrupted (or limit-stopped) series in `dir`, from its state files and
-    /// results.json, with `limits` applied afresh. None (after saying so on stderr) when every
+    /// The interrupted (or limit-stopped, or failed) series in `dir`, from series.json, its
+    /// state files and results.json, with `limits` applied afresh (`limits.voxel_cap`: a new
+    /// voxel cap for the packings from now on). None (after saying so on stderr) when every
     /// packing there is saturated. Refuses state files of different runs, a packing file with
-    /// neither a state file nor a record, and a packing that cannot fit in this host's memory.
+    /// neither a state file nor a record, a folder in use by another run, and a packing that
+    /// cannot fit in this host's memory.
     pub fn resume(dir: &Path, limits: Limits) -> Result<Option<Plan>> {
         if !dir.is_dir() {
             return Err(Error::Input(format!(
@@ -89,6 +143,7 @@ impl Plan {
                 dir.display()
             )));
         }
+        let lock = lock::lock(dir, "--resume")?;
         let results_path = dir.join("results.json");
         let records: BTreeMap<u64, RunRecord> = if results_path.exists() {
             results::read_results(&results_path)?
@@ -100,27 +155,50 @@ impl Plan {
         } else {
             BTreeMap::new()
         };
+        let series_path = state::series_path(dir);
+        let stored = match series_path.exists() {
+            true => Some(state::read_series(&series_path)?),
+            false => None,
+        };
         let files = state::state_files(dir)?;
-        if files.is_empty() {
-            if !records.is_empty() && records.values().all(|r| r.summary.saturated == Some(true)) {
-                tell!(
-                    "--resume {}: every packing there is saturated; nothing to resume",
-                    dir.display()
-                );
-                return Ok(None);
+        let saturated_in = |series: &Series| {
+            records
+                .iter()
+                .filter(|(&seed, r)| series.contains(seed) && r.summary.saturated == Some(true))
+                .count() as u64
+        };
+        let nothing_left = match &stored {
+            Some(stored) => saturated_in(&stored.series) == stored.series.collectors,
+            // a folder of before series.json: its state files are all there is to make
+            None => {
+                !records.is_empty() && records.values().all(|r| r.summary.saturated == Some(true))
             }
+        };
+        if files.is_empty() && nothing_left {
+            tell!(
+                "--resume {}: every packing there is saturated; nothing to resume",
+                dir.display()
+            );
+            return Ok(None);
+        }
+        if files.is_empty() && stored.is_none() {
             return Err(Error::Input(format!(
-                "--resume {}: no state file (state.bin or state_SEED.bin) to resume from",
+                "--resume {}: no state file (state.bin or state_SEED.bin) and no series.json \
+                 to resume from",
                 dir.display()
             )));
         }
         let mut saved = BTreeMap::new();
-        let mut first: Option<(PathBuf, Config, Series)> = None;
+        let mut first: Option<(PathBuf, Config, Series)> = stored
+            .as_ref()
+            .map(|s| (series_path.clone(), s.config.clone(), s.series));
         for file in files {
             let packing = state::read_state(&file)?;
             if let Some((first_file, config, series)) = &first {
+                // a --resume --voxel-cap changes the cap of the packings from then on
                 let same = Config {
                     seed: config.seed,
+                    voxel_cap: config.voxel_cap,
                     ..packing.config.clone()
                 };
                 if packing.series != *series || !same_config(&same, config) {
@@ -136,33 +214,81 @@ impl Plan {
             }
             saved.insert(packing.config.seed, packing);
         }
-        let (_, config, series) = first.expect("at least one state file");
-        for seed in series.seeds() {
-            let packing = results::per_packing(dir, "packing", ".csv", series.collectors, seed);
-            if !saved.contains_key(&seed) && !records.contains_key(&seed) && packing.exists() {
+        let (_, config, series) = first.expect("a series file or a state file");
+        // (the folder's packing files, not the series' seeds: there may be 2^64 - 1 of those)
+        for entry in std::fs::read_dir(dir)
+            .map_err(|e| Error::Input(format!("--resume {}: {e}", dir.display())))?
+            .flatten()
+        {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let seed = match series.collectors {
+                1 => (name == "packing.csv").then_some(series.first_seed),
+                _ => name
+                    .strip_prefix("packing_")
+                    .and_then(|rest| rest.strip_suffix(".csv"))
+                    .and_then(|seed| seed.parse::<u64>().ok()),
+            };
+            let Some(seed) = seed.filter(|&s| series.contains(s)) else {
+                continue;
+            };
+            if !saved.contains_key(&seed) && !records.contains_key(&seed) {
                 // without its record there is no telling whether it is finished: never
                 // overwrite it
                 return Err(Error::Input(format!(
                     "--resume {}: {} has neither a state file nor a record in results.json; \
                      move it away (or restore results.json) and resume again",
                     dir.display(),
-                    packing.display()
+                    entry.path().display()
                 )));
             }
         }
-        let base = Config {
+        let mut base = Config {
             seed: series.first_seed,
             max_iterations: limits.max_iterations,
             max_seconds: limits.max_seconds,
             ..config
         };
+        let mut changed_from = stored.as_ref().and_then(|s| s.voxel_cap_changed_from);
+        if let Some(cap) = limits.voxel_cap {
+            if cap != base.voxel_cap {
+                changed_from = changed_from.or(Some(base.voxel_cap));
+            }
+            base.voxel_cap = cap;
+            if let Some((seed, packing)) = saved
+                .iter()
+                .find(|(_, p)| p.outcome.remaining_voxels.len() as u64 > cap)
+            {
+                return Err(Error::Input(format!(
+                    "--voxel-cap {cap}: the saved packing of seed {seed} has {} voxels already; \
+                     give a cap of at least that",
+                    packing.outcome.remaining_voxels.len()
+                )));
+            }
+        }
         base.validate()?;
+        if let Err(error) = memory::check_host(&base) {
+            return Err(match limits.voxel_cap {
+                Some(_) => error,
+                None => Error::Input(format!(
+                    "--resume {}: the stored voxel cap {} no longer fits this host's free \
+                     memory ({error}); free memory and resume again, or continue with a lower \
+                     cap: polyrsa run --resume {} --voxel-cap N (the packings made from then \
+                     on differ from those of an uninterrupted run; results.json records the \
+                     change)",
+                    dir.display(),
+                    base.voxel_cap,
+                    dir.display()
+                )),
+            });
+        }
         let plan = Plan {
             base,
             series,
             out: dir.to_path_buf(),
             records,
             saved,
+            voxel_cap_changed_from: changed_from,
+            _lock: lock,
         };
         if let Some(limit) = limits.max_iterations {
             if plan
@@ -176,13 +302,20 @@ impl Plan {
                 );
             }
         }
-        plan.check_memory()?;
+        // the series as it goes on (written for a folder of before series.json too)
+        state::write_series(
+            &series_path,
+            &SeriesFile {
+                config: Config {
+                    max_iterations: None,
+                    max_seconds: None,
+                    ..plan.base.clone()
+                },
+                series,
+                voxel_cap_changed_from: changed_from,
+            },
+        )?;
         Ok(Some(plan))
-    }
-
-    /// Before any work: a packing that cannot fit in memory says so now, not hours from now.
-    fn check_memory(&self) -> Result<()> {
-        memory::check_host(&self.base)
     }
 
     /// The configuration of the series' packings (the first seed's).
@@ -217,4 +350,14 @@ fn same_config(a: &Config, b: &Config) -> bool {
             == (b.cells_x, b.cells_y, b.added, b.voxel_cap, b.seed)
         && a.cell_size.map(f64::to_bits) == b.cell_size.map(f64::to_bits)
         && a.threshold.to_bits() == b.threshold.to_bits()
+}
+
+/// Does `dir` hold a finished run: results.json readable, every packing of its series there and
+/// saturated, and no state file?
+fn finished_run(dir: &Path) -> bool {
+    let complete = results::read_results(&dir.join("results.json"))
+        .ok()
+        .and_then(|r| r.series)
+        .is_some_and(|s| s.complete());
+    complete && state::state_files(dir).is_ok_and(|f| f.is_empty())
 }
