@@ -76,7 +76,12 @@ impl SeriesSummary {
             .iter()
             .enumerate()
             .filter(|(_, r)| r.summary.saturated == Some(true))
-            .map(|(i, r)| r.configuration.seed.unwrap_or(i as u64).wrapping_sub(first_seed))
+            .map(|(i, r)| {
+                r.configuration
+                    .seed
+                    .unwrap_or(i as u64)
+                    .wrapping_sub(first_seed)
+            })
             .filter(|&k| k < collectors)
             .collect();
         done.sort_unstable();

@@ -682,8 +682,8 @@ pub fn write_series(path: &Path, file: &SeriesFile) -> Result<()> {
 pub fn read_series(path: &Path) -> Result<SeriesFile> {
     let bad = |message: String| Error::Input(format!("{}: {message}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-    let header: SeriesHeader = serde_json::from_str(&text)
-        .map_err(|e| bad(format!("line {}: {e}", e.line())))?;
+    let header: SeriesHeader =
+        serde_json::from_str(&text).map_err(|e| bad(format!("line {}: {e}", e.line())))?;
     let config = config_of(&header.config).map_err(bad)?;
     if !header.series.contains(config.seed) {
         return Err(bad(format!(

@@ -57,7 +57,8 @@ fn resume(dir: &Path, extra: &[&str]) -> std::process::Output {
 /// The packing files of two folders are the same, byte for byte.
 fn assert_same_file(a: &Path, b: &Path, name: &str) {
     let read = |dir: &Path| {
-        std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()))
+        std::fs::read(dir.join(name))
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()))
     };
     assert!(read(a) == read(b), "{name} differs between {a:?} and {b:?}");
 }
@@ -111,7 +112,14 @@ fn kill(signal: &str, target: &str) {
 fn one_interrupt_delivered_twice_at_once_still_saves_the_state() {
     for attempt in 0..30 {
         let dir = Scratch::new(&format!("sigint-{attempt}"));
-        let args = ["--world", "40", "--seed", "3", "--out", dir.to_str().unwrap()];
+        let args = [
+            "--world",
+            "40",
+            "--seed",
+            "3",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
         let mut command = Command::new(polyrsa_binary());
         command
             .args(["run", "--backend", "cpu", "--log-iterations"])
@@ -138,7 +146,10 @@ fn one_interrupt_delivered_twice_at_once_still_saves_the_state() {
         let status = child.wait().unwrap();
         let log = seen.join("\n");
         assert_eq!(status.code(), Some(130), "attempt {attempt}: {log}");
-        assert!(!log.contains("interrupted again"), "attempt {attempt}: {log}");
+        assert!(
+            !log.contains("interrupted again"),
+            "attempt {attempt}: {log}"
+        );
         assert!(dir.join("state.bin").exists(), "attempt {attempt}: {log}");
         let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
         assert_eq!(summary["interrupted"], true, "attempt {attempt}: {log}");
@@ -152,7 +163,18 @@ fn a_folder_in_use_is_refused_and_a_killed_runs_lock_never_blocks_it() {
     let dir = Scratch::new("lock");
     let out = dir.to_str().unwrap();
     let (mut first, _) = start_until(&["--world", "70", "--seed", "1", "--out", out], 0, false);
-    let second = polyrsa(&["run", "--backend", "cpu", "--quiet", "--world", "20", "--seed", "2", "--out", out]);
+    let second = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--world",
+        "20",
+        "--seed",
+        "2",
+        "--out",
+        out,
+    ]);
     let text = stderr(&second);
     assert_eq!(second.status.code(), Some(2), "{text}");
     assert!(text.contains(&format!("pid {}", first.id())), "{text}");
@@ -175,7 +197,18 @@ fn two_runs_started_at_once_into_one_new_folder_never_both_succeed() {
     let out = dir.to_str().unwrap();
     let spawn = |seed: &str| {
         Command::new(polyrsa_binary())
-            .args(["run", "--backend", "cpu", "--quiet", "--world", "30", "--seed", seed, "--out", out])
+            .args([
+                "run",
+                "--backend",
+                "cpu",
+                "--quiet",
+                "--world",
+                "30",
+                "--seed",
+                seed,
+                "--out",
+                out,
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
@@ -252,7 +285,10 @@ fn force_removes_only_polyrsas_own_files() {
         assert!(dir.join(name).exists(), "--force removed the user's {name}");
     }
     for name in own {
-        assert!(!dir.join(name).exists(), "--force left the old run's {name}");
+        assert!(
+            !dir.join(name).exists(),
+            "--force left the old run's {name}"
+        );
     }
     // the old run's snapshots are gone with it
     assert!(!dir.join("snapshots/iteration_00000.json").exists());
@@ -283,14 +319,21 @@ fn the_default_folder_replaces_a_finished_run_and_keeps_an_unfinished_one() {
     assert!(second.status.success(), "{}", stderr(&second));
     assert!(stderr(&second).contains("replac"), "{}", stderr(&second));
     let results = json(&cwd.join("out/results.json"));
-    assert_eq!(results["runs"][0]["configuration"]["cell_num_world_size"][0], 13);
+    assert_eq!(
+        results["runs"][0]["configuration"]["cell_num_world_size"][0],
+        13
+    );
 
     // unfinished: kept, and the advice is to resume it
     let stopped = run_here(&["--world", "30", "--max-iterations", "2"]);
     assert!(stopped.status.success(), "{}", stderr(&stopped));
     let refused = run_here(&["--world", "12"]);
     assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
-    assert!(stderr(&refused).contains("--resume"), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("--resume"),
+        "{}",
+        stderr(&refused)
+    );
     assert!(cwd.join("out/state.bin").exists());
 
     // a finished run in a folder named with --out is kept, and resuming it is not the advice
@@ -299,7 +342,10 @@ fn the_default_folder_replaces_a_finished_run_and_keeps_an_unfinished_one() {
     let refused = run_in(&named, &["--world", "12"]);
     assert_eq!(refused.status.code(), Some(2));
     let text = stderr(&refused);
-    assert!(text.contains("--force") && !text.contains("--resume"), "{text}");
+    assert!(
+        text.contains("--force") && !text.contains("--resume"),
+        "{text}"
+    );
 }
 
 /// Item 11 (in part): --max-seconds bounds the invocation, not each packing: once it has
@@ -311,7 +357,17 @@ fn max_seconds_bounds_the_whole_series_and_resume_makes_the_rest() {
     let output = run_in(&whole, &["--world", "14", "--collectors", "3"]);
     assert!(output.status.success(), "{}", stderr(&output));
     let dir = Scratch::new("seconds");
-    let output = run_in(&dir, &["--world", "14", "--collectors", "3", "--max-seconds", "0.000001"]);
+    let output = run_in(
+        &dir,
+        &[
+            "--world",
+            "14",
+            "--collectors",
+            "3",
+            "--max-seconds",
+            "0.000001",
+        ],
+    );
     assert!(output.status.success(), "{}", stderr(&output));
     let results = json(&dir.join("results.json"));
     assert_eq!(results["series"]["packings"], 1, "{results:#}");
@@ -346,7 +402,12 @@ fn a_huge_collectors_streams_its_packings() {
     let output = limited(&format!(
         "--world 10 --collectors 18446744073709551615 --max-seconds 1 --out '{out}'"
     ));
-    assert!(output.status.success(), "{:?}: {}", output.status, stderr(&output));
+    assert!(
+        output.status.success(),
+        "{:?}: {}",
+        output.status,
+        stderr(&output)
+    );
     let series = &json(&dir.join("results.json"))["series"];
     assert_eq!(series["collectors"], 18446744073709551615u64);
     let made = series["packings"].as_u64().unwrap();
@@ -354,7 +415,12 @@ fn a_huge_collectors_streams_its_packings() {
     let unfinished = series["unfinished"].as_array().unwrap();
     assert!(unfinished.len() <= 2, "{series:#}");
     let output = limited(&format!("--resume '{out}' --max-seconds 1"));
-    assert!(output.status.success(), "{:?}: {}", output.status, stderr(&output));
+    assert!(
+        output.status.success(),
+        "{:?}: {}",
+        output.status,
+        stderr(&output)
+    );
     let series = &json(&dir.join("results.json"))["series"];
     assert!(series["packings"].as_u64().unwrap() > made, "{series:#}");
 }
@@ -423,15 +489,18 @@ fn a_series_that_fails_in_the_middle_records_what_is_missing_and_resume_makes_it
     })];
     let error = plan
         .run(&mut failing, &quiet, &stop)
-        .err()
-        .expect("the third packing is refused");
+        .expect_err("the third packing is refused");
     let message = error.to_string();
     assert_eq!(error.exit_code(), 3, "{message}");
     assert!(message.contains("2 packings"), "{message}");
     assert!(message.contains("--resume"), "{message}");
     let series = &json(&dir.join("results.json"))["series"];
     assert_eq!(series["packings"], 2);
-    assert_eq!(series["unfinished"], serde_json::json!([[6, 8]]), "{series:#}");
+    assert_eq!(
+        series["unfinished"],
+        serde_json::json!([[6, 8]]),
+        "{series:#}"
+    );
 
     let plan = Plan::resume(&dir, Limits::default())
         .unwrap()
@@ -453,7 +522,16 @@ fn a_resume_may_change_the_voxel_cap_and_results_record_it() {
     let dir = Scratch::new("cap");
     let output = run_in(
         &dir,
-        &["--world", "14", "--collectors", "2", "--voxel-cap", "400000", "--max-iterations", "1"],
+        &[
+            "--world",
+            "14",
+            "--collectors",
+            "2",
+            "--voxel-cap",
+            "400000",
+            "--max-iterations",
+            "1",
+        ],
     );
     assert!(output.status.success(), "{}", stderr(&output));
     // without --voxel-cap the stored cap is kept
@@ -468,8 +546,14 @@ fn a_resume_may_change_the_voxel_cap_and_results_record_it() {
     assert!(output.status.success(), "{}", stderr(&output));
     let results = json(&dir.join("results.json"));
     for run in results["runs"].as_array().unwrap() {
-        assert_eq!(run["configuration"]["voxel_num_treshold"], 300000.0, "{run:#}");
-        assert_eq!(run["configuration"]["voxel_cap_changed_from"], 400000, "{run:#}");
+        assert_eq!(
+            run["configuration"]["voxel_num_treshold"], 300000.0,
+            "{run:#}"
+        );
+        assert_eq!(
+            run["configuration"]["voxel_cap_changed_from"], 400000,
+            "{run:#}"
+        );
     }
     assert_eq!(results["series"]["saturated"], 2);
 }

@@ -239,7 +239,8 @@ impl Plan {
                     advice: format!(
                         "{made}: continue with polyrsa run --resume {out}{}",
                         match memory {
-                            true => " (once memory is freed; or add --voxel-cap N with a lower \
+                            true =>
+                                " (once memory is freed; or add --voxel-cap N with a lower \
                                      cap, or give fewer --packings-at-once)",
                             false => "",
                         }
