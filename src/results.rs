@@ -401,7 +401,7 @@ pub fn is_per_packing(name: &str, stem: &str, extension: &str) -> bool {
 
 /// The files and folders a run leaves in its output folder (results::per_packing's names,
 /// series.json, and the pictures and analysis folders), sorted: what `run` refuses to
-/// overwrite without --force. (The folder lock, `.polyrsa-lock`, is not one: it stays.)
+/// overwrite without --force.
 pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = match std::fs::read_dir(dir) {
         Ok(entries) => entries,

@@ -393,7 +393,12 @@ fn a_used_out_folder_is_refused_unless_forced() {
     names.sort();
     assert_eq!(
         names,
-        ["packing_100.csv", "packing_101.csv", "results.json"]
+        [
+            "packing_100.csv",
+            "packing_101.csv",
+            "results.json",
+            "series.json"
+        ]
     );
 }
 

@@ -58,9 +58,14 @@ fn shards_merged_equal_one_run_file_for_file() {
     // shards are contiguous blocks of sizes 2, 2, 3 (seeds 3-4, 5-6, 7-9)
     assert_eq!(
         names(&shards[0]),
-        ["packing_3.csv", "packing_4.csv", "results.json"]
+        [
+            "packing_3.csv",
+            "packing_4.csv",
+            "results.json",
+            "series.json"
+        ]
     );
-    assert_eq!(names(&shards[2]).len(), 4);
+    assert_eq!(names(&shards[2]).len(), 5);
     let merged = scratch("shards-merged");
     let refs: Vec<&Path> = shards.iter().rev().map(|p| p.as_path()).collect();
     let output = merge(&refs, &merged);
@@ -70,7 +75,11 @@ fn shards_merged_equal_one_run_file_for_file() {
         String::from_utf8_lossy(&output.stderr)
     );
     assert!(String::from_utf8_lossy(&output.stdout).contains("7 packings"));
-    assert_eq!(names(&merged), names(&whole));
+    // (series.json, which lets a resume make a series' missing packings, is a run's alone:
+    // a merge joins finished shards)
+    let mut whole_names = names(&whole);
+    whole_names.retain(|n| n != "series.json");
+    assert_eq!(names(&merged), whole_names);
     for name in names(&whole).iter().filter(|n| n.ends_with(".csv")) {
         assert_eq!(
             std::fs::read(whole.join(name)).unwrap(),

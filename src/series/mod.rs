@@ -179,7 +179,8 @@ pub struct FreshSeries {
     pub force: bool,
     /// replace a finished run in `out` (with a notice) instead of refusing to start: what the
     /// CLI asks where --out is not given, so that `polyrsa run` into its default folder works
-    /// every time (an unfinished run there is still refused)
+    /// every time (an unfinished run there is still refused). The default, as `polyrsa run`
+    /// with no flags; false refuses a finished run as `--out DIR` does
     pub replace_finished: bool,
 }
 
@@ -200,7 +201,7 @@ impl Default for FreshSeries {
             shard: None,
             out: PathBuf::from("out"),
             force: false,
-            replace_finished: false,
+            replace_finished: true,
         }
     }
 }
