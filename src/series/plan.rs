@@ -80,26 +80,37 @@ impl Plan {
                 if files.len() > 4 { ", ..." } else { "" }
             );
             let finished = finished_run(out);
-            match (earlier, finished) {
-                (Earlier::Remove, _) => {}
-                (Earlier::ReplaceFinished, true) => tell!(
+            // something to resume: a state file, or a series.json of a series not finished
+            let resumable = !finished
+                && (state::state_files(out).is_ok_and(|f| !f.is_empty())
+                    || state::series_path(out).exists());
+            match (earlier, finished, resumable) {
+                (Earlier::Remove, _, _) => {}
+                (Earlier::ReplaceFinished, true, _) => tell!(
                     "note: replacing the finished run in {} ({listed}); give --out to keep \
                      a run",
                     out.display()
                 ),
-                (_, true) => {
+                (_, true, _) => {
                     return Err(Error::Input(format!(
                         "--out {}: holds a finished run ({listed}); pass --force to replace it, \
                          or choose another --out",
                         out.display()
                     )))
                 }
-                (_, false) => {
+                (_, false, true) => {
                     return Err(Error::Input(format!(
                         "--out {}: holds the files of an unfinished run ({listed}); continue \
                          it with: polyrsa run --resume {}, or pass --force to remove them and \
                          start afresh",
                         out.display(),
+                        out.display()
+                    )))
+                }
+                (_, false, false) => {
+                    return Err(Error::Input(format!(
+                        "--out {}: holds the files of another run ({listed}); pass --force to \
+                         remove them (only the files polyrsa wrote), or choose another --out",
                         out.display()
                     )))
                 }
