@@ -447,10 +447,7 @@ impl polyrsa::Backend for RefusesAfter {
     }
     fn pipeline(
         &mut self,
-        kind: polyrsa::pipeline::PipelineKind,
-        precision: polyrsa::kernel::PrecisionKind,
-        params: polyrsa::backend::Params,
-        start: Option<polyrsa::pipeline::Resident>,
+        request: polyrsa::pipeline::PipelineRequest,
     ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
         if self.left == 0 {
             return Err(polyrsa::Error::Input(
@@ -458,7 +455,7 @@ impl polyrsa::Backend for RefusesAfter {
             ));
         }
         self.left -= 1;
-        self.cpu.pipeline(kind, precision, params, start)
+        self.cpu.pipeline(request)
     }
 }
 
