@@ -183,22 +183,14 @@ impl Picture for Chart {
                     }))?
                 }
             };
-            legend.label(s.label.as_str()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-            });
+            super::legend_line(legend, s.label.as_str(), c);
         }
-        chart
-            .configure_series_labels()
-            // bars fill the top of their chart; their legend goes below
-            .position(if bars {
-                SeriesLabelPosition::LowerRight
-            } else {
-                SeriesLabelPosition::UpperRight
-            })
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        // bars fill the top of their chart; their legend goes below
+        let position = match bars {
+            true => SeriesLabelPosition::LowerRight,
+            false => SeriesLabelPosition::UpperRight,
+        };
+        super::draw_legend_box(&mut chart, position)?;
         Ok(Some(super::pixel_box(chart.plotting_area())))
     }
 }

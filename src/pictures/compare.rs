@@ -865,15 +865,11 @@ impl Picture for TimePicture {
                     .filter(|p| p.1 > 0.0)
                     .map(|&(x, y)| Circle::new((x, y), 2, c.mix(0.45).filled())),
             )?;
-            chart
-                .draw_series(LineSeries::new(
-                    s.means.iter().copied().filter(|p| p.1 > 0.0),
-                    c.stroke_width(2),
-                ))?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+            let line = chart.draw_series(LineSeries::new(
+                s.means.iter().copied().filter(|p| p.1 > 0.0),
+                c.stroke_width(2),
+            ))?;
+            super::legend_line(line, s.label.as_str(), c);
             chart.draw_series(
                 s.means
                     .iter()
@@ -881,13 +877,7 @@ impl Picture for TimePicture {
                     .map(|&(x, y)| Circle::new((x, y), 4, c.filled())),
             )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        super::draw_legend_box(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(Some(super::pixel_box(chart.plotting_area())))
     }
 }

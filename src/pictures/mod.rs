@@ -334,22 +334,27 @@ fn draw_to(
     size: (u32, u32),
     fail: &dyn Fn(Cause) -> Error,
 ) -> Result<Option<PixelBox>> {
-    Ok(match format {
-        Format::Png => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| fail(Box::new(e)))?;
-            let area = picture.draw(&root).map_err(|e| fail(Box::new(e)))?;
-            root.present().map_err(|e| fail(Box::new(e)))?;
-            area
-        }
-        Format::Svg => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| fail(Box::new(e)))?;
-            let area = picture.draw(&root).map_err(|e| fail(Box::new(e)))?;
-            root.present().map_err(|e| fail(Box::new(e)))?;
-            area
-        }
-    })
+    match format {
+        Format::Png => draw_on(picture, BitMapBackend::new(path, size), fail),
+        Format::Svg => draw_on(picture, SVGBackend::new(path, size), fail),
+    }
+}
+
+/// Draws `picture` on a white `backend` and finishes the file: the one drawing code of every
+/// format.
+fn draw_on<DB: DrawingBackend>(
+    picture: &impl Picture,
+    backend: DB,
+    fail: &dyn Fn(Cause) -> Error,
+) -> Result<Option<PixelBox>>
+where
+    DB::ErrorType: 'static,
+{
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fail(Box::new(e)))?;
+    let area = picture.draw(&root).map_err(|e| fail(Box::new(e)))?;
+    root.present().map_err(|e| fail(Box::new(e)))?;
+    Ok(area)
 }
 
 /// Writes `picture` as `stem.png` and/or `stem.svg`.
@@ -380,6 +385,32 @@ pub(crate) fn pixel_box<DB: DrawingBackend, CT: plotters::coord::CoordTranslate>
         right: x.end,
         bottom: y.end,
     }
+}
+
+/// Names a drawn series in the chart's legend box, beside a short line of its colour.
+pub(crate) fn legend_line<DB: DrawingBackend>(
+    series: &mut plotters::chart::SeriesAnno<DB>,
+    label: &str,
+    colour: RGBColor,
+) {
+    series
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+}
+
+/// Draws the legend box of the series named so far (by [`legend_line`]) at `position`, in the
+/// style every chart shares.
+pub(crate) fn draw_legend_box<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 13))
+        .draw()
 }
 
 /// Reads a file whose content the user named, with an error that names it.

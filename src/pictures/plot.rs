@@ -139,22 +139,13 @@ impl Picture for IterationsPicture {
                 .enumerate()
                 .map(|(i, &v)| ((i + 1) as f64, v.max(0.8)))
                 .collect();
-            chart
-                .draw_secondary_series(LineSeries::new(points.clone(), c.stroke_width(2)))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+            let line =
+                chart.draw_secondary_series(LineSeries::new(points.clone(), c.stroke_width(2)))?;
+            super::legend_line(line, label, c);
             chart
                 .draw_secondary_series(points.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        super::draw_legend_box(&mut chart, SeriesLabelPosition::UpperLeft)?;
         compare::stage_legend(&legend)?;
         Ok(Some(super::pixel_box(chart.plotting_area())))
     }
@@ -218,23 +209,13 @@ impl Picture for DensityPicture {
             .draw()?;
         for (i, curve) in self.curves.iter().enumerate() {
             let c = super::LINE_COLOURS[i % super::LINE_COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    curve.points.iter().copied().filter(|p| p.0 > 0.0),
-                    c.stroke_width(2),
-                ))?
-                .label(curve.label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+            let line = chart.draw_series(LineSeries::new(
+                curve.points.iter().copied().filter(|p| p.0 > 0.0),
+                c.stroke_width(2),
+            ))?;
+            super::legend_line(line, curve.label.as_str(), c);
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        super::draw_legend_box(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(Some(super::pixel_box(chart.plotting_area())))
     }
 }

@@ -64,21 +64,12 @@ impl Picture for ScalePicture {
                 .copied()
                 .filter(|p| p.0 > 0.0 && p.1 > 0.0)
                 .collect();
-            chart
-                .draw_series(LineSeries::new(series.iter().copied(), c.stroke_width(2)))?
-                .label(label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+            let line =
+                chart.draw_series(LineSeries::new(series.iter().copied(), c.stroke_width(2)))?;
+            super::legend_line(line, label.as_str(), c);
             chart.draw_series(series.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        super::draw_legend_box(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(Some(super::pixel_box(chart.plotting_area())))
     }
 }
