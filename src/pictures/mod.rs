@@ -422,33 +422,36 @@ pub(crate) fn read_input(path: &Path) -> Result<String> {
 pub(crate) mod colour {
     use plotters::style::RGBColor;
 
+    /// The palette the scenes and charts draw from: matplotlib's "tab10", as in the thesis.
+    pub const BLUE: RGBColor = RGBColor(31, 119, 180);
+    pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
+    pub const GREEN: RGBColor = RGBColor(44, 160, 44);
+    pub const RED: RGBColor = RGBColor(214, 39, 40);
+    pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
+    pub const BROWN: RGBColor = RGBColor(140, 86, 75);
+    pub const PINK: RGBColor = RGBColor(227, 119, 194);
+    pub const GREY: RGBColor = RGBColor(127, 127, 127);
+
     /// placed figures
-    pub const PLACED: RGBColor = RGBColor(214, 39, 40);
+    pub const PLACED: RGBColor = RED;
     pub const PLACED_EDGE: RGBColor = RGBColor(120, 10, 10);
     /// periodic images of placed figures
-    pub const IMAGE: RGBColor = RGBColor(44, 160, 44);
+    pub const IMAGE: RGBColor = GREEN;
     pub const IMAGE_EDGE: RGBColor = RGBColor(10, 90, 10);
     /// this iteration's new figures / candidates
-    pub const NEW: RGBColor = RGBColor(31, 119, 180);
+    pub const NEW: RGBColor = BLUE;
     pub const NEW_EDGE: RGBColor = RGBColor(8, 48, 107);
     /// candidates rejected against the existing figures (stage B)
     pub const REJECTED_EXISTING: RGBColor = RGBColor(150, 150, 150);
     /// candidates rejected against other new ones (stage C)
-    pub const REJECTED_NEW: RGBColor = RGBColor(255, 127, 14);
+    pub const REJECTED_NEW: RGBColor = ORANGE;
     /// neighbour-grid cells
     pub const CELL: RGBColor = RGBColor(70, 110, 230);
     /// voxels (drawn translucent)
     pub const VOXEL: RGBColor = RGBColor(90, 90, 90);
 
     /// Stage colours of the timing charts, in results.json's timer order.
-    pub const STAGES: [RGBColor; 6] = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(160, 160, 160),
-    ];
+    pub const STAGES: [RGBColor; 6] = [BLUE, ORANGE, GREEN, RED, PURPLE, RGBColor(160, 160, 160)];
 }
 
 /// Names of the stages, in results.json's timer order, and "other" (the iteration's time not in
@@ -463,16 +466,10 @@ pub const STAGE_NAMES: [&str; 6] = [
 ];
 
 /// Line colours of the charts, one per input or run, in order.
-pub(crate) const LINE_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
+pub(crate) const LINE_COLOURS: [RGBColor; 8] = {
+    use colour::*;
+    [BLUE, RED, GREEN, ORANGE, PURPLE, BROWN, PINK, GREY]
+};
 
 /// Where an axis is labelled, with what, and where its light grid lines go: plotters' own choice
 /// on a logarithmic axis prints values as `0.7000000000000001`, labels 1 twice (as the last
