@@ -36,17 +36,8 @@ pub fn union_area(disks: &[Disk]) -> f64 {
 
     // Work about a local origin so that the cx, cy terms, which cancel over closed
     // boundaries, do not swamp the r^2 terms when the shape sits far from (0, 0).
-    let count = disks.len() as f64;
-    let ox = disks.iter().map(|d| d.x).sum::<f64>() / count;
-    let oy = disks.iter().map(|d| d.y).sum::<f64>() / count;
-    let disks: Vec<Disk> = disks
-        .iter()
-        .map(|d| Disk {
-            x: d.x - ox,
-            y: d.y - oy,
-            r: d.r,
-        })
-        .collect();
+    let (ox, oy) = super::mean_centre(&disks);
+    let disks = super::moved_to_origin(&disks, ox, oy);
     let largest_radius = disks.iter().map(|d| d.r).fold(0.0_f64, f64::max);
     let tolerance = CONTAINMENT_TOLERANCE * largest_radius;
 

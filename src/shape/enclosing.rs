@@ -32,17 +32,8 @@ pub fn minimal_enclosing_circle(disks: &[Disk]) -> (f64, f64, f64) {
         return (f64::NAN, f64::NAN, f64::NAN);
     }
     // A local origin keeps the squared terms of the Apollonius solution well scaled.
-    let count = disks.len() as f64;
-    let ox = disks.iter().map(|d| d.x).sum::<f64>() / count;
-    let oy = disks.iter().map(|d| d.y).sum::<f64>() / count;
-    let local: Vec<Disk> = disks
-        .iter()
-        .map(|d| Disk {
-            x: d.x - ox,
-            y: d.y - oy,
-            r: d.r,
-        })
-        .collect();
+    let (ox, oy) = super::mean_centre(disks);
+    let local = super::moved_to_origin(disks, ox, oy);
 
     let mut best = Best::new(&local);
     for a in &local {

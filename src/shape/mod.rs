@@ -32,6 +32,27 @@ pub struct Disk {
     pub r: f64,
 }
 
+/// `disks` moved so that the point (x, y) becomes the origin, radii and order kept.
+fn moved_to_origin(disks: &[Disk], x: f64, y: f64) -> Vec<Disk> {
+    disks
+        .iter()
+        .map(|d| Disk {
+            x: d.x - x,
+            y: d.y - y,
+            r: d.r,
+        })
+        .collect()
+}
+
+/// The mean of the disks' centres: a local origin for the geometry that works with sums and
+/// squares of coordinates, which a shape far from (0, 0) would otherwise swamp.
+fn mean_centre(disks: &[Disk]) -> (f64, f64) {
+    let count = disks.len() as f64;
+    let x = disks.iter().map(|d| d.x).sum::<f64>() / count;
+    let y = disks.iter().map(|d| d.y).sum::<f64>() / count;
+    (x, y)
+}
+
 /// Everything that can be wrong with a shape given by a user. Each message names where the
 /// bad value came from (the flag, the file and line, the disk), so that `main` can print it
 /// as it is.
@@ -81,15 +102,7 @@ impl Shape {
         Shape::check_disks(&disks)?;
 
         let (cx, cy, _) = minimal_enclosing_circle(&disks);
-        let disks: Vec<Disk> = disks
-            .iter()
-            .map(|d| Disk {
-                x: d.x - cx,
-                y: d.y - cy,
-                r: d.r,
-            })
-            .collect();
-        Shape::finish(disks)
+        Shape::finish(moved_to_origin(&disks, cx, cy))
     }
 
     /// The shape whose disks are exactly `disks`, taken as already centred: validated like
