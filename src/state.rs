@@ -312,36 +312,36 @@ fn write(
         out.write_all(MAGIC)?;
         out.write_all(&(header.len() as u64).to_le_bytes())?;
         out.write_all(&header)?;
-        match &outcome.single {
-            None => put_f64s(
-                &mut out,
-                outcome.figures.iter().flat_map(|f| [f.x, f.y, f.angle]),
-            )?,
-            Some(single) => put_f64s(
-                &mut out,
-                single
-                    .figures
-                    .iter()
-                    .flat_map(|f| [f.cell as f64, f.x as f64, f.y as f64, f.angle as f64]),
-            )?,
-        }
+        // the figures' and the voxels' numbers as the run's kernels hold them (values_per_item)
+        type Numbers<'a> = Box<dyn Iterator<Item = f64> + 'a>;
+        let (figures, voxels): (Numbers, Numbers) = match &outcome.single {
+            None => (
+                Box::new(outcome.figures.iter().flat_map(|f| [f.x, f.y, f.angle])),
+                Box::new(
+                    outcome
+                        .remaining_voxels
+                        .iter()
+                        .flat_map(|v| [v.x, v.y, v.angle]),
+                ),
+            ),
+            Some(single) => (
+                Box::new(
+                    single
+                        .figures
+                        .iter()
+                        .flat_map(|f| [f.cell as f64, f.x as f64, f.y as f64, f.angle as f64]),
+                ),
+                Box::new(
+                    single
+                        .voxels
+                        .iter()
+                        .flat_map(|v| [v.cell as f64, v.x as f64, v.y as f64, v.angle as f64]),
+                ),
+            ),
+        };
+        put_f64s(&mut out, figures)?;
         put_f64s(&mut out, outcome.times.iter().copied())?;
-        match &outcome.single {
-            None => put_f64s(
-                &mut out,
-                outcome
-                    .remaining_voxels
-                    .iter()
-                    .flat_map(|v| [v.x, v.y, v.angle]),
-            )?,
-            Some(single) => put_f64s(
-                &mut out,
-                single
-                    .voxels
-                    .iter()
-                    .flat_map(|v| [v.cell as f64, v.x as f64, v.y as f64, v.angle as f64]),
-            )?,
-        }
+        put_f64s(&mut out, voxels)?;
         let checksum = out.hash.value();
         out.inner.write_all(&checksum.to_le_bytes())
     })
