@@ -111,26 +111,28 @@ RSA_HOSTDEVICE uint32_t rsa_figure_cell(const Params *p, const Figure *f)
 #endif
 }
 
-/* A stored spatial coordinate or size in length units, and a stored angle in radians (the
- * single build stores fractions of cell_size and of angle_range). */
-RSA_HOSTDEVICE real rsa_length(const Params *p, real stored)
+/* A stored value in its own units: the single build stores fractions of `unit`, the double
+ * build the value itself. */
+RSA_HOSTDEVICE real rsa_unscaled(real stored, real unit)
 {
 #if RSA_CELL_RELATIVE
-    return stored * p->cell_size;
+    return stored * unit;
 #else
-    (void)p;
+    (void)unit;
     return stored;
 #endif
 }
 
+/* A stored spatial coordinate or size in length units (fractions of cell_size in the single
+ * build), and a stored angle in radians (fractions of angle_range). */
+RSA_HOSTDEVICE real rsa_length(const Params *p, real stored)
+{
+    return rsa_unscaled(stored, p->cell_size);
+}
+
 RSA_HOSTDEVICE real rsa_radians(const Params *p, real stored)
 {
-#if RSA_CELL_RELATIVE
-    return stored * p->angle_range;
-#else
-    (void)p;
-    return stored;
-#endif
+    return rsa_unscaled(stored, p->angle_range);
 }
 
 #if RSA_CELL_RELATIVE
