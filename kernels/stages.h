@@ -56,6 +56,23 @@ RSA_HOSTDEVICE void rsa_generate_candidate(const Params *p, const Voxel *voxels,
     candidate->angle = angle;
 }
 
+/* The placed figures listed in one neighbour-grid cell: `count` indices, in placement order. */
+typedef struct CellList {
+    const uint32_t *entries;
+    uint32_t count;
+} CellList;
+
+/* The list of the k-th cell (0..8) around `home` (rsa_neighbour_cell). */
+RSA_HOSTDEVICE CellList rsa_neighbour_list(const Params *p, const uint32_t *cell_counts,
+                                           const uint32_t *cell_entries, uint32_t home, int k)
+{
+    uint32_t cell = rsa_neighbour_cell(p, home, k);
+    CellList list;
+    list.entries = cell_entries + (uint64_t)cell * p->cell_capacity;
+    list.count = cell_counts[cell];
+    return list;
+}
+
 /* Does a placed figure from `first_figure` on, in the 3x3 cells around the candidate, overlap it?
  * Cells list figures in placement order, so each list is walked from its newest end down to the
  * first older one. (Overlap tests always pass the newer figure first, so every stage rounds
@@ -66,11 +83,10 @@ RSA_HOSTDEVICE int rsa_overlaps_placed(const Params *p, const Figure *figures,
 {
     uint32_t home = rsa_figure_cell(p, candidate);
     for (int k = 0; k < 9; ++k) {
-        uint32_t cell = rsa_neighbour_cell(p, home, k);
-        const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
-        for (uint32_t e = cell_counts[cell]; e-- > 0;) {
-            if (entries[e] < first_figure) break;
-            if (rsa_figures_overlap(p, candidate, &figures[entries[e]])) return 1;
+        CellList list = rsa_neighbour_list(p, cell_counts, cell_entries, home, k);
+        for (uint32_t e = list.count; e-- > 0;) {
+            if (list.entries[e] < first_figure) break;
+            if (rsa_figures_overlap(p, candidate, &figures[list.entries[e]])) return 1;
         }
     }
     return 0;
@@ -230,13 +246,11 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     int ranges_ready = 0;
     uint32_t home = rsa_box_cell(p, box);
     for (int k = 0; k < 9; ++k) {
-        uint32_t cell = rsa_neighbour_cell(p, home, k);
-        uint32_t count = cell_counts[cell];
-        const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
+        CellList list = rsa_neighbour_list(p, cell_counts, cell_entries, home, k);
         /* newest first, down to the first figure not yet tested against this voxel */
-        for (uint32_t e = count; e-- > 0;) {
-            if (entries[e] < first_figure) break;
-            const Figure *figure = &figures[entries[e]];
+        for (uint32_t e = list.count; e-- > 0;) {
+            if (list.entries[e] < first_figure) break;
+            const Figure *figure = &figures[list.entries[e]];
 #if RSA_CELL_RELATIVE
             if (finest) {
                 if (rsa_figures_overlap(p, &corner, figure)) return 1;
@@ -369,11 +383,9 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
     uint32_t n = 0;
     uint32_t home = rsa_box_cell(p, box);
     for (int k = 0; k < 9; ++k) {
-        uint32_t cell = rsa_neighbour_cell(p, home, k);
-        uint32_t count = cell_counts[cell];
-        const uint32_t *entries = cell_entries + (uint64_t)cell * p->cell_capacity;
-        for (uint32_t e = 0; e < count; ++e) {
-            const Figure *figure = &figures[entries[e]];
+        CellList list = rsa_neighbour_list(p, cell_counts, cell_entries, home, k);
+        for (uint32_t e = 0; e < list.count; ++e) {
+            const Figure *figure = &figures[list.entries[e]];
             real fx, fy;
             if (!rsa_figure_near_voxel(p, box, figure, &fx, &fy)) continue;
             real sf, cf;
