@@ -66,9 +66,7 @@ typedef struct Figure {
     /* the neighbour-grid cell (cy * cells_x + cx); x, y, angle are fractions (rsa.h, real) */
     uint32_t cell;
 #endif
-    real x;
-    real y;
-    real angle;
+    real x, y, angle;
 } Figure;
 
 /* A voxel: the lower corner of a box in (x, y, angle). Voxels come in at most two sizes, held in
@@ -79,9 +77,7 @@ typedef struct Voxel {
 #if RSA_CELL_RELATIVE
     uint32_t cell;
 #endif
-    real x;
-    real y;
-    real angle;
+    real x, y, angle;
 } Voxel;
 
 /* Everything a kernel needs besides the arrays. Passed by value to every launch. */
