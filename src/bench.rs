@@ -63,6 +63,8 @@ pub struct BenchRequest {
     pub pipeline: Option<PipelineKind>,
     /// the kernels' arithmetic; None: the backend's choice
     pub precision: Option<PrecisionKind>,
+    /// write into an `out` that holds a run's files (replacing its results.json)
+    pub force: bool,
 }
 
 impl Default for BenchRequest {
@@ -76,6 +78,7 @@ impl Default for BenchRequest {
             shape: Config::default().shape,
             pipeline: None,
             precision: None,
+            force: false,
         }
     }
 }
@@ -96,6 +99,7 @@ pub fn run(request: &BenchRequest) -> Result<()> {
         trials: request.trials,
         probes: request.probes,
         out: request.out.clone(),
+        force: request.force,
     };
     command(&bench, backend.as_mut())
 }
@@ -114,6 +118,51 @@ pub struct Bench {
     pub probes: u64,
     /// default: results/bench-EXPERIMENT-BACKEND
     pub out: Option<PathBuf>,
+    /// write into an `out` that holds a run's files ([`check_out`])
+    pub force: bool,
+}
+
+/// Refuses (bad input naming --force) an `out` that holds a run's files, whose results.json
+/// the bench's would replace, as `run` refuses: a bench's own earlier folder (its results.json
+/// has no series summary, and runs.csv is beside it) is simply rewritten. With `force` the
+/// run's packing and state files go too, so that the folder is not half a run and half a
+/// bench; folders (pictures, snapshots) are left alone.
+pub fn check_out(out: &Path, force: bool) -> Result<()> {
+    let earlier = crate::results::run_files(out)?;
+    let results_path = out.join("results.json");
+    let earlier_bench = earlier.iter().all(|path| *path == results_path)
+        && out.join("runs.csv").is_file()
+        && crate::results::read_results(&results_path).is_ok_and(|file| file.series.is_none());
+    if earlier.is_empty() || earlier_bench {
+        return Ok(());
+    }
+    if !force {
+        let names: Vec<String> = earlier
+            .iter()
+            .take(4)
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        let more = if earlier.len() > 4 { ", ..." } else { "" };
+        return Err(Error::Input(format!(
+            "--out {}: holds the files of a run ({}{more}), whose results.json the bench would \
+             replace; choose another --out, or pass --force to replace them",
+            out.display(),
+            names.join(", ")
+        )));
+    }
+    for path in &earlier {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        let is_packing_or_state = name.is_some_and(|name| {
+            crate::results::is_per_packing(&name, "packing", ".csv")
+                || crate::results::is_per_packing(&name, "state", ".bin")
+        });
+        if is_packing_or_state && path.is_file() {
+            std::fs::remove_file(path).map_err(|e| {
+                Error::Input(format!("--force: cannot remove {}: {e}", path.display()))
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// Runs `bench` on `backend`: every configuration `trials` times, each verified, the files
@@ -167,6 +216,7 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("results/bench-{name}-{}", backend.name())));
+    check_out(&out, bench.force)?;
     crate::series::prepare_out(&out)?;
     let rows = run_series(&configs, bench.trials, bench.probes, backend, &out, writer)?;
     crate::tell!("wrote {}", out.display());

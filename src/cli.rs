@@ -214,6 +214,10 @@ pub struct BenchArgs {
     /// Output folder (results.json, runs.csv and the thesis's CSV forms)
     #[arg(long, global = true)]
     pub out: Option<PathBuf>,
+    /// Write into an --out that holds a run's files, replacing its results.json and removing
+    /// its packing and state files
+    #[arg(long, global = true)]
+    pub force: bool,
     /// Shape (builtin name); the thesis used dimer_x05
     #[arg(long, default_value = "dimer_x05", global = true)]
     pub shape: String,
@@ -455,8 +459,7 @@ impl RunArgs {
     /// bad input naming the flag).
     pub fn shape(&self) -> Result<Shape> {
         if let Some(path) = &self.shape_file {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| Error::Input(format!("--shape-file {}: {e}", path.display())))?;
+            let text = crate::shape::read_shape_file(path)?;
             return Ok(Shape::from_json(&text, &path.display().to_string())?);
         }
         if let Some(attributes) = &self.polydisk {
@@ -539,6 +542,7 @@ impl BenchArgs {
             shape: Shape::builtin(&self.shape)?,
             pipeline: self.pipeline,
             precision: self.precision,
+            force: self.force,
         })
     }
 }

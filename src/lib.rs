@@ -1,14 +1,50 @@
 //! polyrsa: saturated random sequential adsorption (RSA) packings of polydisks, after the GPU
 //! design of J. Wida's thesis (docs/DESIGN.md). The CLI (src/main.rs) and the tests use this API.
 
-/// Prints a line to stdout. A closed stdout (`polyrsa check DIR | head -1`) is not an error
-/// and must never panic: the output files are what matters, and they are written anyway.
+/// Prints a line to stdout. A closed stdout (`polyrsa check DIR | head -1`: EPIPE) is not an
+/// error and must never panic: the output files are what matters, and they are written anyway.
+/// Any other failure (stdout redirected to a full disk: ENOSPC, EFBIG) is kept by
+/// [`note_stdout`]: the command's files are still written, and main ends with exit 3 and says
+/// so ([`stdout_error`]), since a cut report must not pass for a whole one.
 #[macro_export]
 macro_rules! say {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
+        $crate::note_stdout(writeln!(std::io::stdout(), $($arg)*));
     }};
+}
+
+/// The first failure writing stdout other than a closed pipe (see [`say!`]).
+static STDOUT_ERROR: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+/// Keeps the first error of a write to stdout, except a closed pipe (EPIPE), which is the
+/// reader's choice (`| head -1`) and stays silent.
+pub fn note_stdout(written: std::io::Result<()>) {
+    if let Err(error) = written {
+        if error.kind() != std::io::ErrorKind::BrokenPipe {
+            let _ = STDOUT_ERROR.set(error.to_string());
+        }
+    }
+}
+
+/// Flushes stdout and returns the first failure writing it (a closed pipe excepted), if any:
+/// main turns it into exit 3 with a message on stderr.
+pub fn stdout_error() -> Option<String> {
+    use std::io::Write as _;
+    note_stdout(std::io::stdout().flush());
+    STDOUT_ERROR.get().cloned()
+}
+
+/// Ignores SIGXFSZ (a file past `ulimit -f`), whose default action ends the process at once
+/// with no message: ignored, the write fails with EFBIG instead, and the error path names the
+/// file and exits 3 as for a full disk, earlier files kept.
+pub fn ignore_file_size_signal() {
+    #[cfg(unix)]
+    // SAFETY: installing SIG_IGN for one signal has no handler code to be unsafe in; it is done
+    // once at the start of main, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
 }
 
 /// Prints a line to stderr, ignoring a closed stderr (see [`say!`]).

@@ -64,6 +64,7 @@ fn check_command(args: &CheckArgs) -> Result<bool> {
 
 fn main() -> ExitCode {
     polyrsa::trace("main");
+    polyrsa::ignore_file_size_signal();
     let cli = Cli::parse();
     let outcome = match &cli.command {
         Command::Run(args) => match run_command(args) {
@@ -88,7 +89,12 @@ fn main() -> ExitCode {
         }),
     };
     polyrsa::trace("done");
+    // a report cut short by a full disk must not exit 0 (a closed pipe is not counted)
+    let stdout_failed = polyrsa::stdout_error().inspect(|error| {
+        polyrsa::tell!("error: could not write stdout: {error} (the report there is incomplete)")
+    });
     match outcome {
+        Ok(_) if stdout_failed.is_some() => ExitCode::from(3),
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(error) => {

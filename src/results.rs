@@ -203,6 +203,75 @@ impl Configuration {
     }
 }
 
+/// A temporary's name is its file's name, this mark and the writer's process id.
+const TEMPORARY_MARK: &str = ".tmp";
+
+/// The process id in `name` when it is an atomic write's temporary (`NAME.tmpPID`, NAME not
+/// empty).
+fn temporary_writer(name: &str) -> Option<u32> {
+    let (stem, pid) = name.rsplit_once(TEMPORARY_MARK)?;
+    let all_digits = !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit());
+    if stem.is_empty() || !all_digits {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Whether process `pid` is running (a process we may not signal is running too).
+pub fn process_running(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else {
+            return false;
+        };
+        // SAFETY: signal 0 only asks whether the process exists; nothing is sent
+        let answer = unsafe { libc::kill(pid, 0) };
+        answer == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes the atomic-write temporaries (`NAME.tmpPID`) in `folder` whose writer is no longer
+/// running: what a SIGKILL or a power cut left mid-write. Done once per folder per process,
+/// the first time polyrsa writes there; another polyrsa still writing there keeps its own
+/// (its process is running), as do temporaries of this process. Failures are ignored: the
+/// leftovers are clutter, not data.
+pub fn remove_stale_temporaries(folder: &Path) {
+    static SWEPT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    let folder = if folder.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        folder
+    };
+    {
+        let mut swept = SWEPT
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if swept.iter().any(|done| done == folder) {
+            return;
+        }
+        swept.push(folder.to_path_buf());
+    }
+    let Ok(entries) = std::fs::read_dir(folder) else {
+        return;
+    };
+    let this = std::process::id();
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(temporary_writer) else {
+            continue;
+        };
+        let is_file = entry.file_type().is_ok_and(|kind| kind.is_file());
+        if is_file && pid != this && !process_running(pid) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic_with(path, &mut |out| out.write_all(bytes))
@@ -215,8 +284,11 @@ pub fn write_atomic_with(
     path: &Path,
     fill: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
+    if let Some(folder) = path.parent() {
+        remove_stale_temporaries(folder);
+    }
     let mut temporary = path.as_os_str().to_owned();
-    temporary.push(format!(".tmp{}", std::process::id()));
+    temporary.push(format!("{TEMPORARY_MARK}{}", std::process::id()));
     let temporary = PathBuf::from(temporary);
     let written = (|| {
         let file = std::fs::File::create(&temporary)?;

@@ -355,6 +355,12 @@ fn draw_scene<DB: DrawingBackend>(
                     angle: f.angle,
                 };
                 for (dx, dy, dr) in disk_positions(&scene.disks, &moved) {
+                    if dr * scale > HUGE_RADIUS_PIXELS {
+                        let rim_style = rim.filled();
+                        let fill = body.map(|body| body.filled());
+                        huge_disk(plot, (dx, dy), dr, fill, rim_style, window, scale)?;
+                        continue;
+                    }
                     let radius = (dr * scale).round().max(1.0) as i32;
                     match body {
                         Some(body) => {
@@ -366,7 +372,10 @@ fn draw_scene<DB: DrawingBackend>(
                         None => plot.draw(&Circle::new((dx, dy), radius, rim.stroke_width(1)))?,
                     }
                 }
-                if scene.bounding_circles {
+                if scene.bounding_circles && r * scale > HUGE_RADIUS_PIXELS {
+                    let rim_style = rim.mix(0.35).filled();
+                    huge_disk(plot, (cx, cy), r, None, rim_style, window, scale)?;
+                } else if scene.bounding_circles {
                     let radius = (r * scale).round().max(1.0) as i32;
                     plot.draw(&Circle::new(
                         (cx, cy),
@@ -459,6 +468,59 @@ pub fn disk_positions(disks: &[Disk], f: &Figure) -> Vec<(f64, f64, f64)> {
         .iter()
         .map(|d| (f.x + d.x * c - d.y * s, f.y + d.x * s + d.y * c, d.r))
         .collect()
+}
+
+/// Past this radius in pixels a disk is drawn by [`huge_disk`]: plotters draws a circle in
+/// time proportional to its radius whatever part of it shows, and a tiny --window made radii
+/// of billions of pixels (`--window 0,0,1e-6,1e-6` never finished).
+const HUGE_RADIUS_PIXELS: f64 = 4096.0;
+
+/// The smallest --window side drawn, in lengths: below it the window's pixels approach the
+/// spacing of f64 coordinates, and the axes could no longer be labelled.
+pub const MIN_WINDOW_SIDE: f64 = 1e-6;
+
+/// Draws the disk of radius `radius` around `centre` clipped to `window` (the plot's data
+/// range; `scale` pixels per length) as one rectangle per pixel row: work bounded by the plot's
+/// height, not the radius. `fill` fills it; `rim`, a one-pixel ring at its edge, is drawn over.
+fn huge_disk<DB: DrawingBackend, C: CoordTranslate<From = (f64, f64)>>(
+    plot: &DrawingArea<DB, C>,
+    centre: (f64, f64),
+    radius: f64,
+    fill: Option<ShapeStyle>,
+    rim: ShapeStyle,
+    window: [f64; 4],
+    scale: f64,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let [x0, y0, x1, y1] = window;
+    let pixel = 1.0 / scale;
+    let rows = ((y1 - y0) * scale).ceil().clamp(0.0, 1e5) as usize;
+    // the half-width of the disk of radius `r` at height `dy` from its centre (0 outside)
+    let half = |r: f64, dy: f64| (r * r - dy * dy).max(0.0).sqrt();
+    for row in 0..rows {
+        let bottom = y0 + row as f64 * pixel;
+        let top = (bottom + pixel).min(y1);
+        let dy = bottom + 0.5 * pixel - centre.1;
+        if dy.abs() >= radius {
+            continue;
+        }
+        let (outer, inner) = (half(radius, dy), half(radius - pixel, dy));
+        let mut pieces = vec![
+            (centre.0 - outer, centre.0 - inner, rim),
+            (centre.0 + inner, centre.0 + outer, rim),
+        ];
+        if let Some(fill) = fill {
+            pieces.insert(0, (centre.0 - inner, centre.0 + inner, fill));
+        }
+        for (left, right, style) in pieces {
+            // at least a pixel wide, so that the rim shows where it runs up and down
+            let right = right.max(left + pixel);
+            let (left, right) = (left.max(x0), right.min(x1));
+            if right > left {
+                plot.draw(&Rectangle::new([(left, bottom), (right, top)], style))?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A packing folder's results, the chosen run's index and its configuration's geometry.
@@ -634,6 +696,14 @@ pub fn draw(args: &DrawRequest) -> Result<Vec<Written>> {
         if !(window.iter().all(|v| v.is_finite()) && x1 > x0 && y1 > y0) {
             return Err(Error::Input(format!(
                 "--window {x0},{y0},{x1},{y1}: expected X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0"
+            )));
+        }
+        // (a side written as 1e-6 may come out a rounding below it: 5,5,5.000001,5.000001)
+        let smallest = MIN_WINDOW_SIDE * (1.0 - 1e-6);
+        if x1 - x0 < smallest || y1 - y0 < smallest {
+            return Err(Error::Input(format!(
+                "--window {x0},{y0},{x1},{y1}: each side must be at least {MIN_WINDOW_SIDE} \
+                 (world length units)"
             )));
         }
     }

@@ -19,6 +19,7 @@ mod symmetry;
 
 pub use area::union_area;
 pub use enclosing::minimal_enclosing_circle;
+pub use parse::{read_shape_file, MAX_SHAPE_FILE_BYTES};
 
 /// The most disks one shape may have. Overlap tests cost (disks)^2 per pair of shapes, and
 /// the kernels keep a shape's disks in fixed-size arrays of this length.

@@ -14,6 +14,33 @@ struct JsonDisk {
     r: f64,
 }
 
+/// The most `--shape-file` reads: a shape has at most [`MAX_DISKS`] disks, a few dozen bytes
+/// each, so this leaves room for any layout and comments while a device or a huge file
+/// (`--shape-file /dev/zero`) is refused at once instead of read into memory without end.
+pub const MAX_SHAPE_FILE_BYTES: u64 = 16 << 20;
+
+/// The text of the shape file `path`, at most [`MAX_SHAPE_FILE_BYTES`]; a file that cannot be
+/// read, is larger or is not UTF-8 is bad input naming `--shape-file` and the file.
+pub fn read_shape_file(path: &std::path::Path) -> crate::Result<String> {
+    use std::io::Read as _;
+    let refuse =
+        |why: String| crate::Error::Input(format!("--shape-file {}: {why}", path.display()));
+    let file = std::fs::File::open(path).map_err(|e| refuse(e.to_string()))?;
+    let mut bytes = Vec::new();
+    // one byte past the limit tells a file of exactly the limit from a larger one
+    file.take(MAX_SHAPE_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| refuse(e.to_string()))?;
+    if bytes.len() as u64 > MAX_SHAPE_FILE_BYTES {
+        return Err(refuse(format!(
+            "larger than {} MiB, the most a shape file may be (a shape has at most {MAX_DISKS} \
+             disks)",
+            MAX_SHAPE_FILE_BYTES >> 20
+        )));
+    }
+    String::from_utf8(bytes).map_err(|_| refuse("not UTF-8 text".to_string()))
+}
+
 pub(super) fn from_json(text: &str, source: &str) -> Result<Shape, ShapeError> {
     let file_error = |line: usize, message: String| ShapeError::ShapeFile {
         file: source.to_string(),

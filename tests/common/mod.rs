@@ -240,11 +240,51 @@ pub fn polyrsa(args: &[&str]) -> std::process::Output {
         .expect("polyrsa runs")
 }
 
-/// An empty scratch folder name, unique to this test process.
-pub fn scratch(name: &str) -> std::path::PathBuf {
+/// A scratch folder's path (not created: a test of `--out` may need it absent), unique to this
+/// test process, removed with everything in it when the guard drops: at the end of the test and
+/// also when it fails (the panic unwinds through the drop), so that test runs leave nothing in
+/// the temporary folder. `POLYRSA_KEEP_SCRATCH=1` keeps them, to look into a failure. The guard
+/// derefs to its `PathBuf`, so `&dir` serves where a `&Path` or `&PathBuf` is wanted.
+pub struct Scratch(std::path::PathBuf);
+
+impl Scratch {
+    pub fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::PathBuf;
+    fn deref(&self) -> &std::path::PathBuf {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::env::var_os("POLYRSA_KEEP_SCRATCH").is_none() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A scratch folder for `name`, unique to this test process and empty (see [`Scratch`]).
+pub fn scratch(name: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!("polyrsa-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    dir
+    Scratch(dir)
 }
 
 /// `polyrsa run --backend cpu --quiet --out DIR EXTRA...`, returning its output.
