@@ -60,6 +60,10 @@ pub struct MergeArgs {
     /// The merged folder (new or empty of run files)
     #[arg(long)]
     pub out: PathBuf,
+    /// Merge the shards given even if some of the series' shards are missing: the result
+    /// (results.json's series and the line on stdout) says it is partial
+    #[arg(long)]
+    pub partial: bool,
 }
 
 #[derive(Args)]
@@ -450,6 +454,7 @@ impl MergeArgs {
         MergeRequest {
             dirs: self.dirs.clone(),
             out: self.out.clone(),
+            partial: self.partial,
         }
     }
 }

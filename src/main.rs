@@ -84,7 +84,7 @@ fn main() -> ExitCode {
             .and_then(|request| polyrsa::analyze::command(&request, args.json))
             .map(|()| true),
         Command::Merge(args) => polyrsa::merge::run(&args.request()).map(|summary| {
-            polyrsa::say!("{}", series::verdict(&summary, &args.out));
+            polyrsa::say!("{}", polyrsa::merge::report(&summary, &args.out));
             true
         }),
     };

@@ -58,6 +58,30 @@ pub struct SeriesSummary {
     pub saturated: u64,
     /// the packing fraction over the saturated packings only
     pub theta: Option<Statistics>,
+    /// a shard's place in its series (`run --shard I/N`; absent otherwise)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardRecord>,
+    /// a merge of only some of a series' shards (`merge --partial`; absent otherwise)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partial: Option<PartialMerge>,
+}
+
+/// Shard `index` of `count` (`run --shard I/N`) of the series of `series_collectors` packings
+/// from seed `series_first_seed`: what `merge` needs to tell a complete set of shards from one
+/// without its first or last shard, which their seeds alone cannot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardRecord {
+    pub index: u64,
+    pub count: u64,
+    pub series_first_seed: u64,
+    pub series_collectors: u64,
+}
+
+/// The shards (1-based, of `count`) a partial merge went without: its series is not whole.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PartialMerge {
+    pub count: u64,
+    pub missing_shards: Vec<u64>,
 }
 
 impl SeriesSummary {
@@ -73,6 +97,8 @@ impl SeriesSummary {
             packings: runs.len() as u64,
             saturated: saturated.len() as u64,
             theta: Statistics::of(&saturated),
+            shard: None,
+            partial: None,
         }
     }
 

@@ -63,6 +63,7 @@ fn a_sharded_series_merges_and_analyses_through_the_library_requests() {
     let summary = polyrsa::merge::run(&MergeRequest {
         dirs: vec![second.clone(), first.clone()],
         out: merged.clone(),
+        partial: false,
     })
     .expect("the shards merge");
     assert!(summary.complete());
@@ -101,7 +102,7 @@ fn a_resume_request_of_a_finished_series_has_nothing_to_do() {
     let dir = scratch("request-resume-finished");
     finished(&quiet_series(&dir, 1, None));
     let resume = SeriesRequest {
-        start: Start::Resume(dir),
+        start: Start::Resume(dir.to_path_buf()),
         ..quiet_series(Path::new("unused"), 1, None)
     };
     let stop = Arc::new(AtomicBool::new(false));

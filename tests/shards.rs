@@ -92,7 +92,7 @@ fn shards_merged_equal_one_run_file_for_file() {
     let message = stderr(merge(&[&shards[0], &shards[0]], &again));
     assert!(message.contains("seed 3 is in both"), "{message}");
     let message = stderr(merge(&[&shards[0], &shards[2]], &again));
-    assert!(message.contains("seed 5 is missing"), "{message}");
+    assert!(message.contains("2/3 (seeds 5-6)"), "{message}");
     let message = stderr(merge(&[&shards[0]], &merged));
     assert!(message.contains("--out"), "{message}");
     let other = scratch("shards-other");
@@ -128,6 +128,114 @@ fn shards_merged_equal_one_run_file_for_file() {
     {
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+/// Shards record which of how many they are and the whole series' seeds; merge refuses a set
+/// without its first or last shard (which the seeds alone cannot show) unless asked for a
+/// partial merge, which then says so; it refuses a truncated packing file; and a refused or
+/// failed merge leaves no --out (nor its staging folder) behind.
+#[test]
+fn merge_refuses_an_incomplete_set_and_damaged_files() {
+    let series = [
+        "--world",
+        "10",
+        "--collectors",
+        "7",
+        "--seed",
+        "3",
+        "--voxel-cap",
+        "40000",
+    ];
+    let shards: Vec<_> = (1..=3)
+        .map(|i| {
+            let dir = scratch(&format!("incomplete-shard-{i}"));
+            run_into(
+                &dir,
+                &[&series[..], &["--shard", &format!("{i}/3")]].concat(),
+            );
+            dir
+        })
+        .collect();
+    let results = |dir: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap()
+    };
+    assert_eq!(
+        results(&shards[0])["series"]["shard"],
+        serde_json::json!({"index": 1, "count": 3, "series_first_seed": 3, "series_collectors": 7})
+    );
+    let parent = scratch("incomplete-merges");
+    std::fs::create_dir_all(&parent).unwrap();
+    let merged = parent.join("merged");
+    let refused = |dirs: &[&Path], extra: &[&str]| {
+        let mut args = vec!["merge".to_string()];
+        args.extend(dirs.iter().map(|d| d.display().to_string()));
+        args.extend(["--out".to_string(), merged.display().to_string()]);
+        args.extend(extra.iter().map(|a| a.to_string()));
+        let output = polyrsa(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{}",
+            String::from_utf8_lossy(&output.stdout)
+        );
+        // nothing half-written: neither --out nor a staging folder beside it
+        assert_eq!(names(&parent), Vec::<String>::new());
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let message = refused(&[&shards[0], &shards[1]], &[]);
+    assert!(message.contains("3/3 (seeds 7-9)"), "{message}");
+    assert!(message.contains("--partial"), "{message}");
+    let message = refused(&[&shards[1], &shards[2]], &[]);
+    assert!(message.contains("1/3 (seeds 3-4)"), "{message}");
+
+    // asked for, a partial merge says so on stdout and in results.json
+    let mut args: Vec<String> = ["merge", "--partial", "--out"]
+        .iter()
+        .map(|a| a.to_string())
+        .collect();
+    args.push(merged.display().to_string());
+    args.extend(
+        [&shards[0], &shards[1]]
+            .iter()
+            .map(|d| d.display().to_string()),
+    );
+    let output = polyrsa(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(String::from_utf8_lossy(&output.stdout).contains("PARTIAL"));
+    let summary = results(&merged)["series"].clone();
+    assert_eq!(summary["partial"]["missing_shards"], serde_json::json!([3]));
+    assert_eq!(summary["collectors"], 7);
+    assert_eq!(summary["packings"], 4);
+    std::fs::remove_dir_all(&merged).unwrap();
+
+    // a packing file cut mid-row, then one short of a whole row
+    let damaged = shards[2].join("packing_9.csv");
+    let whole = std::fs::read(&damaged).unwrap();
+    std::fs::write(&damaged, &whole[..whole.len() - 5]).unwrap();
+    let all: Vec<&Path> = shards.iter().map(|d| d.as_path()).collect();
+    let message = refused(&all, &[]);
+    assert!(message.contains("packing_9.csv"), "{message}");
+    let text = String::from_utf8(whole.clone()).unwrap();
+    let last_row = text.trim_end().rfind('\n').unwrap() + 1;
+    std::fs::write(&damaged, &text[..last_row]).unwrap();
+    let message = refused(&all, &[]);
+    assert!(message.contains("packing_9.csv"), "{message}");
+    assert!(message.contains("rows"), "{message}");
+    std::fs::write(&damaged, &whole).unwrap();
+    let output = merge(&all, &merged);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(!results(&merged)["series"]
+        .as_object()
+        .unwrap()
+        .contains_key("partial"));
 }
 
 /// The CPU backend's packings side by side write what one at a time writes, interrupted and

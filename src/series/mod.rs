@@ -239,18 +239,25 @@ impl SeriesRequest {
                 // the `auto` voxel cap depends on the memory of the device in use
                 let backend = select_backend(self.backend.unwrap_or(BackendKind::Auto))?;
                 let config = fresh.config(backend.as_ref(), self.limits);
-                let (config, collectors) = match fresh.shard {
+                let (config, collectors, shard) = match fresh.shard {
                     Some((index, count)) => {
                         let (offset, share) =
                             crate::merge::shard_seeds(fresh.collectors, index, count)?;
                         let seed = fresh.seed.checked_add(offset).ok_or_else(|| {
                             Error::Input(format!("--seed {}: too large for --shard", fresh.seed))
                         })?;
-                        (Config { seed, ..config }, share)
+                        let shard = crate::results::ShardRecord {
+                            index,
+                            count,
+                            series_first_seed: fresh.seed,
+                            series_collectors: fresh.collectors,
+                        };
+                        (Config { seed, ..config }, share, Some(shard))
                     }
-                    None => (config, fresh.collectors),
+                    None => (config, fresh.collectors, None),
                 };
-                let plan = Plan::fresh(config, collectors, &fresh.out, fresh.force)?;
+                let mut plan = Plan::fresh(config, collectors, &fresh.out, fresh.force)?;
+                plan.shard = shard;
                 (plan, backend)
             }
         };

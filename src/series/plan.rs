@@ -11,7 +11,7 @@ use crate::backend::BackendKind;
 use crate::engine::Config;
 use crate::error::{Error, Result};
 use crate::memory;
-use crate::results::{self, RunRecord};
+use crate::results::{self, RunRecord, ShardRecord};
 use crate::state::{self, SavedPacking, Series};
 
 /// What a `run` works through: the series of packings, where it writes, and what is already
@@ -24,6 +24,8 @@ pub struct Plan {
     pub(super) records: BTreeMap<u64, RunRecord>,
     /// unfinished packings by seed
     pub(super) saved: BTreeMap<u64, SavedPacking>,
+    /// the shard of a series this is (`run --shard I/N`), for results.json
+    pub(super) shard: Option<ShardRecord>,
 }
 
 impl Plan {
@@ -73,6 +75,7 @@ impl Plan {
             out: out.to_path_buf(),
             records: BTreeMap::new(),
             saved: BTreeMap::new(),
+            shard: None,
         };
         plan.check_memory()?;
         Ok(plan)
@@ -90,15 +93,18 @@ impl Plan {
             )));
         }
         let results_path = dir.join("results.json");
-        let records: BTreeMap<u64, RunRecord> = if results_path.exists() {
-            results::read_results(&results_path)?
+        let (records, shard): (BTreeMap<u64, RunRecord>, _) = if results_path.exists() {
+            let file = results::read_results(&results_path)?;
+            let shard = file.series.as_ref().and_then(|series| series.shard);
+            let records = file
                 .runs
                 .into_iter()
                 .enumerate()
                 .map(|(i, run)| (run.configuration.seed.unwrap_or(i as u64), run))
-                .collect()
+                .collect();
+            (records, shard)
         } else {
-            BTreeMap::new()
+            (BTreeMap::new(), None)
         };
         let files = state::state_files(dir)?;
         if files.is_empty() {
@@ -163,6 +169,7 @@ impl Plan {
             out: dir.to_path_buf(),
             records,
             saved,
+            shard,
         };
         if let Some(limit) = limits.max_iterations {
             if plan

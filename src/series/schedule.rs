@@ -321,7 +321,10 @@ impl Plan {
             .seeds()
             .filter_map(|s| self.records.get(&s).cloned())
             .collect();
-        let series = SeriesSummary::of(self.series.first_seed, self.series.collectors, &runs);
+        let series = SeriesSummary {
+            shard: self.shard,
+            ..SeriesSummary::of(self.series.first_seed, self.series.collectors, &runs)
+        };
         let results = ResultsFile {
             runs,
             series: Some(series.clone()),
