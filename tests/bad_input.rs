@@ -2,16 +2,18 @@
 //! or line at fault and the reason, and none panics. Then property tests: no shape string and
 //! no shape JSON, however mangled, panics the parsers.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use polyrsa::memory::{self, MemoryNeeds};
 use polyrsa::{Config, Disk, Shape};
 use proptest::prelude::*;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("polyrsa-bad-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+mod common;
+
+/// An empty scratch folder, created, removed when the test ends (common::Scratch).
+fn scratch(name: &str) -> common::Scratch {
+    let dir = common::scratch(&format!("bad-{name}"));
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }

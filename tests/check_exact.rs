@@ -4,12 +4,12 @@
 mod common;
 use common::{overlap_depth, polyrsa, run_into, scratch};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use polyrsa::{Figure, Shape};
 
-/// A scratch folder removed when the test ends, also when it fails.
-struct Folder(PathBuf);
+/// A scratch folder removed when the test ends, also when it fails (common::Scratch).
+struct Folder(common::Scratch);
 
 impl Folder {
     fn new(name: &str) -> Folder {
@@ -17,12 +17,6 @@ impl Folder {
     }
     fn arg(&self) -> &str {
         self.0.to_str().unwrap()
-    }
-}
-
-impl Drop for Folder {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
     }
 }
 

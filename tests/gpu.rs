@@ -111,7 +111,7 @@ fn two_workers_on_one_device_write_the_files_of_one(backend: &mut dyn Backend) {
 /// missing, and `--backend auto` falls back to the CPU with a one-line warning.
 #[test]
 fn without_a_gpu_cuda_exits_3_and_auto_falls_back() {
-    let dir = std::env::temp_dir().join(format!("polyrsa-gpu-fallback-{}", std::process::id()));
+    let dir = common::scratch("gpu-fallback");
     let run = |backend: &str| {
         std::process::Command::new(common::polyrsa_binary())
             .args([

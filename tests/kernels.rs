@@ -2,6 +2,8 @@
 //! its headers spliced in exactly as NVRTC receives them) under a shim that defines the CUDA
 //! qualifiers and built-ins, so a syntax or type error in a kernel fails CI without a GPU.
 
+mod common;
+
 use std::process::Command;
 
 fn compiler() -> String {
@@ -10,7 +12,7 @@ fn compiler() -> String {
 
 #[test]
 fn stages_cu_compiles_under_the_host_shim() {
-    let dir = std::env::temp_dir().join(format!("polyrsa-kernels-{}", std::process::id()));
+    let dir = common::scratch("kernels");
     std::fs::create_dir_all(&dir).unwrap();
     let source = dir.join("stages_spliced.cu");
     std::fs::write(&source, polyrsa::kernel::kernel_source()).unwrap();
@@ -69,7 +71,7 @@ fn the_spliced_source_holds_every_header_once_and_every_kernel() {
 /// the name the GPU loads it by, taking the table's argument struct.
 #[test]
 fn every_kernel_of_the_table_has_its_gpu_wrapper() {
-    let dir = std::env::temp_dir().join(format!("polyrsa-wrappers-{}", std::process::id()));
+    let dir = common::scratch("wrappers");
     std::fs::create_dir_all(&dir).unwrap();
     let source = dir.join("stages_spliced.cu");
     std::fs::write(&source, polyrsa::kernel::kernel_source()).unwrap();

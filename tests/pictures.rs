@@ -523,7 +523,7 @@ fn a_thesis_code_file_with_a_numeric_version_and_no_total_time_reads() {
         inputs[0].notes
     );
     let (table, _) = compare::compare(&CompareRequest {
-        inputs: vec![dir],
+        inputs: vec![dir.to_path_buf()],
         plot: None,
         series: vec![],
         stages: vec![],

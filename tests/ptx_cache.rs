@@ -42,7 +42,7 @@ fn files(dir: &Path) -> Vec<String> {
 }
 
 /// A cache folder holding one fresh entry for KEY: (folder, entry path).
-fn fresh_entry(name: &str) -> (PathBuf, PathBuf) {
+fn fresh_entry(name: &str) -> (common::Scratch, PathBuf) {
     let dir = common::scratch(name);
     assert_eq!(lookup(Some(&dir), &KEY, PTX).1, CacheOutcome::Miss);
     let names = files(&dir);
@@ -77,7 +77,8 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
 #[test]
 fn a_miss_compiles_and_stores_then_a_hit_does_not_compile() {
     // The folder does not exist yet: the cache creates it (a fresh machine has no ~/.cache).
-    let dir = common::scratch("ptx-hit").join("nested").join("cache");
+    let root = common::scratch("ptx-hit");
+    let dir = root.join("nested").join("cache");
     let (got, outcome, calls) = lookup(Some(&dir), &KEY, PTX);
     assert_eq!((got.as_str(), outcome, calls), (PTX, CacheOutcome::Miss, 1));
 
@@ -98,7 +99,6 @@ fn a_miss_compiles_and_stores_then_a_hit_does_not_compile() {
         let (got, outcome, calls) = lookup(Some(&dir), &KEY, "// not this");
         assert_eq!((got.as_str(), outcome, calls), (PTX, CacheOutcome::Hit, 0));
     }
-    let _ = std::fs::remove_dir_all(common::scratch("ptx-hit"));
 }
 
 #[test]

@@ -87,7 +87,7 @@ fn assert_same_packing(reference: &Path, resumed: &Path, file: &str) {
 }
 
 /// The uninterrupted run on the backend `on`, in a scratch folder of its own.
-fn reference(on: &str, name: &str, extra: &[&str]) -> PathBuf {
+fn reference(on: &str, name: &str, extra: &[&str]) -> common::Scratch {
     let dir = scratch(&format!("{name}-{on}"));
     let output = run_on(on, &dir, extra);
     assert!(output.status.success(), "{}", stderr(&output));
