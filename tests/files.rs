@@ -267,3 +267,25 @@ fn temporaries_of_ended_writers_are_removed() {
     assert!(left.contains(&live), "{left:?}");
     assert!(left.contains(&"notes.tmp".to_string()), "{left:?}");
 }
+
+/// A test's scratch folder goes when the test ends, and also when it fails: test runs leave
+/// nothing in the temporary folder.
+#[test]
+fn scratch_folders_are_removed_also_when_a_test_fails() {
+    let kept = {
+        let dir = scratch("guard-ends");
+        std::fs::create_dir_all(dir.join("inner")).unwrap();
+        std::fs::write(dir.join("inner/file"), b"x").unwrap();
+        dir.to_path_buf()
+    };
+    assert!(!kept.exists(), "{}", kept.display());
+    let dir = scratch("guard-fails");
+    std::fs::create_dir_all(&dir).unwrap();
+    let failing = dir.to_path_buf();
+    std::panic::catch_unwind(move || {
+        let _dir = dir;
+        panic!("a failing test");
+    })
+    .expect_err("it failed");
+    assert!(!failing.exists(), "{}", failing.display());
+}

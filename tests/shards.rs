@@ -149,10 +149,18 @@ fn merge_refuses_an_incomplete_set_and_damaged_files() {
     let shards: Vec<_> = (1..=3)
         .map(|i| {
             let dir = scratch(&format!("incomplete-shard-{i}"));
-            run_into(
-                &dir,
-                &[&series[..], &["--shard", &format!("{i}/3")]].concat(),
-            );
+            let which = format!("{i}/3");
+            let shard = [&series[..], &["--shard", &which]].concat();
+            if i == 3 {
+                // stopped, then resumed: the resume keeps the shard's record
+                let mut stopped = shard.clone();
+                stopped.extend(["--max-iterations", "2"]);
+                run_into(&dir, &stopped);
+                let output = polyrsa(&["run", "--quiet", "--resume", dir.to_str().unwrap()]);
+                assert!(output.status.success());
+            } else {
+                run_into(&dir, &shard);
+            }
             dir
         })
         .collect();
@@ -163,6 +171,7 @@ fn merge_refuses_an_incomplete_set_and_damaged_files() {
         results(&shards[0])["series"]["shard"],
         serde_json::json!({"index": 1, "count": 3, "series_first_seed": 3, "series_collectors": 7})
     );
+    assert_eq!(results(&shards[2])["series"]["shard"]["index"], 3);
     let parent = scratch("incomplete-merges");
     std::fs::create_dir_all(&parent).unwrap();
     let merged = parent.join("merged");
