@@ -60,6 +60,10 @@ pub struct MergeArgs {
     /// The merged folder (new or empty of run files)
     #[arg(long)]
     pub out: PathBuf,
+    /// Merge the shards given even if some of the series' shards are missing: the result
+    /// (results.json's series and the line on stdout) says it is partial
+    #[arg(long)]
+    pub partial: bool,
 }
 
 #[derive(Args)]
@@ -221,6 +225,10 @@ pub struct BenchArgs {
     /// Output folder (results.json, runs.csv and the thesis's CSV forms)
     #[arg(long, global = true)]
     pub out: Option<PathBuf>,
+    /// Write into an --out that holds a run's files, replacing its results.json and removing
+    /// its packing and state files
+    #[arg(long, global = true)]
+    pub force: bool,
     /// Shape (builtin name); the thesis used dimer_x05
     #[arg(long, default_value = "dimer_x05", global = true)]
     pub shape: String,
@@ -453,6 +461,7 @@ impl MergeArgs {
         MergeRequest {
             dirs: self.dirs.clone(),
             out: self.out.clone(),
+            partial: self.partial,
         }
     }
 }
@@ -462,8 +471,7 @@ impl RunArgs {
     /// bad input naming the flag).
     pub fn shape(&self) -> Result<Shape> {
         if let Some(path) = &self.shape_file {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| Error::Input(format!("--shape-file {}: {e}", path.display())))?;
+            let text = crate::shape::read_shape_file(path)?;
             return Ok(Shape::from_json(&text, &path.display().to_string())?);
         }
         if let Some(attributes) = &self.polydisk {
@@ -549,6 +557,7 @@ impl BenchArgs {
             shape: Shape::builtin(&self.shape)?,
             pipeline: self.pipeline,
             precision: self.precision,
+            force: self.force,
         })
     }
 }

@@ -8,7 +8,7 @@ mod common;
 
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -17,26 +17,9 @@ use common::{config, polyrsa, polyrsa_binary, run_in};
 use polyrsa::backend::cpu::CpuBackend;
 use polyrsa::series::{End, Limits, Options, Plan};
 
-/// A scratch folder removed when the test ends, passed or failed.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(name: &str) -> Scratch {
-        Scratch(common::scratch(&format!("trust-{name}")))
-    }
-}
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A scratch folder removed when the test ends, passed or failed (common::scratch's guard).
+fn scratch(name: &str) -> common::Scratch {
+    common::scratch(&format!("trust-{name}"))
 }
 
 fn stderr(output: &std::process::Output) -> String {
@@ -111,7 +94,7 @@ fn kill(signal: &str, target: &str) {
 #[test]
 fn one_interrupt_delivered_twice_at_once_still_saves_the_state() {
     for attempt in 0..30 {
-        let dir = Scratch::new(&format!("sigint-{attempt}"));
+        let dir = scratch(&format!("sigint-{attempt}"));
         let args = [
             "--world",
             "40",
@@ -160,7 +143,7 @@ fn one_interrupt_delivered_twice_at_once_still_saves_the_state() {
 /// killed (SIGKILL: no chance to clean up), its lock never blocks the folder.
 #[test]
 fn a_folder_in_use_is_refused_and_a_killed_runs_lock_never_blocks_it() {
-    let dir = Scratch::new("lock");
+    let dir = scratch("lock");
     let out = dir.to_str().unwrap();
     let (mut first, _) = start_until(&["--world", "70", "--seed", "1", "--out", out], 0, false);
     let second = polyrsa(&[
@@ -193,7 +176,7 @@ fn a_folder_in_use_is_refused_and_a_killed_runs_lock_never_blocks_it() {
 /// refused (exit 2); the folder holds the winner's packing only.
 #[test]
 fn two_runs_started_at_once_into_one_new_folder_never_both_succeed() {
-    let dir = Scratch::new("race");
+    let dir = scratch("race");
     let out = dir.to_str().unwrap();
     let spawn = |seed: &str| {
         Command::new(polyrsa_binary())
@@ -233,7 +216,7 @@ fn two_runs_started_at_once_into_one_new_folder_never_both_succeed() {
 /// folder behind; a user's file that happens to be named like the write probe survives.
 #[test]
 fn a_refused_run_creates_no_folder_and_a_users_probe_named_file_survives() {
-    let parent = Scratch::new("refused");
+    let parent = scratch("refused");
     let out = parent.join("new").join("deeper");
     let refused = run_in(&out, &["--world", "900000"]);
     assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
@@ -255,7 +238,7 @@ fn a_refused_run_creates_no_folder_and_a_users_probe_named_file_survives() {
 /// the old run), never a user's file beside them.
 #[test]
 fn force_removes_only_polyrsas_own_files() {
-    let dir = Scratch::new("force");
+    let dir = scratch("force");
     let output = run_in(&dir, &["--world", "12", "--snapshots"]);
     assert!(output.status.success(), "{}", stderr(&output));
     for folder in ["pictures", "analysis"] {
@@ -303,7 +286,7 @@ fn force_removes_only_polyrsas_own_files() {
 /// destroyed without --force (and the advice to resume it is given only then).
 #[test]
 fn the_default_folder_replaces_a_finished_run_and_keeps_an_unfinished_one() {
-    let cwd = Scratch::new("default-out");
+    let cwd = scratch("default-out");
     std::fs::create_dir_all(&*cwd).unwrap();
     let run_here = |args: &[&str]| {
         Command::new(polyrsa_binary())
@@ -353,10 +336,10 @@ fn the_default_folder_replaces_a_finished_run_and_keeps_an_unfinished_one() {
 /// makes them, to the packings an uninterrupted series makes.
 #[test]
 fn max_seconds_bounds_the_whole_series_and_resume_makes_the_rest() {
-    let whole = Scratch::new("seconds-whole");
+    let whole = scratch("seconds-whole");
     let output = run_in(&whole, &["--world", "14", "--collectors", "3"]);
     assert!(output.status.success(), "{}", stderr(&output));
-    let dir = Scratch::new("seconds");
+    let dir = scratch("seconds");
     let output = run_in(
         &dir,
         &[
@@ -387,7 +370,7 @@ fn max_seconds_bounds_the_whole_series_and_resume_makes_the_rest() {
 /// address-space limit it makes packings until --max-seconds, records how many, and resumes.
 #[test]
 fn a_huge_collectors_streams_its_packings() {
-    let dir = Scratch::new("huge");
+    let dir = scratch("huge");
     let limited = |args: &str| {
         Command::new("sh")
             .arg("-c")
@@ -470,7 +453,7 @@ fn a_series_that_fails_in_the_middle_records_what_is_missing_and_resume_makes_it
         ..Options::default()
     };
     let base = config("dimer_x05", 12, 4);
-    let whole = Scratch::new("middle-whole");
+    let whole = scratch("middle-whole");
     let plan = Plan::fresh(base.clone(), 5, &whole, false).unwrap();
     let mut cpu: Vec<Box<dyn polyrsa::Backend>> = vec![Box::new(CpuBackend::new())];
     assert!(matches!(
@@ -478,7 +461,7 @@ fn a_series_that_fails_in_the_middle_records_what_is_missing_and_resume_makes_it
         Ok(End::Finished(s)) if s.complete()
     ));
 
-    let dir = Scratch::new("middle");
+    let dir = scratch("middle");
     let plan = Plan::fresh(base, 5, &dir, false).unwrap();
     let mut failing: Vec<Box<dyn polyrsa::Backend>> = vec![Box::new(RefusesAfter {
         cpu: CpuBackend::new(),
@@ -516,7 +499,7 @@ fn a_series_that_fails_in_the_middle_records_what_is_missing_and_resume_makes_it
 /// changed cap say so in results.json.
 #[test]
 fn a_resume_may_change_the_voxel_cap_and_results_record_it() {
-    let dir = Scratch::new("cap");
+    let dir = scratch("cap");
     let output = run_in(
         &dir,
         &[

@@ -12,7 +12,7 @@ use crate::backend::BackendKind;
 use crate::engine::Config;
 use crate::error::{Error, Result};
 use crate::memory;
-use crate::results::{self, RunRecord};
+use crate::results::{self, RunRecord, ShardRecord};
 use crate::state::{self, SavedPacking, Series, SeriesFile};
 
 /// What a `run` works through: the series of packings, where it writes, and what is already
@@ -30,6 +30,8 @@ pub struct Plan {
     pub(super) voxel_cap_changed_from: Option<u64>,
     /// the output folder's lock, held while the plan lives (its run included)
     pub(super) _lock: FolderLock,
+    /// the shard of a series this is (`run --shard I/N`), for results.json
+    pub(super) shard: Option<ShardRecord>,
 }
 
 /// What [`Plan::fresh_in`] does with an earlier run's files in the output folder.
@@ -138,6 +140,7 @@ impl Plan {
             saved: BTreeMap::new(),
             voxel_cap_changed_from: None,
             _lock: lock,
+            shard: None,
         })
     }
 
@@ -156,15 +159,18 @@ impl Plan {
         }
         let lock = lock::lock(dir, "--resume")?;
         let results_path = dir.join("results.json");
-        let records: BTreeMap<u64, RunRecord> = if results_path.exists() {
-            results::read_results(&results_path)?
+        let (records, shard): (BTreeMap<u64, RunRecord>, _) = if results_path.exists() {
+            let file = results::read_results(&results_path)?;
+            let shard = file.series.as_ref().and_then(|series| series.shard);
+            let records = file
                 .runs
                 .into_iter()
                 .enumerate()
                 .map(|(i, run)| (run.configuration.seed.unwrap_or(i as u64), run))
-                .collect()
+                .collect();
+            (records, shard)
         } else {
-            BTreeMap::new()
+            (BTreeMap::new(), None)
         };
         let series_path = state::series_path(dir);
         let stored = match series_path.exists() {
@@ -300,6 +306,7 @@ impl Plan {
             saved,
             voxel_cap_changed_from: changed_from,
             _lock: lock,
+            shard,
         };
         if let Some(limit) = limits.max_iterations {
             if plan

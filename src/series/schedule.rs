@@ -416,7 +416,10 @@ impl Plan {
             .collect();
         placed.sort_unstable_by_key(|&(place, _)| place);
         let runs: Vec<RunRecord> = placed.into_iter().map(|(_, r)| r.clone()).collect();
-        let series = SeriesSummary::of(self.series.first_seed, self.series.collectors, &runs);
+        let series = SeriesSummary {
+            shard: self.shard,
+            ..SeriesSummary::of(self.series.first_seed, self.series.collectors, &runs)
+        };
         let results = ResultsFile {
             runs,
             series: Some(series.clone()),
