@@ -8,246 +8,21 @@ use std::ffi::c_void;
 use std::marker::PhantomData;
 use std::sync::Arc;
 
-use cudarc::driver::sys::CUevent_flags;
-use cudarc::driver::{
-    CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DevicePtr, LaunchConfig,
-    PinnedHostSlice,
-};
-use cudarc::nvrtc::{compile_ptx_with_opts, CompileOptions, Ptx};
-use rayon::prelude::*;
-
-use super::ptx_cache::{self, CacheOutcome};
+use super::nvrtc::{cached_kernels, NVRTC_MISSING};
+pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
+use super::staging::Staging;
 use super::Backend;
 use crate::error::{Error, Result};
 use crate::kernel::device::{self as table, Device, Element, RawLaunch, MARKS};
-use crate::kernel::{kernel_source, PrecisionKind, RSA_BLOCK_SIZE, RSA_MAX_DISKS, SCAN_KERNELS};
+use crate::kernel::{PrecisionKind, RSA_BLOCK_SIZE, SCAN_KERNELS};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
+use cudarc::driver::sys::CUevent_flags;
+use cudarc::driver::{
+    CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DevicePtr, LaunchConfig,
+};
 
-const NVRTC_MISSING: &str =
-    "libnvrtc (CUDA runtime compiler) was not found; add /usr/local/cuda/lib64 to LD_LIBRARY_PATH";
-
-/// Is libnvrtc loadable? (checked before anything calls into it: cudarc panics otherwise)
-pub fn nvrtc_present() -> bool {
-    // SAFETY: only tries to dlopen the library.
-    unsafe { cudarc::nvrtc::sys::is_culib_present() }
-}
-
-/// One build of the kernels: the precision, and the disks the per-thread arrays of stage E
-/// hold (RSA_LOCAL_DISKS, kernels/rsa.h): a size class of at least the shape's disks, since
-/// arrays for 64 disks make a 2.6 KB stack frame per thread, reserved for every thread the
-/// device can hold (192 bytes for the class of 4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Build {
-    pub precision: PrecisionKind,
-    pub local_disks: u32,
-}
-
-impl Build {
-    /// The build for a shape of `disk_count` disks: the smallest class that holds them.
-    pub fn new(precision: PrecisionKind, disk_count: u32) -> Build {
-        let local_disks = [4, 16, RSA_MAX_DISKS]
-            .into_iter()
-            .find(|&class| disk_count <= class)
-            .unwrap_or(RSA_MAX_DISKS);
-        Build {
-            precision,
-            local_disks,
-        }
-    }
-
-    /// The NVRTC options that select it (beside the architecture and --fmad=false): the single
-    /// build defines RSA_SINGLE (kernels/rsa.h).
-    fn options(&self) -> Vec<String> {
-        let mut options = vec![format!("-DRSA_LOCAL_DISKS={}", self.local_disks)];
-        if self.precision == PrecisionKind::F32 {
-            options.push("-DRSA_SINGLE".to_string());
-        }
-        options
-    }
-}
-
-/// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90") as `build`, FMA
-/// contraction off so that results match the host build bit for bit. Needs libnvrtc, not a GPU.
-pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
-    if !nvrtc_present() {
-        return Err(Error::Failed(NVRTC_MISSING.into()));
-    }
-    let options = CompileOptions {
-        arch: Some(arch),
-        fmad: Some(false),
-        name: Some("stages.cu".into()),
-        options: build.options(),
-        ..Default::default()
-    };
-    compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
-        let what = format!(
-            "NVRTC could not compile kernels/stages.cu ({})",
-            build.precision.name()
-        );
-        Error::device(what, e)
-    })
-}
-
-fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
+pub(super) fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
     move |e| Error::device(format!("CUDA {what}"), e)
-}
-
-/// The kernels for `arch` in `precision`, from the on-disk cache when a sound entry exists for
-/// exactly this source, these options, this architecture and this polyrsa (a damaged entry is
-/// rebuilt).
-fn cached_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
-    let source = kernel_source();
-    let dir = ptx_cache::default_dir();
-    let options = build.options().join(" ");
-    let key = [
-        source.as_str(),
-        "--fmad=false",
-        options.as_str(),
-        arch,
-        env!("CARGO_PKG_VERSION"),
-    ];
-    let (ptx, outcome) = ptx_cache::cached_ptx(dir.as_deref(), &key, || {
-        compile_kernels(arch, build).map(|ptx| ptx.to_src())
-    })?;
-    if outcome == CacheOutcome::Uncached {
-        if let Some(dir) = dir {
-            crate::tell!(
-                "warning: could not cache the compiled kernels in {} (set POLYRSA_CACHE_DIR to \
-                 a writable folder, or to \"\" to stop trying)",
-                dir.display()
-            );
-        }
-    }
-    Ok(Ptx::from_src(ptx))
-}
-
-/// Arrays below this many bytes cross pageable: staged, the thesis pipeline's small packings
-/// were up to 2x slower on an H200 (bench sweep, worlds 25^2 and 50^2: the staging and the
-/// wake-ups of the cores for the copies cost more than a pageable copy of a few hundred KB),
-/// while its 7M-voxel arrays went 2.45x faster.
-const STAGED_BYTES: usize = 2 << 20;
-
-/// Locking host memory costs about as much as 8 pageable copies of it save by being staged. On
-/// an H100, growing the staging memory to 288 MB took about 150 ms (0.5 ms per MB); a staged
-/// copy of 37 MB took 0.054 ms per MB there (results/h100-device-pipeline/2026-12-14-h100-small),
-/// a pageable one 0.083 down and 0.15 up on an H200 (2026-12-13-h200-diag).
-const PIN_COST_IN_COPIES: usize = 8;
-
-/// Page-locked host memory that one of the thesis stages' arrays crosses the bus through, every
-/// iteration, once it is at least [`STAGED_BYTES`]. The driver copies pageable memory through a
-/// small pinned buffer of its own: on an H200, 12 GB/s down and 6.8 GB/s up, against 54 GB/s
-/// both ways from pinned memory (144 MiB, results/h100-device-pipeline/2026-12-13-h200-diag).
-/// The copies between this memory and the host's arrays run on all cores. It grows by half
-/// again as the array does, but only once the pageable copies since it last grew have cost what
-/// locking the memory does (the ski-rental rule: at most twice the best choice in hindsight).
-/// Locking at every growth made the short packings slower: a 50^2 packing whose voxels grew
-/// from 20,000 to 8M spent 367 ms of its 434 locking memory. With the rule it took 0.21 s
-/// against 0.32 s, while long packings that lock late paid 7-11% more (100^2, K 512, T 0.1:
-/// 0.92 s against 0.86 s; 1000^2 with the defaults: 2.80 s against 2.52 s; H100,
-/// results/h100-device-pipeline/2026-12-14-h100-rental). Where the host cannot lock more
-/// memory, the copies go pageable.
-struct Staging {
-    pinned: Option<PinnedHostSlice<u8>>,
-    unavailable: bool,
-    /// bytes copied pageable since the pinned memory last grew
-    pageable_bytes: usize,
-}
-
-impl Staging {
-    fn new() -> Self {
-        Staging {
-            pinned: None,
-            unavailable: false,
-            pageable_bytes: 0,
-        }
-    }
-
-    /// At least `len` elements of `T` in pinned memory, or None: copy pageable memory instead.
-    fn reserve<T: Element>(&mut self, context: &Arc<CudaContext>, len: usize) -> Option<&mut [T]> {
-        let bytes = len * std::mem::size_of::<T>();
-        if self.unavailable || bytes < STAGED_BYTES {
-            return None;
-        }
-        if self.pinned.as_ref().is_none_or(|p| p.len() < bytes) {
-            let want = bytes + bytes / 2;
-            if self.pageable_bytes < PIN_COST_IN_COPIES * want {
-                self.pageable_bytes += bytes;
-                return None;
-            }
-            self.pageable_bytes = 0;
-            // free the old one first: the host may not lock both
-            self.pinned = None;
-            // SAFETY: bytes, zeroed before any slice of them is made.
-            let allocated =
-                unsafe { context.alloc_pinned_with_flags::<u8>(want, 0) }.and_then(|mut p| {
-                    unsafe { std::ptr::write_bytes(p.as_mut_ptr()?, 0, want) };
-                    Ok(p)
-                });
-            match allocated {
-                Ok(p) => self.pinned = Some(p),
-                Err(_) => {
-                    self.unavailable = true;
-                    return None;
-                }
-            }
-        }
-        let slice = self.pinned.as_mut()?.as_mut_slice().ok()?;
-        // SAFETY: pinned memory is page-aligned, and T is plain data (Element) of which any
-        // bytes are a value.
-        Some(unsafe { std::slice::from_raw_parts_mut(slice.as_mut_ptr().cast::<T>(), len) })
-    }
-
-    /// `out` becomes `buffer[..len]`.
-    fn download<T: Element>(
-        &mut self,
-        stream: &Arc<CudaStream>,
-        buffer: &GpuBuffer<T>,
-        len: usize,
-        out: &mut Vec<T>,
-    ) -> Result<()> {
-        let Some(staged) = self.reserve::<T>(stream.context(), len) else {
-            out.resize(len, T::default());
-            if len > 0 {
-                stream
-                    .memcpy_dtoh(&buffer.bytes(0, len), bytes_mut(out.as_mut_slice()))
-                    .map_err(driver_error("download"))?;
-            }
-            return stream.synchronize().map_err(driver_error("synchronize"));
-        };
-        stream
-            .memcpy_dtoh(&buffer.bytes(0, len), bytes_mut(staged))
-            .map_err(driver_error("download"))?;
-        stream.synchronize().map_err(driver_error("synchronize"))?;
-        out.clear();
-        out.par_extend(staged.par_iter().copied());
-        Ok(())
-    }
-
-    /// `buffer[at..at + data.len()]` becomes `data`.
-    fn upload<T: Element>(
-        &mut self,
-        stream: &Arc<CudaStream>,
-        data: &[T],
-        buffer: &mut GpuBuffer<T>,
-        at: usize,
-    ) -> Result<()> {
-        let mut target = buffer.bytes_mut(at, data.len());
-        let Some(staged) = self.reserve::<T>(stream.context(), data.len()) else {
-            return stream
-                .memcpy_htod(bytes(data), &mut target)
-                .map_err(driver_error("upload"));
-        };
-        const PART: usize = 1 << 16;
-        staged
-            .par_chunks_mut(PART)
-            .zip(data.par_chunks(PART))
-            .for_each(|(to, from)| to.copy_from_slice(from));
-        stream
-            .memcpy_htod(bytes(staged), &mut target)
-            .map_err(driver_error("upload"))?;
-        // the next copy writes the staging memory again
-        stream.synchronize().map_err(driver_error("synchronize"))
-    }
 }
 
 /// Bytes of freed GPU memory the stream-ordered allocator keeps for the next allocations.
@@ -422,12 +197,12 @@ impl Backend for CudaBackend {
 }
 
 /// `data` as its bytes.
-fn bytes<T: Element>(data: &[T]) -> &[u8] {
+pub(super) fn bytes<T: Element>(data: &[T]) -> &[u8] {
     // SAFETY: T is plain data without padding (Element).
     unsafe { std::slice::from_raw_parts(data.as_ptr().cast(), std::mem::size_of_val(data)) }
 }
 
-fn bytes_mut<T: Element>(data: &mut [T]) -> &mut [u8] {
+pub(super) fn bytes_mut<T: Element>(data: &mut [T]) -> &mut [u8] {
     // SAFETY: T is plain data of which any bytes are a value (Element).
     unsafe { std::slice::from_raw_parts_mut(data.as_mut_ptr().cast(), std::mem::size_of_val(data)) }
 }
@@ -440,12 +215,16 @@ pub struct GpuBuffer<T> {
 }
 
 impl<T: Element> GpuBuffer<T> {
-    fn bytes(&self, first: usize, len: usize) -> cudarc::driver::CudaView<'_, u8> {
+    pub(super) fn bytes(&self, first: usize, len: usize) -> cudarc::driver::CudaView<'_, u8> {
         let size = std::mem::size_of::<T>();
         self.bytes.slice(first * size..(first + len) * size)
     }
 
-    fn bytes_mut(&mut self, first: usize, len: usize) -> cudarc::driver::CudaViewMut<'_, u8> {
+    pub(super) fn bytes_mut(
+        &mut self,
+        first: usize,
+        len: usize,
+    ) -> cudarc::driver::CudaViewMut<'_, u8> {
         let size = std::mem::size_of::<T>();
         self.bytes.slice_mut(first * size..(first + len) * size)
     }

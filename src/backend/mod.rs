@@ -6,7 +6,11 @@
 pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
+#[cfg(feature = "cuda")]
+mod nvrtc;
 pub mod ptx_cache;
+#[cfg(feature = "cuda")]
+mod staging;
 
 pub use crate::kernel::{
     Figure, Params, Voxel, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
