@@ -456,6 +456,63 @@ impl clap::ValueEnum for Format {
     }
 }
 
+// The library's choices as clap values: their names and help live here, in the flag layer.
+impl clap::ValueEnum for BackendKind {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[BackendKind::Auto, BackendKind::Cpu, BackendKind::Cuda]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(match self {
+            BackendKind::Auto => PossibleValue::new("auto")
+                .help("the GPU if one works, else the CPU emulation (with a warning)"),
+            BackendKind::Cpu => {
+                PossibleValue::new("cpu").help("the CPU emulation (all cores, via rayon)")
+            }
+            BackendKind::Cuda => PossibleValue::new("cuda")
+                .alias("gpu")
+                .help("an NVIDIA GPU through cudarc and NVRTC (`gpu` is taken for it too)"),
+        })
+    }
+}
+
+impl clap::ValueEnum for crate::pipeline::PipelineKind {
+    fn value_variants<'a>() -> &'a [Self] {
+        use crate::pipeline::PipelineKind;
+        &[PipelineKind::Device, PipelineKind::Thesis]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        use crate::pipeline::PipelineKind;
+        Some(match self {
+            PipelineKind::Device => PossibleValue::new("device")
+                .help("state resident on the device; stage C, grid insertion and squash there too"),
+            PipelineKind::Thesis => PossibleValue::new("thesis").help(
+                "the thesis's: host stage C and host squash, arrays round-trip every iteration",
+            ),
+        })
+    }
+}
+
+impl clap::ValueEnum for crate::kernel::PrecisionKind {
+    fn value_variants<'a>() -> &'a [Self] {
+        use crate::kernel::PrecisionKind;
+        &[PrecisionKind::F32, PrecisionKind::F64]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        use crate::kernel::PrecisionKind;
+        Some(match self {
+            PrecisionKind::F32 => PossibleValue::new("f32").help(
+                "single precision, cell-relative positions (GPUs whose FP64 is slow: GeForce, \
+                 laptops)",
+            ),
+            PrecisionKind::F64 => PossibleValue::new("f64")
+                .help("double precision, world coordinates (GPUs with fast FP64, and the CPU)"),
+        })
+    }
+}
+
 impl MergeArgs {
     pub fn request(&self) -> MergeRequest {
         MergeRequest {

@@ -37,7 +37,8 @@ pub trait Backend: Send {
     fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>>;
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+/// `--backend` (src/cli.rs gives clap its names and help).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
     /// the GPU if one works, else the CPU emulation (with a warning)
@@ -45,7 +46,6 @@ pub enum BackendKind {
     /// the CPU emulation (all cores, via rayon)
     Cpu,
     /// an NVIDIA GPU through cudarc and NVRTC (`gpu` is taken for it too)
-    #[value(alias = "gpu")]
     Cuda,
 }
 

@@ -11,10 +11,8 @@ use super::device::Element;
 use super::{rsa_sys, rsa_sys_single};
 use super::{Figure, Params, Voxel};
 
-/// `--precision`: the arithmetic of every kernel.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+/// `--precision`: the arithmetic of every kernel (src/cli.rs gives clap its names and help).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PrecisionKind {
     /// single precision, cell-relative positions (GPUs whose FP64 is slow: GeForce, laptops)

@@ -22,9 +22,8 @@ use crate::kernel::{
     RSA_MAX_COVER_DEPTH,
 };
 
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+/// `--pipeline` (src/cli.rs gives clap its names and help).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PipelineKind {
     /// state resident on the device; stage C, grid insertion and squash there too
