@@ -125,8 +125,8 @@ pub struct Bench {
 /// Refuses (bad input naming --force) an `out` that holds a run's files, whose results.json
 /// the bench's would replace, as `run` refuses: a bench's own earlier folder (its results.json
 /// has no series summary, and runs.csv is beside it) is simply rewritten. With `force` the
-/// run's packing and state files go too, so that the folder is not half a run and half a
-/// bench; folders (pictures, snapshots) are left alone.
+/// run's packing, state and series files go too, so that the folder is not half a run and half a
+/// bench (series.json included); folders (pictures, snapshots) are left alone.
 pub fn check_out(out: &Path, force: bool) -> Result<()> {
     let earlier = crate::results::run_files(out)?;
     let results_path = out.join("results.json");
@@ -152,9 +152,12 @@ pub fn check_out(out: &Path, force: bool) -> Result<()> {
     }
     for path in &earlier {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        // series.json too: a run's description of its series (src/series), which would make
+        // the folder read as a run's again
         let is_packing_or_state = name.is_some_and(|name| {
             crate::results::is_per_packing(&name, "packing", ".csv")
                 || crate::results::is_per_packing(&name, "state", ".bin")
+                || name == "series.json"
         });
         if is_packing_or_state && path.is_file() {
             std::fs::remove_file(path).map_err(|e| {
