@@ -15,10 +15,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Figure;
+use crate::check::{Verifier, OVERLAP_TOLERANCE};
 use crate::error::{Error, Result};
 use crate::pictures::Format;
-use crate::results::{self, Configuration, Statistics};
-use crate::shape::Shape;
+use crate::results::{self, Configuration, RecordedGeometry, Statistics};
+use crate::shape::{Disk, Shape};
 
 /// One saturated packing of the pool.
 pub struct Sample {
@@ -64,8 +65,11 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
         folder: usize,
         density: f64,
         path: PathBuf,
+        /// the figures results.json says the file holds
+        fig_num: u64,
     }
     let mut configuration: Option<(usize, Configuration)> = None;
+    let mut geometry: Option<RecordedGeometry> = None;
     let mut found: Vec<Found> = Vec::new();
     let mut packings = 0;
     for (folder, dir) in dirs.iter().enumerate() {
@@ -76,6 +80,10 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
         }
         for (index, run) in results.runs.iter().enumerate() {
             let c = &run.configuration;
+            // a damaged geometry is refused naming its field, before it can size anything
+            let recorded =
+                results::recorded_geometry(run, &format!("{}: run {index}", file.display()))?;
+            geometry.get_or_insert(recorded);
             match &configuration {
                 None => configuration = Some((folder, c.clone())),
                 Some((first, known)) => {
@@ -105,11 +113,13 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
                     folder,
                     density: run.summary.density,
                     path: results::packing_path(dir, &results, index),
+                    fig_num: run.summary.fig_num,
                 });
             }
         }
     }
     let (_, configuration) = configuration.expect("at least one run was read");
+    let RecordedGeometry { disks, world } = geometry.expect("at least one run was read");
     if found.is_empty() {
         return Err(Error::Input(format!(
             "none of the {packings} packing(s) in {} is saturated: nothing to analyse (finish them \
@@ -129,6 +139,7 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
                     f.path.display()
                 ))
             })?;
+            trusted_rows(&f.path, &rows.figures, f.fig_num, &disks, world)?;
             times.sort_by(f64::total_cmp);
             Ok(Sample {
                 seed: f.seed,
@@ -139,11 +150,6 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
             })
         })
         .collect::<Result<Vec<Sample>>>()?;
-    let c = &configuration;
-    let world = [
-        c.cell_num_world_size[0] as f64 * c.cell_size,
-        c.cell_num_world_size[1] as f64 * c.cell_size,
-    ];
     Ok(Pool {
         folders: dirs.to_vec(),
         configuration,
@@ -151,6 +157,46 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
         packings,
         samples,
     })
+}
+
+/// Refuses (exit 2, naming the file and the rows) a packing file whose rows cannot be the
+/// packing results.json describes: another number of rows than its `fig_num` (a truncated file,
+/// or rows added), or two figures that overlap. Every statistic would be silently wrong with
+/// them: 49 duplicated rows made g(0.01) 74.7. The overlap test is check's own geometry
+/// ([`Verifier`]: a bucket grid of the centres filters pairs closer than twice the enclosing
+/// radius, then the exact disk-pair test), with check's tolerance for the last bits of sin and
+/// cos; an f32 run's shapes keep their overlap margin apart, far above it, so no overlap of a
+/// packing polyrsa wrote is left to explain.
+fn trusted_rows(
+    path: &Path,
+    figures: &[Figure],
+    fig_num: u64,
+    disks: &[Disk],
+    world: [f64; 2],
+) -> Result<()> {
+    if figures.len() as u64 != fig_num {
+        return Err(Error::Input(format!(
+            "{}: {} rows, but results.json records fig_num {fig_num} for this packing: the file \
+             was cut or added to (polyrsa check says more)",
+            path.display(),
+            figures.len()
+        )));
+    }
+    let pairs = Verifier::new(disks, world, figures).overlapping_pairs(OVERLAP_TOLERANCE);
+    if let Some(&(a, b)) = pairs.first() {
+        return Err(Error::Input(format!(
+            "{}: rows {} and {} overlap{}: no packing polyrsa writes has overlapping figures \
+             (duplicated or edited rows?); `polyrsa check` lists them",
+            path.display(),
+            a + 1,
+            b + 1,
+            match pairs.len() {
+                1 => String::new(),
+                n => format!(" ({n} overlapping pairs in all)"),
+            }
+        )));
+    }
+    Ok(())
 }
 
 /// theta(t) at one time of the grid, over the saturated packings.
@@ -463,7 +509,12 @@ fn pair_histogram(
 ) -> (Vec<u64>, Vec<f64>) {
     // buckets at least r_max wide, so that a bucket and its 8 neighbours hold every partner;
     // with fewer than 3 per side a neighbour would be met twice, so one bucket holds everything
-    let per_side = match world.map(|w| (w / r_max).floor() as usize) {
+    // and no more than about four per figure: a huge world with few figures (a results.json
+    // whose cell_size and density were both changed) must not allocate billions of buckets
+    let most = (4 * figures.len()).max(16) as f64;
+    let fit = world.map(|w| (w / r_max).floor().clamp(1.0, most));
+    let shrink = ((fit[0] * fit[1]) / most).sqrt().max(1.0);
+    let per_side = match fit.map(|n| (n / shrink).floor() as usize) {
         [x, y] if x >= 3 && y >= 3 => [x, y],
         // (a narrow world: one bucket in all, every pair by its minimum image)
         _ => [1, 1],

@@ -13,7 +13,9 @@ use rand::{Rng, SeedableRng};
 use crate::backend::Figure;
 use crate::cli::CheckArgs;
 use crate::error::{short_number, Error, Result};
-use crate::results::{packing_path, read_packing, read_results};
+use crate::results::{
+    packing_path, read_packing, read_results, recorded_geometry, RecordedGeometry,
+};
 use crate::shape::Disk;
 
 pub use exact::{ExactCheck, Verdict};
@@ -521,73 +523,6 @@ pub fn check_dir(dir: &Path, probe_trials: u64, seed: u64) -> Result<Vec<RunChec
     check_dir_with(dir, &CheckOptions::probe_only(probe_trials, seed))
 }
 
-/// The world's sides from a run's recorded geometry, refused (exit 2, naming the field) when
-/// the geometry cannot describe a packing polyrsa wrote: a cell size that is not a positive
-/// finite length or is below the shape's enclosing diameter (the engine refuses those), a world
-/// whose area overflows, or a recorded density that does not follow from the same record's
-/// figure count, figure area and world (a changed cell_size or world size shows there).
-fn world_of(run: &crate::results::RunRecord, disks: &[Disk], what: &str) -> Result<[f64; 2]> {
-    let c = &run.configuration;
-    let bad = |message: String| Err(Error::Input(format!("{what}: {message}")));
-    if !(c.cell_size.is_finite() && c.cell_size > 0.0) {
-        return bad(format!(
-            "cell_size {} must be a positive, finite length",
-            short_number(c.cell_size)
-        ));
-    }
-    let diameter = 2.0
-        * disks
-            .iter()
-            .map(|d| d.x.hypot(d.y) + d.r)
-            .fold(0.0, f64::max);
-    if c.cell_size < diameter * (1.0 - 1e-12) {
-        return bad(format!(
-            "cell_size {} is below the shape's enclosing diameter {} (polyrsa never writes \
-             that)",
-            short_number(c.cell_size),
-            short_number(diameter)
-        ));
-    }
-    let [cells_x, cells_y] = c.cell_num_world_size;
-    if cells_x == 0 || cells_y == 0 {
-        return bad(format!(
-            "cell_num_world_size {cells_x}x{cells_y} must be at least one cell each way"
-        ));
-    }
-    let world = [cells_x as f64 * c.cell_size, cells_y as f64 * c.cell_size];
-    let area = world[0] * world[1];
-    if !area.is_finite() {
-        return bad(format!(
-            "cell_size {} makes the world area overflow",
-            short_number(c.cell_size)
-        ));
-    }
-    if !(c.fig_area.is_finite() && c.fig_area > 0.0) {
-        return bad(format!(
-            "fig_area {} must be a positive, finite area",
-            short_number(c.fig_area)
-        ));
-    }
-    let recorded = run.summary.density;
-    let implied = run.summary.fig_num as f64 * c.fig_area / area;
-    if !recorded.is_finite() || (recorded - implied).abs() > 1e-6 * implied.max(recorded) {
-        return bad(format!(
-            "the geometry disagrees with itself: fig_num {} x fig_area {} / world {} x {} \
-             (cell_num_world_size {cells_x}x{cells_y}, cell_size {}) is density {}, but \
-             density is {}; one of cell_size, cell_num_world_size, fig_area, fig_num or \
-             density was changed",
-            run.summary.fig_num,
-            short_number(c.fig_area),
-            short_number(world[0]),
-            short_number(world[1]),
-            short_number(c.cell_size),
-            short_number(implied),
-            short_number(recorded)
-        ));
-    }
-    Ok(world)
-}
-
 /// Checks every run of the results.json in `dir` against its packing file.
 pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck>> {
     let results_path = dir.join("results.json");
@@ -603,20 +538,7 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
         let path = packing_path(dir, &results, index);
         let c = &run.configuration;
         let what = format!("{}: run {index}", results_path.display());
-        if c.fig_radiuses.len() != c.fig_positions.len()
-            || c.fig_positions.iter().flatten().any(|v| !v.is_finite())
-        {
-            return Err(Error::Input(format!(
-                "{what}: fig_radiuses and fig_positions must be as many, with finite positions"
-            )));
-        }
-        let disks = c.disks();
-        if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {
-            return Err(Error::Input(format!(
-                "{what}: fig_radiuses must be positive"
-            )));
-        }
-        let world = world_of(run, &disks, &what)?;
+        let RecordedGeometry { disks, world } = recorded_geometry(run, &what)?;
         let figures = match read_packing(&path) {
             Ok(figures) => figures,
             Err(e) => {

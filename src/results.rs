@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::Figure;
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
-use crate::error::{Error, Result};
+use crate::error::{short_number, Error, Result};
 use crate::shape::Disk;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -201,6 +201,96 @@ impl Configuration {
             .map(|(&r, &[x, y])| Disk { x, y, r })
             .collect()
     }
+}
+
+/// A run's shape and world as its results.json records them, validated
+/// ([`recorded_geometry`]).
+#[derive(Clone, Debug)]
+pub struct RecordedGeometry {
+    /// the (centred) shape's disks
+    pub disks: Vec<Disk>,
+    /// the world's sides, x and y
+    pub world: [f64; 2],
+}
+
+/// The shape and world of a run's record, refused (exit 2, naming `what` and the field) when
+/// they cannot describe a packing polyrsa wrote: disks that are not as many radii as positions,
+/// not finite or not positive; a cell size that is not a positive finite length or is below the
+/// shape's enclosing diameter (the engine refuses those); a world whose area overflows; or a
+/// recorded density that does not follow from the same record's figure count, figure area and
+/// world (a changed cell_size or world size shows there). `check` and `analyze` both read
+/// results.json through it, so a damaged file is an input error there, never an abort.
+pub fn recorded_geometry(run: &RunRecord, what: &str) -> Result<RecordedGeometry> {
+    let c = &run.configuration;
+    let bad = |message: String| Err(Error::Input(format!("{what}: {message}")));
+    if c.fig_radiuses.len() != c.fig_positions.len()
+        || c.fig_positions.iter().flatten().any(|v| !v.is_finite())
+    {
+        return bad(
+            "fig_radiuses and fig_positions must be as many, with finite positions".to_string(),
+        );
+    }
+    let disks = c.disks();
+    if disks.is_empty() || disks.iter().any(|d| !(d.r > 0.0 && d.r.is_finite())) {
+        return bad("fig_radiuses must be positive".to_string());
+    }
+    if !(c.cell_size.is_finite() && c.cell_size > 0.0) {
+        return bad(format!(
+            "cell_size {} must be a positive, finite length",
+            short_number(c.cell_size)
+        ));
+    }
+    let diameter = 2.0
+        * disks
+            .iter()
+            .map(|d| d.x.hypot(d.y) + d.r)
+            .fold(0.0, f64::max);
+    if c.cell_size < diameter * (1.0 - 1e-12) {
+        return bad(format!(
+            "cell_size {} is below the shape's enclosing diameter {} (polyrsa never writes \
+             that)",
+            short_number(c.cell_size),
+            short_number(diameter)
+        ));
+    }
+    let [cells_x, cells_y] = c.cell_num_world_size;
+    if cells_x == 0 || cells_y == 0 {
+        return bad(format!(
+            "cell_num_world_size {cells_x}x{cells_y} must be at least one cell each way"
+        ));
+    }
+    let world = [cells_x as f64 * c.cell_size, cells_y as f64 * c.cell_size];
+    let area = world[0] * world[1];
+    if !area.is_finite() {
+        return bad(format!(
+            "cell_size {} makes the world area overflow",
+            short_number(c.cell_size)
+        ));
+    }
+    if !(c.fig_area.is_finite() && c.fig_area > 0.0) {
+        return bad(format!(
+            "fig_area {} must be a positive, finite area",
+            short_number(c.fig_area)
+        ));
+    }
+    let recorded = run.summary.density;
+    let implied = run.summary.fig_num as f64 * c.fig_area / area;
+    if !recorded.is_finite() || (recorded - implied).abs() > 1e-6 * implied.max(recorded) {
+        return bad(format!(
+            "the geometry disagrees with itself: fig_num {} x fig_area {} / world {} x {} \
+             (cell_num_world_size {cells_x}x{cells_y}, cell_size {}) is density {}, but \
+             density is {}; one of cell_size, cell_num_world_size, fig_area, fig_num or \
+             density was changed",
+            run.summary.fig_num,
+            short_number(c.fig_area),
+            short_number(world[0]),
+            short_number(world[1]),
+            short_number(c.cell_size),
+            short_number(implied),
+            short_number(recorded)
+        ));
+    }
+    Ok(RecordedGeometry { disks, world })
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.

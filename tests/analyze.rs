@@ -302,3 +302,94 @@ fn a_narrow_world_gets_the_same_g() {
     assert!((mean - 1.0).abs() < 0.03, "g over 3..4.5 diameters: {mean}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Rewrites the first run of DIR/results.json through `edit`.
+fn edit_results(dir: &Path, edit: &dyn Fn(&mut serde_json::Value)) {
+    let path = dir.join("results.json");
+    let mut results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    edit(&mut results["runs"][0]);
+    std::fs::write(&path, serde_json::to_string_pretty(&results).unwrap()).unwrap();
+}
+
+/// Issue 26, item 9: rows that results.json cannot explain are refused naming the file and
+/// the rows, not analysed (49 duplicated rows gave g(0.01) = 74.7 with exit 0).
+#[test]
+fn rows_that_results_json_cannot_explain_are_refused() {
+    let dir = scratch("analyze-duplicated-rows");
+    run_into(&dir, &["--world", "20", "--seed", "3"]);
+    let d = dir.to_str().unwrap();
+    // the untouched packing is analysed
+    let clean = analyze(&[&dir], &[]);
+    assert_eq!(clean["saturated"], 1, "{clean}");
+    let packing = dir.join("packing.csv");
+    let text = std::fs::read_to_string(&packing).unwrap();
+    let duplicated: String = text
+        .lines()
+        .skip(1)
+        .take(49)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&packing, format!("{text}{duplicated}")).unwrap();
+    // rows against results.json's count
+    let message = refused(&["analyze", d, "--no-pictures"]);
+    assert!(
+        message.contains(packing.to_str().unwrap()) && message.contains("fig_num"),
+        "{message}"
+    );
+    // the count and density changed to match: the duplicates overlap their originals
+    edit_results(&dir, &|run| {
+        let fig_num = run["summary"]["fig_num"].as_u64().unwrap() + 49;
+        let density = run["summary"]["density"].as_f64().unwrap();
+        let old = fig_num - 49;
+        run["summary"]["fig_num"] = fig_num.into();
+        run["summary"]["density"] = (density * fig_num as f64 / old as f64).into();
+    });
+    let message = refused(&["analyze", d, "--no-pictures"]);
+    let rows = text.lines().count() - 1;
+    assert!(
+        message.contains(packing.to_str().unwrap())
+            && message.contains(&format!("rows 1 and {}", rows + 1))
+            && message.contains("49 overlapping pairs"),
+        "{message}"
+    );
+    // one row moved onto its neighbour's place overlaps too, with the counts untouched
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    lines[2] = lines[1].clone();
+    std::fs::write(&packing, lines.join("\n") + "\n").unwrap();
+    edit_results(&dir, &|run| {
+        let fig_num = run["summary"]["fig_num"].as_u64().unwrap() - 49;
+        let density = run["summary"]["density"].as_f64().unwrap();
+        run["summary"]["fig_num"] = fig_num.into();
+        run["summary"]["density"] = (density * fig_num as f64 / (fig_num + 49) as f64).into();
+    });
+    let message = refused(&["analyze", d, "--no-pictures"]);
+    assert!(message.contains("rows 1 and 2 overlap"), "{message}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26, item 10: a damaged geometry in results.json is refused naming the field (a
+/// cell_size of 10000 aborted analyze for memory, 1e200 panicked).
+#[test]
+fn a_damaged_geometry_is_refused_naming_the_field() {
+    let dir = scratch("analyze-bad-geometry");
+    run_into(&dir, &["--world", "20"]);
+    let d = dir.to_str().unwrap();
+    for (field, value, says) in [
+        ("cell_size", serde_json::json!(10000.0), "cell_size"),
+        ("cell_size", serde_json::json!(1e200), "cell_size 1e200"),
+        ("cell_size", serde_json::json!(0.5), "enclosing diameter"),
+        ("fig_area", serde_json::json!(-1.0), "fig_area"),
+        ("fig_radiuses", serde_json::json!([0.25]), "fig_radiuses"),
+    ] {
+        let backup = std::fs::read_to_string(dir.join("results.json")).unwrap();
+        edit_results(&dir, &|run| run["configuration"][field] = value.clone());
+        let message = refused(&["analyze", d, "--no-pictures"]);
+        assert!(
+            message.contains("results.json") && message.contains(says),
+            "{field} = {value}: {message}"
+        );
+        std::fs::write(dir.join("results.json"), backup).unwrap();
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
