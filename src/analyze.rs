@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Figure;
-use crate::check::{Verifier, OVERLAP_TOLERANCE};
+use crate::check::OVERLAP_TOLERANCE;
 use crate::error::{Error, Result};
 use crate::pictures::Format;
 use crate::results::{self, Configuration, RecordedGeometry, Statistics};
@@ -162,10 +162,8 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
 /// Refuses (exit 2, naming the file and the rows) a packing file whose rows cannot be the
 /// packing results.json describes: another number of rows than its `fig_num` (a truncated file,
 /// or rows added), or two figures that overlap. Every statistic would be silently wrong with
-/// them: 49 duplicated rows made g(0.01) 74.7. The overlap test is check's own geometry
-/// ([`Verifier`]: a bucket grid of the centres filters pairs closer than twice the enclosing
-/// radius, then the exact disk-pair test), with check's tolerance for the last bits of sin and
-/// cos; an f32 run's shapes keep their overlap margin apart, far above it, so no overlap of a
+/// them: 49 duplicated rows made g(0.01) 74.7. The overlap test ([`overlapping_rows`]) has
+/// check's tolerance for the last bits of sin and cos; an f32 run's shapes keep their overlap margin apart, far above it, so no overlap of a
 /// packing polyrsa wrote is left to explain.
 fn trusted_rows(
     path: &Path,
@@ -182,7 +180,7 @@ fn trusted_rows(
             figures.len()
         )));
     }
-    let pairs = Verifier::new(disks, world, figures).overlapping_pairs(OVERLAP_TOLERANCE);
+    let pairs = overlapping_rows(figures, disks, world);
     if let Some(&(a, b)) = pairs.first() {
         return Err(Error::Input(format!(
             "{}: rows {} and {} overlap{}: no packing polyrsa writes has overlapping figures \
@@ -197,6 +195,107 @@ fn trusted_rows(
         )));
     }
     Ok(())
+}
+
+/// The pairs of figures (indices, first < second, in index order) that overlap by more than
+/// check's [`OVERLAP_TOLERANCE`]: a bucket grid of the centres, buckets at least the contact
+/// distance of the enclosing circles wide, keeps only the pairs closer than that, and those get
+/// the exact disk-pair test under periodic boundaries. (check's [`crate::check::Verifier`]
+/// answers the same but allocates per query: 0.4 s per 100,000 figures, against a few
+/// hundredths here, and analyze reads many packings.)
+fn overlapping_rows(figures: &[Figure], disks: &[Disk], world: [f64; 2]) -> Vec<(usize, usize)> {
+    let radius = disks
+        .iter()
+        .map(|d| d.x.hypot(d.y) + d.r)
+        .fold(0.0, f64::max);
+    let contact = 2.0 * radius;
+    // each figure's disk centres relative to its own centre, rotated
+    let offsets: Vec<[f64; 2]> = figures
+        .iter()
+        .flat_map(|f| {
+            let (sin, cos) = f.angle.sin_cos();
+            disks
+                .iter()
+                .map(move |d| [d.x * cos - d.y * sin, d.x * sin + d.y * cos])
+        })
+        .collect();
+    let k = disks.len();
+    let minimum_image = |d: f64, w: f64| d - w * (d / w).round();
+    let overlap = |i: usize, j: usize| {
+        let dx = minimum_image(figures[j].x - figures[i].x, world[0]);
+        let dy = minimum_image(figures[j].y - figures[i].y, world[1]);
+        if dx * dx + dy * dy >= contact * contact {
+            return false;
+        }
+        (0..k).any(|a| {
+            (0..k).any(|b| {
+                let (p, q) = (offsets[i * k + a], offsets[j * k + b]);
+                let (ex, ey) = (dx + q[0] - p[0], dy + q[1] - p[1]);
+                1.0 - (ex * ex + ey * ey).sqrt() / (disks[a].r + disks[b].r) > OVERLAP_TOLERANCE
+            })
+        })
+    };
+    // buckets at least `contact` wide, at least 3 a side (else one bucket holds everything and
+    // every pair is tried), and no more than about four per figure
+    let most = (4 * figures.len()).max(16) as f64;
+    let fit = world.map(|w| (w / contact).floor().clamp(1.0, most));
+    let shrink = ((fit[0] * fit[1]) / most).sqrt().max(1.0);
+    let side = match fit.map(|n| (n / shrink).floor() as usize) {
+        [x, y] if x >= 3 && y >= 3 => [x, y],
+        _ => [1, 1],
+    };
+    let bucket_of = |f: &Figure| {
+        let b = |v: f64, w: f64, n: usize| ((v.rem_euclid(w) / w * n as f64) as usize).min(n - 1);
+        [b(f.x, world[0], side[0]), b(f.y, world[1], side[1])]
+    };
+    let mut start = vec![0usize; side[0] * side[1] + 1];
+    for f in figures {
+        let [bx, by] = bucket_of(f);
+        start[by * side[0] + bx + 1] += 1;
+    }
+    for b in 1..start.len() {
+        start[b] += start[b - 1];
+    }
+    let mut next = start.clone();
+    let mut sorted = vec![0usize; figures.len()];
+    for (i, f) in figures.iter().enumerate() {
+        let [bx, by] = bucket_of(f);
+        sorted[next[by * side[0] + bx]] = i;
+        next[by * side[0] + bx] += 1;
+    }
+    let neighbours: &[(usize, usize)] = if side == [1, 1] {
+        &[(0, 0)]
+    } else {
+        // the bucket itself and 4 of its 8 neighbours: each unordered pair of buckets once
+        &[(0, 0), (1, 0), (side[0] - 1, 1), (0, 1), (1, 1)]
+    };
+    let mut pairs: Vec<(usize, usize)> = (0..side[0] * side[1])
+        .into_par_iter()
+        .flat_map_iter(|home| {
+            let (hx, hy) = (home % side[0], home / side[0]);
+            let mine = &sorted[start[home]..start[home + 1]];
+            let mut found = Vec::new();
+            for &(dx, dy) in neighbours {
+                let other = (hy + dy) % side[1] * side[0] + (hx + dx) % side[0];
+                let theirs = &sorted[start[other]..start[other + 1]];
+                for (n, &i) in mine.iter().enumerate() {
+                    let partners = if other == home {
+                        &theirs[n + 1..]
+                    } else {
+                        theirs
+                    };
+                    for &j in partners {
+                        if overlap(i, j) {
+                            found.push((i.min(j), i.max(j)));
+                        }
+                    }
+                }
+            }
+            found
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs
 }
 
 /// theta(t) at one time of the grid, over the saturated packings.
@@ -709,6 +808,9 @@ pub struct AnalysisFile {
     /// g(r): r, r_over_diameter, g[, orientation]
     pub g_r: String,
     pub g_r_max: f64,
+    /// why g(r) stops short of the asked `--r-max`
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub g_r_note: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angles: Option<AngleCheck>,
     #[serde(default)]
@@ -764,7 +866,17 @@ pub fn analyze(
     };
 
     // distances beyond half the world's side would meet a figure's own periodic images
-    let r_max = (r_max_diameters * diameter).min(pool.world[0].min(pool.world[1]) / 2.0);
+    let half_world = pool.world[0].min(pool.world[1]) / 2.0;
+    let r_max = (r_max_diameters * diameter).min(half_world);
+    let g_r_note = (r_max_diameters * diameter > half_world).then(|| {
+        format!(
+            "--r-max {} enclosing diameters is cut to {:.4} ({:.2} diameters), half the world's \
+             shorter side: a longer distance would meet a figure's own periodic image",
+            crate::error::short_number(r_max_diameters),
+            r_max,
+            r_max / diameter
+        )
+    });
     let bins = ((r_max / diameter * bins_per_diameter as f64).round() as usize).max(1);
     // the orientation matters for g only for shapes with one (disks and concentric disks: order 0)
     let order = shape.rotational_symmetry();
@@ -788,6 +900,7 @@ pub fn analyze(
             theta_t: "theta_t.csv".into(),
             g_r: "g_r.csv".into(),
             g_r_max: r_max,
+            g_r_note,
             angles,
             pictures: Vec::new(),
         },
@@ -840,10 +953,12 @@ pub fn write(analysis: &Analysis, out: &Path) -> Result<()> {
     results::write_atomic(&path, json.as_bytes())
 }
 
+/// A fitted value and its jackknife error; the error is missing when a jackknife estimate
+/// failed (a group of packings too small to fit on its own).
 fn plus_minus(value: f64, se: Option<f64>) -> String {
     match se {
         Some(se) => format!("{value:.6} +- {se:.6}"),
-        None => format!("{value:.6} (no error: one packing)"),
+        None => format!("{value:.6} (no error: the jackknife could not refit every group)"),
     }
 }
 
@@ -856,11 +971,16 @@ pub fn table(file: &AnalysisFile) -> String {
         file.packings - file.saturated
     )];
     match &file.theta {
-        Some(t) => lines.push(format!(
-            "theta_sat = {} (standard error; sd {})",
-            plus_minus(t.mean, t.se),
-            t.sd.map_or("-".into(), |sd| format!("{sd:.6}"))
-        )),
+        Some(t) => lines.push(match (t.se, t.sd) {
+            (Some(se), Some(sd)) => format!(
+                "theta_sat = {:.6} +- {se:.6} (standard error; sd {sd:.6})",
+                t.mean
+            ),
+            _ => format!(
+                "theta_sat = {:.6} (one saturated packing: no standard error or sd)",
+                t.mean
+            ),
+        }),
         None => lines.push("theta_sat: no saturated packing".into()),
     }
     match (&file.kinetics, &file.kinetics_note) {
@@ -887,6 +1007,9 @@ pub fn table(file: &AnalysisFile) -> String {
         file.g_r_max / file.enclosing_diameter,
         file.g_r
     ));
+    if let Some(note) = &file.g_r_note {
+        lines.push(format!("  note: {note}"));
+    }
     if let Some(a) = &file.angles {
         lines.push(format!(
             "angles modulo 2 pi / {}: chi2 = {:.1} on {} degrees of freedom, z = {:.2}: {}",

@@ -515,7 +515,35 @@ pub fn command(args: &CheckArgs) -> Result<bool> {
             crate::say!("{line}");
         }
     }
+    crate::say!("{}", summary(&checks));
     Ok(checks.iter().all(RunCheck::passed))
+}
+
+/// The last line of `polyrsa check`: how many packings passed, and which failed (their seeds,
+/// the first few), so that a series of 100 need not be read line by line.
+pub fn summary(checks: &[RunCheck]) -> String {
+    let failed: Vec<&RunCheck> = checks.iter().filter(|c| !c.passed()).collect();
+    let n = checks.len();
+    let packings = if n == 1 { "packing" } else { "packings" };
+    if failed.is_empty() {
+        return format!("{n} {packings} checked: all passed");
+    }
+    const NAMED: usize = 10;
+    let names: Vec<String> = failed
+        .iter()
+        .take(NAMED)
+        .map(|c| {
+            c.seed
+                .map_or_else(|| c.file.clone(), |s| format!("seed {s}"))
+        })
+        .collect();
+    format!(
+        "{n} {packings} checked: {} passed, {} FAILED ({}{})",
+        n - failed.len(),
+        failed.len(),
+        names.join(", "),
+        if failed.len() > NAMED { ", ..." } else { "" }
+    )
 }
 
 /// Checks every run of the results.json in `dir` against its packing file (the probe only).

@@ -221,7 +221,10 @@ pub fn draw(
         .collect();
     let mut written = Vec::new();
     let mut theta = vec![Series {
-        label: format!("mean of {} packings", file.saturated),
+        label: match file.saturated {
+            1 => "one packing".to_string(),
+            n => format!("mean of {n} packings"),
+        },
         points: curve.clone(),
         mark: Mark::Line,
     }];

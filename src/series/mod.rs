@@ -236,8 +236,14 @@ impl SeriesRequest {
                 (plan, backend)
             }
             Start::Fresh(fresh) => {
-                // the `auto` voxel cap depends on the memory of the device in use
-                let backend = select_backend(self.backend.unwrap_or(BackendKind::Auto))?;
+                // the `auto` voxel cap depends on the memory of the device in use; its warnings
+                // (no GPU: the CPU emulation) wait until the request has passed its checks, so
+                // that a usage error comes first and alone
+                let mut warnings = Vec::new();
+                let backend =
+                    backend::select(self.backend.unwrap_or(BackendKind::Auto), &mut |w| {
+                        warnings.push(w.to_string())
+                    })?;
                 let config = fresh.config(backend.as_ref(), self.limits);
                 let (config, collectors) = match fresh.shard {
                     Some((index, count)) => {
@@ -251,6 +257,9 @@ impl SeriesRequest {
                     None => (config, fresh.collectors),
                 };
                 let plan = Plan::fresh(config, collectors, &fresh.out, fresh.force)?;
+                for warning in warnings {
+                    tell!("warning: {warning}");
+                }
                 (plan, backend)
             }
         };
@@ -297,13 +306,25 @@ pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
         let n = series.packings;
         format!("{theta}, {n} packing{}, all saturated", plural(n))
     } else {
+        let (saturated, all) = (series.saturated, series.collectors);
+        let which = match (saturated, all) {
+            (0, 1) => "the packing is not saturated".to_string(),
+            (0, _) => format!("none of the {all} packings is saturated"),
+            (1, _) => format!("from the 1 saturated packing of {all}"),
+            _ => format!("from the {saturated} saturated packings of {all}"),
+        };
+        let missing = match saturated {
+            0 => String::new(),
+            _ => format!(", {} not saturated", all - saturated),
+        };
+        // "theta: none" needs no "(no saturated packing)" before saying which are not
+        let theta = if saturated == 0 {
+            "theta: none".to_string()
+        } else {
+            theta
+        };
         format!(
-            "{theta}, from the {} saturated of {} packing{}: NOT FINAL, {} not saturated \
-             (continue with: polyrsa run --resume {})",
-            series.saturated,
-            series.collectors,
-            plural(series.collectors),
-            series.collectors - series.saturated,
+            "{theta}, {which}: NOT FINAL{missing} (continue with: polyrsa run --resume {})",
             out.display()
         )
     }

@@ -17,6 +17,8 @@ mod enclosing;
 mod parse;
 mod symmetry;
 
+pub use symmetry::STATED_TOLERANCE as SYMMETRY_TOLERANCE;
+
 pub use area::union_area;
 pub use enclosing::minimal_enclosing_circle;
 
@@ -89,6 +91,16 @@ impl Shape {
                 r: d.r,
             })
             .collect();
+        // a shape symmetric to the digits its file gives is made exactly symmetric
+        let radius = disks
+            .iter()
+            .map(|d| d.x.hypot(d.y) + d.r)
+            .fold(0.0_f64, f64::max);
+        let disks = if radius.is_finite() && radius > 0.0 {
+            symmetry::symmetrized(disks, radius)
+        } else {
+            disks
+        };
         Shape::finish(disks)
     }
 
@@ -214,7 +226,9 @@ impl Shape {
 
     /// The order of rotational symmetry about the origin: the largest n in 1..=12 such that
     /// the rotation by 2 pi / n maps the set of disks onto itself (centres and radii within
-    /// 1e-12 R). A shape whose disks are all centred at the origin (a single disk) returns 0,
+    /// 1e-12 R). [`Shape::new`] first makes a shape that is symmetric within
+    /// [`SYMMETRY_TOLERANCE`] (1e-6 R) exactly symmetric, moving its disks by at most
+    /// that: a file's rounded digits (sqrt(3)/2 as 0.8660254) keep the symmetry they describe. A shape whose disks are all centred at the origin (a single disk) returns 0,
     /// meaning any rotation maps it onto itself. The engine draws angles in [0, 2 pi / n).
     pub fn rotational_symmetry(&self) -> u32 {
         self.symmetry
