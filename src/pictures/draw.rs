@@ -724,6 +724,24 @@ fn draw_iteration(
     out: &Path,
     iteration: u64,
 ) -> Result<Vec<Written>> {
+    // a number past the run's last iteration is said as such, not as a missing snapshot
+    let run = &packing.results.runs[packing.index];
+    let made = run
+        .summary
+        .iterations
+        .unwrap_or(run.iterations.len() as u64);
+    if iteration >= made {
+        return Err(Error::Input(format!(
+            "--iteration {iteration}: past the last iteration of {}: it made {made} iteration{}, \
+             numbered from 0{}",
+            packing.results_path.display(),
+            if made == 1 { "" } else { "s" },
+            match made {
+                0 => String::new(),
+                n => format!(" (0 to {})", n - 1),
+            }
+        )));
+    }
     let snapshots = read_snapshots(
         &packing.snapshot_dir(&args.dir),
         iteration,

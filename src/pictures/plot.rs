@@ -60,7 +60,9 @@ impl Picture for IterationsPicture {
                 format!(
                     "Per iteration (cf. thesis figure 4.3): {}x{} cells, K = {}, T = {}, {} figures, total {:.3} s",
                     c.cell_num_world_size[0], c.cell_num_world_size[1], c.added_fig_num,
-                    c.voxel_removal_treshold, run.summary.fig_num, run.summary.total_time
+                    // T as given (0.9) or chosen (1 - 6.4/sqrt(K): 0.9552786404500042)
+                    crate::error::short_number(c.voxel_removal_treshold),
+                    run.summary.fig_num, run.summary.total_time
                 ),
                 ("sans-serif", 17),
             )
@@ -68,9 +70,11 @@ impl Picture for IterationsPicture {
             .x_label_area_size(42)
             .y_label_area_size(65)
             .right_y_label_area_size(70)
-            .build_cartesian_2d(0.5..n as f64 + 0.5, 0.0..top * factor * 1.12)?
+            // iterations numbered from 0, as in `draw --iteration`, `--log-iterations` and
+            // the snapshot files
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..top * factor * 1.12)?
             .set_secondary_coord(
-                0.5..n as f64 + 0.5,
+                -0.5..n as f64 - 0.5,
                 count_ticks.log_axis(counts.0, counts.1),
             );
         chart
@@ -88,7 +92,14 @@ impl Picture for IterationsPicture {
                 }
             })
             .y_label_formatter(&|y| tick_label(*y))
-            .x_desc("iteration")
+            .x_desc(match c.pipeline.as_deref() {
+                // its split runs inside the voxel rejection, so D has no time of its own
+                Some("device") => {
+                    "iteration (numbered from 0); device pipeline: the split D is fused into \
+                     stage E, its time counted in E"
+                }
+                _ => "iteration (numbered from 0)",
+            })
             .y_desc(format!("time in the iteration ({unit}), stacked by stage"))
             .label_style(("sans-serif", 12))
             .axis_desc_style(("sans-serif", 13))
@@ -104,7 +115,7 @@ impl Picture for IterationsPicture {
             .axis_desc_style(("sans-serif", 13))
             .draw()?;
         for (i, bar) in bars.iter().enumerate() {
-            let x = (i + 1) as f64;
+            let x = i as f64;
             let mut bottom = 0.0;
             for (k, &t) in bar.iter().enumerate() {
                 let t = t * factor;
@@ -137,7 +148,7 @@ impl Picture for IterationsPicture {
             let points: Vec<(f64, f64)> = values
                 .iter()
                 .enumerate()
-                .map(|(i, &v)| ((i + 1) as f64, v.max(0.8)))
+                .map(|(i, &v)| (i as f64, v.max(0.8)))
                 .collect();
             chart
                 .draw_secondary_series(LineSeries::new(points.clone(), c.stroke_width(2)))?
@@ -216,8 +227,18 @@ impl Picture for DensityPicture {
             .y_max_light_lines(4)
             .light_line_style(RGBColor(238, 238, 238))
             .draw()?;
-        for (i, curve) in self.curves.iter().enumerate() {
-            let c = super::LINE_COLOURS[i % super::LINE_COLOURS.len()];
+        // every curve is drawn; the first LABELLED in colours of their own and named, the
+        // others in grey under one legend entry that says how many and which
+        const LABELLED: usize = super::LINE_COLOURS.len();
+        let grey = RGBColor(170, 170, 170);
+        for curve in self.curves.iter().skip(LABELLED) {
+            chart.draw_series(LineSeries::new(
+                curve.points.iter().copied().filter(|p| p.0 > 0.0),
+                grey.stroke_width(1),
+            ))?;
+        }
+        for (i, curve) in self.curves.iter().take(LABELLED).enumerate() {
+            let c = super::LINE_COLOURS[i];
             chart
                 .draw_series(LineSeries::new(
                     curve.points.iter().copied().filter(|p| p.0 > 0.0),
@@ -226,6 +247,25 @@ impl Picture for DensityPicture {
                 .label(curve.label.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+        }
+        let name = |c: &Kinetics| c.label.split(':').next().unwrap_or("").to_string();
+        let others = match &self.curves[LABELLED.min(self.curves.len())..] {
+            [] => None,
+            [only] => Some(format!("grey: {}", only.label)),
+            [first, .., last] => Some(format!(
+                "grey: the other {} ({} to {})",
+                self.curves.len() - LABELLED,
+                name(first),
+                name(last)
+            )),
+        };
+        if let Some(label) = others {
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], grey.stroke_width(1))
                 });
         }
         chart
@@ -366,7 +406,6 @@ pub fn plot(args: &PlotRequest) -> Result<(Vec<Written>, Vec<String>)> {
             "Kinetics: density against dimensionless time, {}x{} cells, K = {}",
             first.cell_num_world_size[0], first.cell_num_world_size[1], first.added_fig_num
         );
-        curves.truncate(8);
         written.extend(save_all(
             &DensityPicture {
                 curves,
