@@ -15,6 +15,9 @@ use super::{save_all, tick_label, DrawResult, Format, Picture, Ticks, Written, L
 use crate::analyze::Analysis;
 use crate::error::Result;
 
+/// Height in pixels of the strip below a chart that holds its legend.
+const LEGEND_STRIP: u32 = 28;
+
 #[derive(Clone, Copy, PartialEq)]
 enum Mark {
     Line,
@@ -145,7 +148,11 @@ impl Picture for Chart {
         let (x0, x1) = range(all.clone().map(|p| p.0), self.log_x, false);
         let (y0, y1) = range(all.map(|p| p.1), self.log_y, bars || !self.log_y);
         let (x_axis, y_axis) = (Axis::new(x0, x1, self.log_x), Axis::new(y0, y1, self.log_y));
-        let mut chart = ChartBuilder::on(root)
+        // the legend gets a strip of its own below the chart, so that it covers no data (in a
+        // corner it hid theta(t)'s plateau and the angles' bars)
+        let (body, strip) =
+            root.split_vertically(root.dim_in_pixel().1.saturating_sub(LEGEND_STRIP));
+        let mut chart = ChartBuilder::on(&body)
             .caption(self.title.as_str(), ("sans-serif", 18))
             .margin(12)
             .x_label_area_size(45)
@@ -163,7 +170,7 @@ impl Picture for Chart {
             .draw()?;
         for (i, s) in self.series.iter().enumerate() {
             let c = LINE_COLOURS[i % LINE_COLOURS.len()];
-            let legend = match s.mark {
+            match s.mark {
                 Mark::Line => chart
                     .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))?,
                 Mark::Dots => {
@@ -183,22 +190,37 @@ impl Picture for Chart {
                     }))?
                 }
             };
-            legend.label(s.label.as_str()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-            });
         }
-        chart
-            .configure_series_labels()
-            // bars fill the top of their chart; their legend goes below
-            .position(if bars {
-                SeriesLabelPosition::LowerRight
-            } else {
-                SeriesLabelPosition::UpperRight
-            })
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        // the legend marks what each series draws: a line, a dot, a bar's colour
+        let mut x = 70;
+        for (i, s) in self.series.iter().enumerate() {
+            let c = LINE_COLOURS[i % LINE_COLOURS.len()];
+            let y = (LEGEND_STRIP / 2) as i32;
+            match s.mark {
+                Mark::Line => strip.draw(&PathElement::new(
+                    vec![(x, y), (x + 18, y)],
+                    c.stroke_width(2),
+                ))?,
+                Mark::Dots => strip.draw(&Circle::new((x + 9, y), 3, c.filled()))?,
+                Mark::Bars => strip.draw(&Rectangle::new(
+                    [(x + 2, y - 6), (x + 16, y + 6)],
+                    c.mix(0.7).filled(),
+                ))?,
+            }
+            let style = TextStyle::from(("sans-serif", 13).into_font());
+            let width = strip
+                .estimate_text_size(&s.label, &style)
+                .map_or(100, |(w, _)| w as i32);
+            strip.draw(&Text::new(
+                s.label.as_str(),
+                (x + 24, y),
+                style.pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Left,
+                    plotters::style::text_anchor::VPos::Center,
+                )),
+            ))?;
+            x += 24 + width + 24;
+        }
         Ok(Some(super::pixel_box(chart.plotting_area())))
     }
 }
