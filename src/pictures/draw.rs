@@ -178,6 +178,9 @@ impl Picture for ScenePicture {
         let (chart, side) =
             root.split_horizontally(root.dim_in_pixel().0.saturating_sub(LEGEND_WIDTH));
         let area = draw_scene(&self.0, &chart)?;
+        // figures at the window's right edge spill over (plotters does not clip circles):
+        // the legend's side is cleared before the legend is drawn
+        side.fill(&WHITE)?;
         draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
         Ok(Some(area))
     }
@@ -209,17 +212,44 @@ impl Picture for Montage {
             let area = draw_scene(scene, panel)?;
             first.get_or_insert(area);
         }
-        let mut legend: Vec<(LegendMark, String)> = Vec::new();
-        for line in self.scenes.iter().flat_map(|s| s.legend(false)) {
-            if !legend.iter().any(|(_, text)| *text == line.1) {
-                legend.push(line);
+        // the scenes' legends merged: each entry with the notes under it (a line without a
+        // mark belongs to the entry above it: "darker: several angles" to the voxels), in the
+        // order one scene lists them, whichever scene brought an entry first
+        let mut groups: Vec<Vec<(LegendMark, String)>> = Vec::new();
+        for scene in &self.scenes {
+            let mut lines = scene.legend(false).into_iter().peekable();
+            while let Some(entry) = lines.next() {
+                let mut group = vec![entry];
+                while let Some(note) = lines.next_if(|(mark, _)| matches!(mark, LegendMark::None)) {
+                    group.push(note);
+                }
+                if !groups.iter().any(|g| g[0].1 == group[0].1) {
+                    groups.push(group);
+                }
             }
         }
-        // the note on dark voxels goes last
-        legend.sort_by_key(|(mark, _)| matches!(mark, LegendMark::None));
+        groups.sort_by_key(|g| legend_rank(&g[0].1));
+        let legend: Vec<(LegendMark, String)> = groups.into_iter().flatten().collect();
+        side.fill(&WHITE)?;
         draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
         Ok(first)
     }
+}
+
+/// Where a legend entry goes: the order of [`Scene::legend`].
+fn legend_rank(text: &str) -> usize {
+    const ORDER: [&str; 6] = [
+        "placed",
+        "periodic",
+        "new",
+        "rejected vs existing",
+        "rejected vs new",
+        "cells",
+    ];
+    ORDER
+        .iter()
+        .position(|start| text.starts_with(start))
+        .unwrap_or(ORDER.len())
 }
 
 fn draw_legend<DB: DrawingBackend>(
@@ -355,6 +385,12 @@ fn draw_scene<DB: DrawingBackend>(
                     angle: f.angle,
                 };
                 for (dx, dy, dr) in disk_positions(&scene.disks, &moved) {
+                    // a disk narrower than a pixel is one pixel: a circle of radius 1 is three
+                    // pixels wide, and fibrinogen's small disks made a solid square of them
+                    if dr * scale < 1.0 {
+                        plot.draw(&Pixel::new((dx, dy), body.unwrap_or(rim).filled()))?;
+                        continue;
+                    }
                     let radius = (dr * scale).round().max(1.0) as i32;
                     match body {
                         Some(body) => {
