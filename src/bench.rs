@@ -224,8 +224,10 @@ pub fn run_series(
         runs: Vec::new(),
         series: None,
     };
+    // the pipeline first: `bench scale` runs both, and its rows would not tell them apart
     crate::say!(
-        "{:>6} {:>6} {:>6} {:>5} {:>10} {:>8} {:>9} {:>5} {:>9}",
+        "{:>8} {:>6} {:>6} {:>6} {:>5} {:>10} {:>8} {:>9} {:>5} {:>9}",
+        "pipeline",
         "world",
         "K",
         "T",
@@ -274,7 +276,8 @@ pub fn run_series(
                 stage_seconds,
             };
             crate::say!(
-                "{:>6} {:>6} {:>6.4} {:>5} {:>10.4} {:>8} {:>9.6} {:>5} {:>9}",
+                "{:>8} {:>6} {:>6} {:>6.4} {:>5} {:>10.4} {:>8} {:>9.6} {:>5} {:>9}",
+                row.pipeline,
                 row.world,
                 row.added,
                 row.threshold,

@@ -684,3 +684,129 @@ fn png_text_keeps_the_gaps_between_letters() {
     // "T" would start where "1"'s ink would have without its 225: 414 units, 34.7 px
     assert!((gap - 15.4).abs() <= 2.0, "gap between 1 and T: {gap} px");
 }
+
+/// Issue 26, item 18: disks narrower than a pixel are drawn one pixel each, not as circles of
+/// radius 1 (three pixels wide): fibrinogen's picture was a solid red square.
+#[test]
+fn disks_under_a_pixel_cover_about_the_density() {
+    let dir = scratch("fibrinogen-pixels");
+    run_into(&dir, &["--shape", "fibrinogen", "--world", "16"]);
+    let density = density_of(&dir);
+    let mut args = draw_args(&dir);
+    args.width = 400;
+    args.format = vec![Format::Png];
+    let written = draw::draw(&args).expect("draw");
+    let png = png_of(&written, "packing.png");
+    let image = Image::read(&png.path);
+    let area = png.data_area.expect("a data area");
+    let total = ((area.right - area.left) * (area.bottom - area.top)) as f64;
+    // ink: how far a pixel is from white, 1 for the shape colours (their darkest channel is
+    // about 40 of 255), so a translucent pixel counts as the fraction it is
+    let mut ink = 0.0;
+    for y in area.top..area.bottom {
+        for x in area.left..area.right {
+            let p = image.pixel(x, y);
+            let darkest = p.0.min(p.1).min(p.2) as f64;
+            ink += ((255.0 - darkest) / 214.0).min(1.0);
+        }
+    }
+    let covered = ink / total;
+    // the old 3-pixel dots covered 0.86 of this picture, for a density of 0.30
+    assert!(
+        (covered - density).abs() < 0.1,
+        "shape ink covers {covered:.3} of the picture, density {density:.3}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26, item 18: with --bounding-circles and a window, the circles at the window's edge
+/// do not spill into the legend beside it.
+#[test]
+fn nothing_of_the_window_lands_in_the_legend() {
+    let dir = scratch("window-legend");
+    run_into(&dir, &["--world", "20"]);
+    let mut args = draw_args(&dir);
+    args.bounding_circles = true;
+    args.window = Some([2.0, 2.0, 6.0, 6.0]);
+    args.format = vec![Format::Png];
+    let written = draw::draw(&args).expect("draw");
+    let png = png_of(&written, "packing.png");
+    let image = Image::read(&png.path);
+    let area = png.data_area.expect("a data area");
+    // right of the data area and its margin: the legend, whose swatches are two 7-pixel disks
+    let legend = PixelBox {
+        left: area.right + 25,
+        top: 0,
+        right: image.width as i32,
+        bottom: image.height as i32,
+    };
+    let coloured = image.count(Some(legend), |p| is_any(p, &PLACED) || is_any(p, &IMAGE));
+    assert!(coloured < 2 * 200, "{coloured} shape pixels in the legend");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26, items 18 and 19: plot draws every packing of a series (beyond eight in grey,
+/// named in the legend), rounds T in its title, numbers iterations from 0, and says why stage
+/// D has no time in the device pipeline.
+#[test]
+fn plot_draws_every_packing_and_says_what_it_shows() {
+    let dir = scratch("plot-ten");
+    run_into(&dir, &["--world", "12", "--collectors", "10"]);
+    // T as `auto` chooses it for some K: many digits
+    let path = dir.join("results.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    json["runs"][0]["configuration"]["voxel_removal_treshold"] = 0.9552786404500042.into();
+    std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
+    let (written, _) = plot::plot(&PlotRequest {
+        input: dir.clone(),
+        format: vec![Format::Svg],
+        ..Default::default()
+    })
+    .expect("plot");
+    let density = std::fs::read_to_string(png_of(&written, "density.svg").path).unwrap();
+    assert!(
+        density.contains("the other 2 (seed 8 to seed 9)"),
+        "the legend names the packings drawn in grey"
+    );
+    let iterations = std::fs::read_to_string(png_of(&written, "iterations.svg").path).unwrap();
+    assert!(
+        iterations.contains("T = 0.955279") && !iterations.contains("0.9552786404500042"),
+        "T is rounded in the title"
+    );
+    assert!(iterations.contains("numbered from 0"));
+    assert!(iterations.contains("fused into"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26, item 18: analyze's legends sit below their charts, not on the data (they hid
+/// theta(t)'s plateau and the angles' bars): no legend text inside the data area.
+#[test]
+fn analysis_legends_stay_off_the_data() {
+    let dir = scratch("analysis-legend");
+    run_into(
+        &dir,
+        &["--shape", "dimer_x05", "--world", "15", "--collectors", "2"],
+    );
+    let output = polyrsa(&["analyze", dir.to_str().unwrap(), "--format", "png"]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for name in ["theta_t.png", "angles.png"] {
+        let path = dir.join("analysis").join(name);
+        let image = Image::read(&path);
+        // the data area is left of the right margin and above the axis labels; text is the
+        // only near-black there
+        let inner = PixelBox {
+            left: 90,
+            top: 45,
+            right: image.width as i32 - 20,
+            bottom: image.height as i32 - 110,
+        };
+        let dark = image.count(Some(inner), |p| p.0 < 70 && p.1 < 70 && p.2 < 70);
+        assert_eq!(dark, 0, "{name}: {dark} text pixels on the data");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -813,3 +813,50 @@ fn garbage_input_never_panics() {
         }
     }
 }
+
+/// Issue 26, item 19: a shape file that writes sqrt(3)/2 as 0.8660254 keeps the 3-fold (and a
+/// hexagon the 6-fold) symmetry it describes: within the stated tolerance the shape is made
+/// exactly symmetric, moving no disk by more than that; a shape asymmetric beyond it is not.
+#[test]
+fn rounded_digits_keep_the_symmetry_they_describe() {
+    let h = 0.8660254;
+    let triangle = vec![disk(1.0, 0.0, 0.6), disk(-0.5, h, 0.6), disk(-0.5, -h, 0.6)];
+    let shape = Shape::new(triangle.clone()).unwrap();
+    assert_eq!(shape.rotational_symmetry(), 3);
+    let exact = Shape::new(vec![
+        disk(1.0, 0.0, 0.6),
+        disk(-0.5, 0.75f64.sqrt(), 0.6),
+        disk(-0.5, -(0.75f64.sqrt()), 0.6),
+    ])
+    .unwrap();
+    for (a, b) in shape.disks().iter().zip(exact.disks()) {
+        assert!(
+            (a.x - b.x).hypot(a.y - b.y)
+                <= polyrsa::shape::SYMMETRY_TOLERANCE * shape.enclosing_radius(),
+            "{a:?} against {b:?}"
+        );
+    }
+    // the made-symmetric shape reads back as it is (a state file's resume)
+    let again = Shape::from_centred_disks(shape.disks().to_vec()).unwrap();
+    assert_eq!(again, shape);
+    let hexagon: Vec<Disk> = [
+        (1.0, 0.0),
+        (0.5, h),
+        (-0.5, h),
+        (-1.0, 0.0),
+        (-0.5, -h),
+        (0.5, -h),
+    ]
+    .iter()
+    .map(|&(x, y)| disk(x, y, 0.3))
+    .collect();
+    assert_eq!(Shape::new(hexagon).unwrap().rotational_symmetry(), 6);
+    // off by 1e-3: not symmetric, and not moved
+    let mut bent = triangle;
+    bent[1].y += 1e-3;
+    let shape = Shape::new(bent.clone()).unwrap();
+    assert_eq!(shape.rotational_symmetry(), 1);
+    let (cx, cy, _) = minimal_enclosing_circle(&bent);
+    let moved: Vec<Disk> = bent.iter().map(|d| disk(d.x - cx, d.y - cy, d.r)).collect();
+    assert_eq!(shape.disks(), moved.as_slice(), "only centred");
+}

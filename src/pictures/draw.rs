@@ -385,10 +385,13 @@ fn draw_scene<DB: DrawingBackend>(
                     angle: f.angle,
                 };
                 for (dx, dy, dr) in disk_positions(&scene.disks, &moved) {
-                    // a disk narrower than a pixel is one pixel: a circle of radius 1 is three
-                    // pixels wide, and fibrinogen's small disks made a solid square of them
-                    if dr * scale < 1.0 {
-                        plot.draw(&Pixel::new((dx, dy), body.unwrap_or(rim).filled()))?;
+                    // a disk narrower than a pixel is one pixel, as opaque as the disk covers
+                    // it (its true size in ink): a circle of radius 1 is three pixels wide,
+                    // and fibrinogen's small disks made a solid square of them
+                    let pixels = dr * scale;
+                    if pixels < 1.0 {
+                        let ink = (std::f64::consts::PI * pixels * pixels).min(1.0);
+                        plot.draw(&Pixel::new((dx, dy), body.unwrap_or(rim).mix(ink).filled()))?;
                         continue;
                     }
                     let radius = (dr * scale).round().max(1.0) as i32;

@@ -1,0 +1,148 @@
+//! Issue 26, item 19: what polyrsa says, end to end through the binary (so that each test can
+//! be run against an older binary with POLYRSA_BIN, and fails there).
+
+mod common;
+use common::{polyrsa, run_in, run_into, scratch};
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// A usage error is the first thing said: no "no GPU" warning before it (the warning is for
+/// runs that go on to use the CPU emulation).
+#[test]
+fn a_usage_error_comes_first_and_alone() {
+    let dir = scratch("messages-usage");
+    let output = polyrsa(&[
+        "run",
+        "--backend",
+        "auto",
+        "--world",
+        "0",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = text(&output.stderr);
+    assert!(
+        stderr.starts_with("error: --world"),
+        "the error comes first: {stderr}"
+    );
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The NOT FINAL verdict says how many packings are saturated in words that fit the numbers.
+#[test]
+fn an_unsaturated_verdict_reads_right() {
+    let (one, two) = (scratch("messages-one"), scratch("messages-two"));
+    let single = run_in(&one, &["--world", "20", "--max-iterations", "1"]);
+    let stdout = text(&single.stdout);
+    assert!(
+        stdout.contains("theta: none, the packing is not saturated: NOT FINAL"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("from the 0"), "{stdout}");
+    let series = run_in(
+        &two,
+        &[
+            "--world",
+            "20",
+            "--max-iterations",
+            "1",
+            "--collectors",
+            "2",
+        ],
+    );
+    let stdout = text(&series.stdout);
+    assert!(
+        stdout.contains("none of the 2 packings is saturated: NOT FINAL"),
+        "{stdout}"
+    );
+    for dir in [one, two] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// `check` of a series ends with one summary line naming the packings that failed.
+#[test]
+fn check_ends_with_a_summary_line() {
+    let dir = scratch("messages-check");
+    run_into(&dir, &["--world", "12", "--collectors", "3", "--seed", "4"]);
+    let d = dir.to_str().unwrap();
+    let ok = polyrsa(&["check", d, "--probes", "1000"]);
+    assert!(ok.status.success(), "{}", text(&ok.stderr));
+    let stdout = text(&ok.stdout);
+    assert_eq!(
+        stdout.lines().last(),
+        Some("3 packings checked: all passed"),
+        "{stdout}"
+    );
+    std::fs::remove_file(dir.join("packing_5.csv")).unwrap();
+    let bad = polyrsa(&["check", d, "--probes", "1000"]);
+    assert_eq!(bad.status.code(), Some(1));
+    let stdout = text(&bad.stdout);
+    assert_eq!(
+        stdout.lines().last(),
+        Some("3 packings checked: 2 passed, 1 FAILED (seed 5)"),
+        "{stdout}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `draw --iteration N` past the last iteration says so, with the numbering (from 0).
+#[test]
+fn draw_iteration_past_the_last_says_so() {
+    let dir = scratch("messages-draw");
+    run_into(&dir, &["--world", "8", "--added", "512", "--snapshots"]);
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let made = results["runs"][0]["summary"]["iterations"]
+        .as_u64()
+        .unwrap();
+    let d = dir.to_str().unwrap();
+    let output = polyrsa(&["draw", d, "--iteration", "99", "--format", "png"]);
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = text(&output.stderr);
+    assert!(
+        stderr.contains("--iteration 99: past the last iteration")
+            && stderr.contains(&format!("(0 to {})", made - 1))
+            && !stderr.contains("missing"),
+        "{stderr}"
+    );
+    // the last one is drawn
+    let last = (made - 1).to_string();
+    let output = polyrsa(&["draw", d, "--iteration", &last, "--format", "png"]);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// analyze: one packing has no standard error (and says so once), and a cut --r-max is said.
+#[test]
+fn analyze_says_what_it_could_not_do() {
+    let dir = scratch("messages-analyze");
+    run_into(&dir, &["--world", "20"]);
+    let output = polyrsa(&[
+        "analyze",
+        dir.to_str().unwrap(),
+        "--no-pictures",
+        "--r-max",
+        "100",
+    ]);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let stdout = text(&output.stdout);
+    assert!(
+        stdout.contains("(one saturated packing: no standard error or sd)")
+            && !stdout.contains("sd -"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("--r-max 100 enclosing diameters is cut to 10.0000"),
+        "{stdout}"
+    );
+    let analysis: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("analysis/analysis.json")).unwrap())
+            .unwrap();
+    assert!(analysis["g_r_note"].is_string(), "{analysis}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
