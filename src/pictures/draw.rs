@@ -212,28 +212,34 @@ impl Picture for Montage {
             let area = draw_scene(scene, panel)?;
             first.get_or_insert(area);
         }
-        // the scenes' legends merged: each entry with the notes under it (a line without a
-        // mark belongs to the entry above it: "darker: several angles" to the voxels), in the
-        // order one scene lists them, whichever scene brought an entry first
-        let mut groups: Vec<Vec<(LegendMark, String)>> = Vec::new();
-        for scene in &self.scenes {
-            let mut lines = scene.legend(false).into_iter().peekable();
-            while let Some(entry) = lines.next() {
-                let mut group = vec![entry];
-                while let Some(note) = lines.next_if(|(mark, _)| matches!(mark, LegendMark::None)) {
-                    group.push(note);
-                }
-                if !groups.iter().any(|g| g[0].1 == group[0].1) {
-                    groups.push(group);
-                }
-            }
-        }
-        groups.sort_by_key(|g| legend_rank(&g[0].1));
-        let legend: Vec<(LegendMark, String)> = groups.into_iter().flatten().collect();
+        let legend = merged_legend(self.scenes.iter().map(|s| s.legend(false)));
         side.fill(&WHITE)?;
         draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
         Ok(first)
     }
+}
+
+/// The scenes' legends merged into one: each entry with the notes under it (a line without a
+/// mark belongs to the entry above it: "darker: several angles" to the voxels), in the order
+/// one scene lists them, whichever scene brought an entry first.
+fn merged_legend(
+    legends: impl Iterator<Item = Vec<(LegendMark, String)>>,
+) -> Vec<(LegendMark, String)> {
+    let mut groups: Vec<Vec<(LegendMark, String)>> = Vec::new();
+    for legend in legends {
+        let mut lines = legend.into_iter().peekable();
+        while let Some(entry) = lines.next() {
+            let mut group = vec![entry];
+            while let Some(note) = lines.next_if(|(mark, _)| matches!(mark, LegendMark::None)) {
+                group.push(note);
+            }
+            if !groups.iter().any(|g| g[0].1 == group[0].1) {
+                groups.push(group);
+            }
+        }
+    }
+    groups.sort_by_key(|g| legend_rank(&g[0].1));
+    groups.into_iter().flatten().collect()
 }
 
 /// Where a legend entry goes: the order of [`Scene::legend`].
@@ -957,4 +963,51 @@ pub fn command(args: &DrawRequest) -> Result<()> {
         crate::say!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 26, item 18: in the stages' montage "darker: several angles" sat under "rejected
+    /// vs new (C)", an entry a later scene brought: a note stays under its own entry.
+    #[test]
+    fn a_merged_legend_keeps_each_note_under_its_entry() {
+        let line = |mark, text: &str| (mark, text.to_string());
+        let before = vec![
+            line(LegendMark::Disk(colour::PLACED), "placed figures"),
+            line(
+                LegendMark::Square(colour::VOXEL, true),
+                "voxels (translucent)",
+            ),
+            line(LegendMark::None, "  darker: several angles"),
+        ];
+        let later = vec![
+            line(LegendMark::Disk(colour::PLACED), "placed figures"),
+            line(LegendMark::Disk(colour::NEW), "new figures (and images)"),
+            line(
+                LegendMark::Ring(colour::REJECTED_NEW),
+                "rejected vs new (C)",
+            ),
+            line(
+                LegendMark::Square(colour::VOXEL, true),
+                "voxels (translucent)",
+            ),
+            line(LegendMark::None, "  darker: several angles"),
+        ];
+        let texts: Vec<String> = merged_legend([before, later].into_iter())
+            .into_iter()
+            .map(|(_, text)| text)
+            .collect();
+        assert_eq!(
+            texts,
+            [
+                "placed figures",
+                "new figures (and images)",
+                "rejected vs new (C)",
+                "voxels (translucent)",
+                "  darker: several angles"
+            ]
+        );
+    }
 }
