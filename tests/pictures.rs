@@ -272,8 +272,16 @@ fn snapshots_record_every_iteration_and_draw_its_stages() {
     let montage = Image::read(&png_of(&written, "iteration_00001_stages.png").path);
     assert!(montage.width >= 1000 && montage.distinct_colours() > 20);
 
+    // past the last iteration: said as such (issue 26: it blamed a missing snapshot)
+    let mut past = draw_args(&dir);
+    past.iteration = Some(iterations + 5);
+    let error = draw::draw(&past).unwrap_err().to_string();
+    assert!(error.contains("past the last iteration"), "{error}");
+    // a snapshot missing within the run: named, with the flag that makes them
+    let snapshots = dir.join("snapshots");
+    std::fs::remove_file(snapshot::snapshot_path(&snapshots, 0)).unwrap();
     let mut missing = draw_args(&dir);
-    missing.iteration = Some(iterations + 5);
+    missing.iteration = Some(1);
     let error = draw::draw(&missing).unwrap_err().to_string();
     assert!(
         error.contains("iteration_") && error.contains("--snapshots"),
