@@ -178,6 +178,9 @@ impl Picture for ScenePicture {
         let (chart, side) =
             root.split_horizontally(root.dim_in_pixel().0.saturating_sub(LEGEND_WIDTH));
         let area = draw_scene(&self.0, &chart)?;
+        // figures at the window's right edge spill over (plotters does not clip circles):
+        // the legend's side is cleared before the legend is drawn
+        side.fill(&WHITE)?;
         draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
         Ok(Some(area))
     }
@@ -209,17 +212,50 @@ impl Picture for Montage {
             let area = draw_scene(scene, panel)?;
             first.get_or_insert(area);
         }
-        let mut legend: Vec<(LegendMark, String)> = Vec::new();
-        for line in self.scenes.iter().flat_map(|s| s.legend(false)) {
-            if !legend.iter().any(|(_, text)| *text == line.1) {
-                legend.push(line);
-            }
-        }
-        // the note on dark voxels goes last
-        legend.sort_by_key(|(mark, _)| matches!(mark, LegendMark::None));
+        let legend = merged_legend(self.scenes.iter().map(|s| s.legend(false)));
+        side.fill(&WHITE)?;
         draw_legend(&side.margin(TITLE_HEIGHT + MARGIN, 0, 4, 4), &legend)?;
         Ok(first)
     }
+}
+
+/// The scenes' legends merged into one: each entry with the notes under it (a line without a
+/// mark belongs to the entry above it: "darker: several angles" to the voxels), in the order
+/// one scene lists them, whichever scene brought an entry first.
+fn merged_legend(
+    legends: impl Iterator<Item = Vec<(LegendMark, String)>>,
+) -> Vec<(LegendMark, String)> {
+    let mut groups: Vec<Vec<(LegendMark, String)>> = Vec::new();
+    for legend in legends {
+        let mut lines = legend.into_iter().peekable();
+        while let Some(entry) = lines.next() {
+            let mut group = vec![entry];
+            while let Some(note) = lines.next_if(|(mark, _)| matches!(mark, LegendMark::None)) {
+                group.push(note);
+            }
+            if !groups.iter().any(|g| g[0].1 == group[0].1) {
+                groups.push(group);
+            }
+        }
+    }
+    groups.sort_by_key(|g| legend_rank(&g[0].1));
+    groups.into_iter().flatten().collect()
+}
+
+/// Where a legend entry goes: the order of [`Scene::legend`].
+fn legend_rank(text: &str) -> usize {
+    const ORDER: [&str; 6] = [
+        "placed",
+        "periodic",
+        "new",
+        "rejected vs existing",
+        "rejected vs new",
+        "cells",
+    ];
+    ORDER
+        .iter()
+        .position(|start| text.starts_with(start))
+        .unwrap_or(ORDER.len())
 }
 
 fn draw_legend<DB: DrawingBackend>(
@@ -355,6 +391,15 @@ fn draw_scene<DB: DrawingBackend>(
                     angle: f.angle,
                 };
                 for (dx, dy, dr) in disk_positions(&scene.disks, &moved) {
+                    // a disk narrower than a pixel is one pixel, as opaque as the disk covers
+                    // it (its true size in ink): a circle of radius 1 is three pixels wide,
+                    // and fibrinogen's small disks made a solid square of them
+                    let pixels = dr * scale;
+                    if pixels < 1.0 {
+                        let ink = (std::f64::consts::PI * pixels * pixels).min(1.0);
+                        plot.draw(&Pixel::new((dx, dy), body.unwrap_or(rim).mix(ink).filled()))?;
+                        continue;
+                    }
                     if dr * scale > HUGE_RADIUS_PIXELS {
                         let rim_style = rim.filled();
                         let fill = body.map(|body| body.filled());
@@ -794,6 +839,24 @@ fn draw_iteration(
     out: &Path,
     iteration: u64,
 ) -> Result<Vec<Written>> {
+    // a number past the run's last iteration is said as such, not as a missing snapshot
+    let run = &packing.results.runs[packing.index];
+    let made = run
+        .summary
+        .iterations
+        .unwrap_or(run.iterations.len() as u64);
+    if iteration >= made {
+        return Err(Error::Input(format!(
+            "--iteration {iteration}: past the last iteration of {}: it made {made} iteration{}, \
+             numbered from 0{}",
+            packing.results_path.display(),
+            if made == 1 { "" } else { "s" },
+            match made {
+                0 => String::new(),
+                n => format!(" (0 to {})", n - 1),
+            }
+        )));
+    }
     let snapshots = read_snapshots(
         &packing.snapshot_dir(&args.dir),
         iteration,
@@ -970,4 +1033,51 @@ pub fn command(args: &DrawRequest) -> Result<()> {
         crate::say!("wrote {} ({}x{})", w.path.display(), w.size.0, w.size.1);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 26, item 18: in the stages' montage "darker: several angles" sat under "rejected
+    /// vs new (C)", an entry a later scene brought: a note stays under its own entry.
+    #[test]
+    fn a_merged_legend_keeps_each_note_under_its_entry() {
+        let line = |mark, text: &str| (mark, text.to_string());
+        let before = vec![
+            line(LegendMark::Disk(colour::PLACED), "placed figures"),
+            line(
+                LegendMark::Square(colour::VOXEL, true),
+                "voxels (translucent)",
+            ),
+            line(LegendMark::None, "  darker: several angles"),
+        ];
+        let later = vec![
+            line(LegendMark::Disk(colour::PLACED), "placed figures"),
+            line(LegendMark::Disk(colour::NEW), "new figures (and images)"),
+            line(
+                LegendMark::Ring(colour::REJECTED_NEW),
+                "rejected vs new (C)",
+            ),
+            line(
+                LegendMark::Square(colour::VOXEL, true),
+                "voxels (translucent)",
+            ),
+            line(LegendMark::None, "  darker: several angles"),
+        ];
+        let texts: Vec<String> = merged_legend([before, later].into_iter())
+            .into_iter()
+            .map(|(_, text)| text)
+            .collect();
+        assert_eq!(
+            texts,
+            [
+                "placed figures",
+                "new figures (and images)",
+                "rejected vs new (C)",
+                "voxels (translucent)",
+                "  darker: several angles"
+            ]
+        );
+    }
 }
