@@ -41,8 +41,8 @@ impl Progress {
             );
         }
         self.bar.set_message(format!(
-            "{label}shapes {} voxels {} density {:.5}",
-            d.fig_num, d.voxel_num, d.density
+            "{label}iteration {} done: shapes {} voxels {} density {:.5}",
+            view.iteration, d.fig_num, d.voxel_num, d.density
         ));
         self.bar.tick();
     }
@@ -61,5 +61,8 @@ fn spinner(hidden: bool) -> ProgressBar {
     bar.set_style(
         ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}").expect("valid template"),
     );
+    // the spinner and the clock move on their own, also during an iteration that takes minutes
+    // (fibrinogen's late ones): the line shows the run is alive between iteration ends
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
     bar
 }
