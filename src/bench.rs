@@ -86,7 +86,11 @@ impl Default for BenchRequest {
 /// Carries out `request` on the backend it names: every configuration `trials` times, each
 /// verified, the files rewritten after each run; an error if any run failed its check.
 pub fn run(request: &BenchRequest) -> Result<()> {
-    let mut backend = crate::series::select_backend(request.backend)?;
+    // the backend's warning (no usable GPU) waits until the request passed its checks, so that
+    // a usage error comes first and alone (as `run` does)
+    let mut warnings = Vec::new();
+    let mut backend =
+        crate::backend::select(request.backend, &mut |w| warnings.push(w.to_string()))?;
     let bench = Bench {
         experiment: request.experiment.clone(),
         base: Config {
@@ -100,6 +104,7 @@ pub fn run(request: &BenchRequest) -> Result<()> {
         probes: request.probes,
         out: request.out.clone(),
         force: request.force,
+        warnings,
     };
     command(&bench, backend.as_mut())
 }
@@ -120,6 +125,8 @@ pub struct Bench {
     pub out: Option<PathBuf>,
     /// write into an `out` that holds a run's files ([`check_out`])
     pub force: bool,
+    /// what choosing the backend warned of, told once the bench's checks have passed
+    pub warnings: Vec<String>,
 }
 
 /// Refuses (bad input naming --force) an `out` that holds a run's files, whose results.json
@@ -171,7 +178,6 @@ pub fn check_out(out: &Path, force: bool) -> Result<()> {
 /// Runs `bench` on `backend`: every configuration `trials` times, each verified, the files
 /// rewritten after each run; an error if any run failed its check.
 pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
-    crate::tell!("bench on {} ({})", backend.name(), backend.device());
     let base = &bench.base;
     let (configs, name, writer): (Vec<Config>, &str, CsvWriter) = match &bench.experiment {
         Experiment::Sweep {
@@ -220,6 +226,10 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("results/bench-{name}-{}", backend.name())));
     check_out(&out, bench.force)?;
+    for warning in &bench.warnings {
+        crate::tell!("warning: {warning}");
+    }
+    crate::tell!("bench on {} ({})", backend.name(), backend.device());
     crate::series::prepare_out(&out)?;
     let rows = run_series(&configs, bench.trials, bench.probes, backend, &out, writer)?;
     crate::tell!("wrote {}", out.display());

@@ -32,6 +32,29 @@ fn a_usage_error_comes_first_and_alone() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The same for `bench`: a bad --trials is said first and alone, before any "no GPU" warning.
+#[test]
+fn a_bench_usage_error_comes_first_and_alone() {
+    let dir = scratch("messages-bench-usage");
+    let output = polyrsa(&[
+        "bench",
+        "scale",
+        "--backend",
+        "auto",
+        "--trials",
+        "0",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = text(&output.stderr);
+    assert!(
+        stderr.starts_with("error: --trials"),
+        "the error comes first: {stderr}"
+    );
+    assert!(!stderr.contains("warning"), "{stderr}");
+}
+
 /// The NOT FINAL verdict says how many packings are saturated in words that fit the numbers.
 #[test]
 fn an_unsaturated_verdict_reads_right() {

@@ -392,10 +392,15 @@ impl Plan {
             ),
         };
         progress.line(&format!(
-            "{label}seed {seed}: {} shapes, density {:.6}, {} iterations, {:.3} s, {status}",
+            "{label}seed {seed}: {} shapes, density {:.6}, {} iteration{}, {:.3} s, {status}",
             s.fig_num,
             s.density,
             outcome.iterations.len(),
+            if outcome.iterations.len() == 1 {
+                ""
+            } else {
+                "s"
+            },
             s.total_time,
         ));
         // order matters for a crash between two writes: the state before the results that
