@@ -1,6 +1,7 @@
-/* One per-item function per parallel stage of the thesis pipeline (chapter 3). Each is free of
- * block-level features, so stages.cu runs it once per CUDA thread and cpu.c once per loop index,
- * with identical results. */
+/* One per-item function per parallel stage of both pipelines: the thesis's stages (chapter 3)
+ * and the device pipeline's stage C, grid insertion and fused D + E. Each is free of block-level
+ * features, so the kernel table (kernels.h) runs it once per CUDA thread (stages.cu) and once per
+ * loop index (cpu.c), with identical results. */
 #ifndef POLYRSA_STAGES_H
 #define POLYRSA_STAGES_H
 

@@ -46,7 +46,7 @@ pub fn auto_threshold(added: u32) -> f64 {
 
 /// `auto` voxel cap: what half of `memory` bytes (the device's free memory, or the host's for
 /// the CPU emulation) holds, within the kernels' limit. It bounds memory only: a split that would
-/// pass it splits what fits (src/pipeline.rs).
+/// pass it splits what fits (src/pipeline/mod.rs).
 pub fn auto_voxel_cap(cells: u64, memory: u64) -> u64 {
     (memory / 2 / BYTES_PER_VOXEL).clamp(cells.min(MAX_VOXEL_CAP), MAX_VOXEL_CAP)
 }

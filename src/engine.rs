@@ -1,5 +1,5 @@
 //! The iteration loop (thesis chapter 3; DESIGN.md "The algorithm"): a pipeline takes each
-//! iteration, A to E (src/pipeline.rs); here are the loop, the stop rule, the per-stage timers,
+//! iteration, A to E (src/pipeline/); here are the loop, the stop rule, the per-stage timers,
 //! the dimensionless time and the iteration records.
 
 use std::sync::atomic::{AtomicBool, Ordering};

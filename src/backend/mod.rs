@@ -23,7 +23,7 @@ use crate::error::Result;
 use crate::kernel::PrecisionKind;
 use crate::pipeline::{Pipeline, PipelineRequest};
 
-/// Send: a series hands each of its workers' backends to a thread of its own (src/series.rs).
+/// Send: a series hands each of its workers' backends to a thread of its own (src/series/schedule.rs).
 pub trait Backend: Send {
     /// "cpu" or "cuda"
     fn name(&self) -> &'static str;
