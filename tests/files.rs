@@ -4,9 +4,8 @@
 //! temporaries of a killed writer are swept.
 
 mod common;
-use common::{polyrsa, polyrsa_binary, run_into, scratch};
+use common::{names, polyrsa, polyrsa_binary, run_into, scratch};
 
-use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
 fn stderr_of(output: &Output) -> String {
@@ -238,16 +237,6 @@ fn ended_pid() -> u32 {
     let pid = child.id();
     child.wait().unwrap();
     pid
-}
-
-/// Names in `dir`, sorted.
-fn names(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 /// A writer killed mid-write (SIGKILL) leaves `NAME.tmpPID`; the next polyrsa writing into the

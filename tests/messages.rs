@@ -13,30 +13,17 @@ fn text(bytes: &[u8]) -> String {
 #[test]
 fn a_usage_error_comes_first_and_alone() {
     let dir = scratch("messages-usage");
-    let output = polyrsa(&[
-        "run",
-        "--backend",
-        "auto",
-        "--world",
-        "0",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert_eq!(output.status.code(), Some(2));
-    let stderr = text(&output.stderr);
-    assert!(
-        stderr.starts_with("error: --world"),
-        "the error comes first: {stderr}"
-    );
-    assert!(!stderr.contains("warning"), "{stderr}");
-    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let args = ["run", "--backend", "auto", "--world", "0", "--out", out];
+    assert_usage_error_first_and_alone(&args, "error: --world");
 }
 
 /// The same for `bench`: a bad --trials is said first and alone, before any "no GPU" warning.
 #[test]
 fn a_bench_usage_error_comes_first_and_alone() {
     let dir = scratch("messages-bench-usage");
-    let output = polyrsa(&[
+    let out = dir.to_str().unwrap();
+    let args = [
         "bench",
         "scale",
         "--backend",
@@ -44,14 +31,17 @@ fn a_bench_usage_error_comes_first_and_alone() {
         "--trials",
         "0",
         "--out",
-        dir.to_str().unwrap(),
-    ]);
+        out,
+    ];
+    assert_usage_error_first_and_alone(&args, "error: --trials");
+}
+
+/// `polyrsa ARGS` exits 2, its stderr starts with `error`, and no warning comes with it.
+fn assert_usage_error_first_and_alone(args: &[&str], error: &str) {
+    let output = polyrsa(args);
     assert_eq!(output.status.code(), Some(2));
     let stderr = text(&output.stderr);
-    assert!(
-        stderr.starts_with("error: --trials"),
-        "the error comes first: {stderr}"
-    );
+    assert!(stderr.starts_with(error), "the error comes first: {stderr}");
     assert!(!stderr.contains("warning"), "{stderr}");
 }
 

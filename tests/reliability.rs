@@ -179,21 +179,7 @@ fn signal_polyrsa(args: &[&str], after: u64, signal: &str) -> std::process::Outp
         .stderr(Stdio::piped())
         .spawn()
         .expect("polyrsa starts");
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    let marker = format!("iteration {} done", after - 1);
-    let mut seen = Vec::new();
-    for line in lines.by_ref() {
-        let line = line.unwrap();
-        let found = line.contains(&marker);
-        seen.push(line);
-        if found {
-            break;
-        }
-    }
-    assert!(
-        seen.last().is_some_and(|l| l.contains(&marker)),
-        "never saw {marker:?}: {seen:?}"
-    );
+    let (seen, lines) = common::stderr_until(&mut child, &format!("iteration {} done", after - 1));
     let status = Command::new("kill")
         .args([signal, &child.id().to_string()])
         .status()

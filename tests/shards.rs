@@ -2,7 +2,7 @@
 //! run of the whole series writes, file for file; what cannot be merged is refused.
 
 mod common;
-use common::{polyrsa, run_into, scratch};
+use common::{names, polyrsa, run_into, scratch};
 
 use std::path::Path;
 
@@ -17,15 +17,6 @@ fn results_without_timings(dir: &Path) -> serde_json::Value {
         }
     }
     value
-}
-
-fn names(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 fn merge(dirs: &[&Path], out: &Path) -> std::process::Output {

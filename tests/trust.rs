@@ -59,21 +59,7 @@ fn start_until(args: &[&str], after: u64, own_group: bool) -> (std::process::Chi
         command.process_group(0);
     }
     let mut child = command.spawn().expect("polyrsa starts");
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    let marker = format!("iteration {after} done");
-    let mut seen = Vec::new();
-    for line in lines.by_ref() {
-        let line = line.unwrap();
-        let found = line.contains(&marker);
-        seen.push(line);
-        if found {
-            break;
-        }
-    }
-    assert!(
-        seen.last().is_some_and(|l| l.contains(&marker)),
-        "never saw {marker:?}: {seen:?}"
-    );
+    let (seen, lines) = common::stderr_until(&mut child, &format!("iteration {after} done"));
     // the rest of stderr goes on being read, so the child never blocks on a full pipe
     std::thread::spawn(move || lines.map_while(|l| l.ok()).count());
     (child, seen)

@@ -385,3 +385,40 @@ pub fn both_pipelines(config: &Config, backend: &mut dyn polyrsa::Backend) -> (O
     };
     (run(PipelineKind::Device), run(PipelineKind::Thesis))
 }
+
+/// The names in `dir`, sorted.
+pub fn names(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// Reads `child`'s stderr up to the first line holding `marker` (panics if it ends first): the
+/// lines read, that one last. The rest of stderr stays for the caller.
+pub fn stderr_until(
+    child: &mut std::process::Child,
+    marker: &str,
+) -> (
+    Vec<String>,
+    std::io::Lines<std::io::BufReader<std::process::ChildStderr>>,
+) {
+    use std::io::BufRead;
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let mut seen = Vec::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        let found = line.contains(marker);
+        seen.push(line);
+        if found {
+            break;
+        }
+    }
+    assert!(
+        seen.last().is_some_and(|l| l.contains(marker)),
+        "never saw {marker:?}: {seen:?}"
+    );
+    (seen, lines)
+}
