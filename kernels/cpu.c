@@ -27,12 +27,15 @@
 RSA_KERNEL_LIST(RSA_DEFINE_RANGE)
 #undef RSA_DEFINE_RANGE
 
-/* The sizes of the argument structs in kernels.h's order, for the test that the Rust mirrors
- * build.rs makes of them have the same layout. */
-uint32_t RSA_CPU(argument_sizes)(uint32_t *sizes)
+/* The sizes of the argument structs in kernels.h's order (at most `capacity` of them written),
+ * and how many there are: for the test that the Rust mirrors build.rs makes of them have the
+ * same layout. */
+uint32_t RSA_CPU(argument_sizes)(uint32_t *sizes, uint32_t capacity)
 {
     uint32_t n = 0;
-#define RSA_ARGUMENT_SIZE(name, fields) sizes[n++] = (uint32_t)sizeof(rsa_##name##_args);
+#define RSA_ARGUMENT_SIZE(name, fields)                                                          \
+    if (n < capacity) sizes[n] = (uint32_t)sizeof(rsa_##name##_args);                            \
+    ++n;
     RSA_ARGUMENT_LISTS(RSA_ARGUMENT_SIZE)
 #undef RSA_ARGUMENT_SIZE
     return n;

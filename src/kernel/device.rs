@@ -201,13 +201,20 @@ pub fn launch<D: Device + ?Sized, P: Precision, A: Arguments<D, P>>(
 include!(concat!(env!("OUT_DIR"), "/kernel_table.rs"));
 
 extern "C" {
-    fn rsa_cpu_argument_sizes(sizes: *mut u32) -> u32;
+    fn rsa_cpu_argument_sizes(sizes: *mut u32, capacity: u32) -> u32;
 }
 
-/// C's sizes of the argument structs, in kernels.h's order (for the layout test).
+/// C's sizes of the argument structs, in kernels.h's order (for the layout test): as many as C
+/// has, however many the Rust side has.
 pub fn c_argument_sizes() -> Vec<usize> {
-    let mut sizes = [0u32; 64];
-    // SAFETY: kernels.h has fewer than 64 argument lists (the test checks the count).
-    let n = unsafe { rsa_cpu_argument_sizes(sizes.as_mut_ptr()) } as usize;
-    sizes[..n].iter().map(|&s| s as usize).collect()
+    let mut sizes = vec![0u32; ARGUMENT_SIZES.len()];
+    // SAFETY: C writes at most `capacity` sizes into the buffer, which holds that many.
+    let n = unsafe { rsa_cpu_argument_sizes(sizes.as_mut_ptr(), sizes.len() as u32) } as usize;
+    if n > sizes.len() {
+        sizes.resize(n, 0);
+        // SAFETY: as above, now with room for all n.
+        unsafe { rsa_cpu_argument_sizes(sizes.as_mut_ptr(), n as u32) };
+    }
+    sizes.truncate(n);
+    sizes.into_iter().map(|s| s as usize).collect()
 }
