@@ -121,8 +121,9 @@ pub struct RunArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub max_iterations: Option<u64>,
     /// Stop the run after this many seconds of this invocation: the packings in progress stop
-    /// (not saturated, state saved for --resume) and no other starts (results.json lists the
-    /// seeds not made; --resume makes them)
+    /// within about a second (not saturated, state saved for --resume; an unfinished iteration is
+    /// dropped and made again by the resume) and no other starts (results.json lists the seeds
+    /// not made; --resume makes them)
     #[arg(long, allow_negative_numbers = true)]
     pub max_seconds: Option<f64>,
     /// With the CPU backend, make N packings of the series side by side, each on its own

@@ -4,11 +4,12 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crate::backend::Backend;
 pub use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::kernel::device::Stop;
 use crate::kernel::{Figure, Params, Voxel};
 use crate::kernel::{HostArrays, SingleArrays};
 pub use crate::pipeline::StageTimes;
@@ -111,8 +112,9 @@ impl Outcome {
 }
 
 /// Runs one packing to saturation or to a limit. `observe` sees every iteration as it ends.
-/// `interrupt` is polled at the top of each iteration: once set, the run ends after the
-/// iteration in progress, as [`StopReason::Interrupted`], with everything needed to resume.
+/// Once `interrupt` is set, the run ends within about a second, as [`StopReason::Interrupted`]
+/// with everything needed to resume: an iteration the stop comes inside is abandoned
+/// ([`crate::pipeline::Pipeline::step`]), so the state is the one before it.
 pub fn run(
     config: &Config,
     backend: &mut dyn Backend,
@@ -207,6 +209,12 @@ impl<'a> Packing<'a> {
             started: Instant::now(),
             detail: false,
         })
+    }
+
+    /// From now on, [`Packing::step`] abandons an iteration that `stop` comes inside (the run
+    /// loop watches the interrupt and the time limit itself).
+    pub fn watch(&mut self, stop: Stop) {
+        self.pipeline.watch(stop);
     }
 
     /// Observers get every iteration's figures, candidates and voxels (brought to the host).
@@ -358,12 +366,26 @@ impl<'a> Packing<'a> {
     ) -> Result<Outcome> {
         let mut last = Instant::now();
         let first = self.iterations.len() + 1;
+        let deadline = self.config.max_seconds.and_then(|limit| {
+            let limit = Duration::try_from_secs_f64(limit).ok()?;
+            self.started.checked_add(limit)
+        });
+        self.watch(Stop {
+            interrupt: interrupt.cloned(),
+            deadline,
+            after_checks: None,
+        });
         crate::trace("packing started");
         let stop = loop {
             if let Some(stop) = self.stop_reason(interrupt) {
                 break stop;
             }
-            self.step(observe)?;
+            if !self.step(observe)? {
+                // abandoned inside: the state is the one before it, as the stop found it
+                break self
+                    .stop_reason(interrupt)
+                    .unwrap_or(StopReason::Interrupted);
+            }
             if self.iterations.len() == first {
                 crate::trace("first iteration");
             }
@@ -388,8 +410,9 @@ impl<'a> Packing<'a> {
         self.pipeline.level().applied(&self.constants)
     }
 
-    /// One iteration of the pipeline, A to E, and its record.
-    pub fn step(&mut self, observe: &mut dyn FnMut(&IterationView)) -> Result<()> {
+    /// One iteration of the pipeline, A to E, and its record; false when a stop (an interrupt,
+    /// the time limit) came inside it and it was abandoned, leaving the packing as it was.
+    pub fn step(&mut self, observe: &mut dyn FnMut(&IterationView)) -> Result<bool> {
         let iteration = self.iterations.len() as u64;
         let iteration_start = Instant::now();
         // Each attempt in the voxels stands for world/voxel-measure attempts over the world.
@@ -407,7 +430,9 @@ impl<'a> Packing<'a> {
         };
         let first_new = self.pipeline.figure_count() as usize;
         let mut timers = StageTimes::default();
-        let report = self.pipeline.step(&plan, &mut timers)?;
+        let Some(report) = self.pipeline.step(&plan, &mut timers)? else {
+            return Ok(false);
+        };
         if report.split == SplitOutcome::Refused {
             self.splits_refused += 1;
         }
@@ -443,7 +468,7 @@ impl<'a> Packing<'a> {
             voxels: &resident.arrays.voxels,
         });
         self.iterations.push(record);
-        Ok(())
+        Ok(true)
     }
 
     /// A packing that has not begun, as [`crate::state::write_start`] stores it: no arrays come

@@ -42,6 +42,10 @@ pub enum Error {
         source: Box<Error>,
         advice: String,
     },
+    /// A launch refused because a stop (an interrupt, `--max-seconds`) was due
+    /// ([`crate::kernel::device::Stop`]). The pipelines turn it into an abandoned iteration;
+    /// it reaches a caller only from a pipeline's own calls. Exit code 130, as an interrupt.
+    Stopped,
 }
 
 impl std::fmt::Display for Error {
@@ -58,6 +62,7 @@ impl std::fmt::Display for Error {
                 source,
                 advice,
             } => write!(f, "seed {seed}: {source}\n{advice}"),
+            Error::Stopped => f.write_str("stopped (interrupt or time limit) inside an iteration"),
         }
     }
 }
@@ -65,7 +70,7 @@ impl std::fmt::Display for Error {
 impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Error::Input(_) | Error::Failed(_) => None,
+            Error::Input(_) | Error::Failed(_) | Error::Stopped => None,
             // (transparent, as before: the shape error's own cause, if any)
             Error::Shape(error) => std::error::Error::source(error),
             Error::Io { source, .. } => Some(source),
@@ -90,6 +95,7 @@ impl Error {
             | Error::Draw { .. }
             | Error::Failed(_)
             | Error::Packing { .. } => 3,
+            Error::Stopped => 130,
         }
     }
 

@@ -172,6 +172,11 @@ fn signal_a_run(dir: &Path, args: &[&str], after: u64, signal: &str) -> std::pro
 /// `polyrsa run --backend cpu --log-iterations ARGS`, sent `signal` once iteration `after - 1`
 /// (0-based) is reported on stderr.
 fn signal_polyrsa(args: &[&str], after: u64, signal: &str) -> std::process::Output {
+    signal_polyrsa_timed(args, after, signal).0
+}
+
+/// [`signal_polyrsa`], and the seconds from the signal to the run's exit.
+fn signal_polyrsa_timed(args: &[&str], after: u64, signal: &str) -> (std::process::Output, f64) {
     let mut child = Command::new(common::polyrsa_binary())
         .args(["run", "--backend", "cpu", "--log-iterations"])
         .args(args)
@@ -185,10 +190,43 @@ fn signal_polyrsa(args: &[&str], after: u64, signal: &str) -> std::process::Outp
         .status()
         .expect("kill runs");
     assert!(status.success());
+    let signalled = std::time::Instant::now();
     let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
     let mut output = child.wait_with_output().unwrap();
+    let seconds = signalled.elapsed().as_secs_f64();
     output.stderr = [seen, rest].concat().join("\n").into_bytes();
-    output
+    (output, seconds)
+}
+
+#[test]
+fn a_limit_or_an_interrupt_inside_a_long_iteration_is_honoured_within_about_a_second() {
+    // fibrinogen at 40^2 on the CPU: from the fifth iteration on, each takes tens of seconds on
+    // 2 cores (several on 16), so both stops land inside one; before, each waited for its end
+    let args = ["--shape", "fibrinogen", "--world", "40", "--seed", "3"];
+    let dir = scratch("limit-inside");
+    let started = std::time::Instant::now();
+    let output = run_on("cpu", &dir, &[&args[..], &["--max-seconds", "3"]].concat());
+    let took = started.elapsed().as_secs_f64();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
+    assert_eq!(summary["stop"], "time_limit");
+    assert!(took < 3.0 + 2.5, "--max-seconds 3 took {took:.1} s");
+    assert!(dir.join("state.bin").exists());
+
+    let dir = scratch("interrupt-inside");
+    let out = ["--out", dir.to_str().unwrap()];
+    let (output, after_signal) = signal_polyrsa_timed(&[&out[..], &args[..]].concat(), 5, "-INT");
+    let log = stderr(&output);
+    assert_eq!(output.status.code(), Some(130), "{log}");
+    assert!(
+        after_signal < 2.0,
+        "exit {after_signal:.1} s after SIGINT: {log}"
+    );
+    let summary = &json(&dir.join("results.json"))["runs"][0]["summary"];
+    assert_eq!(summary["interrupted"], true);
+    // the iteration the signal came in was dropped: the state is the one after iteration 4
+    assert_eq!(summary["iterations"], 5, "{log}");
+    assert!(dir.join("state.bin").exists());
 }
 
 #[test]
@@ -461,6 +499,91 @@ fn engine_resume_from_every_iteration_matches_an_uninterrupted_run(backend: &mut
             assert_eq!(partial.stop, StopReason::IterationLimit);
             let resumed = engine::resume(&c, partial, backend, None, &mut |_| {}).unwrap();
             assert_same_outcome(&full, &resumed, &format!("{shape} at {stop_at}"));
+        }
+    }
+}
+
+test_device!(a_stop_inside_an_iteration_restores_the_state_before_it);
+/// A stop that comes inside an iteration (here at the k-th check a launch makes, for k over the
+/// whole packing: in every stage, in stage C after figures were placed, after stage D's split)
+/// abandons it, and the pipeline is back at the state before it: the state it saves is, bit for
+/// bit, the one saved at that iteration boundary (figures, times, voxels, level) and resumes to
+/// the uninterrupted packing, and the same pipeline, going on, makes that packing too (its
+/// grid and level restored in place). Both pipelines, both precisions.
+fn a_stop_inside_an_iteration_restores_the_state_before_it(backend: &mut dyn Backend) {
+    use polyrsa::kernel::device::Stop;
+    use polyrsa::kernel::PrecisionKind;
+    use polyrsa::pipeline::PipelineKind;
+    use std::sync::atomic::AtomicU64;
+    use std::sync::Arc;
+    let voxel_bits = |o: &Outcome| {
+        let voxels = o.remaining_voxels.iter();
+        let bits = voxels.map(|v| (v.x.to_bits(), v.y.to_bits(), v.angle.to_bits()));
+        (bits.collect::<Vec<_>>(), format!("{:?}", o.single))
+    };
+    for pipeline in [PipelineKind::Device, PipelineKind::Thesis] {
+        for precision in [PrecisionKind::F64, PrecisionKind::F32] {
+            let c = Config {
+                added: 512,
+                pipeline,
+                precision,
+                ..config("dimer_x05", 14, 7)
+            };
+            let full = pack_on(&c, backend);
+            assert!(full.saturated());
+            let mut abandoned = 0;
+            for checks in (0..).map(|k| 1 + 3 * k) {
+                let what = format!("{pipeline:?} {precision:?}, stop at check {checks}");
+                let mut packing = engine::Packing::new(&c, backend).unwrap();
+                packing.watch(Stop {
+                    after_checks: Some(Arc::new(AtomicU64::new(checks))),
+                    ..Stop::default()
+                });
+                let mut done = 0;
+                while packing.stop_reason(None).is_none() && packing.step(&mut |_| {}).unwrap() {
+                    done += 1;
+                }
+                if packing.stop_reason(None) == Some(StopReason::Saturated) {
+                    break; // past the packing's last launch
+                }
+                abandoned += 1;
+                let mut saved = packing.outcome_so_far(StopReason::Interrupted).unwrap();
+                packing.watch(Stop::default());
+                while packing.stop_reason(None).is_none() {
+                    assert!(packing.step(&mut |_| {}).unwrap(), "{what}");
+                }
+                let went_on = packing.outcome_so_far(StopReason::Saturated).unwrap();
+                drop(packing); // it holds the backend
+                assert_same_outcome(&full, &went_on, &format!("{what}: going on"));
+
+                let boundary = match done {
+                    0 => engine::Packing::new(&c, backend)
+                        .unwrap()
+                        .outcome_so_far(StopReason::IterationLimit)
+                        .unwrap(),
+                    _ => pack_on(
+                        &Config {
+                            max_iterations: Some(done),
+                            ..c.clone()
+                        },
+                        backend,
+                    ),
+                };
+                // the same state; only the reason it stopped differs
+                saved.stop = boundary.stop;
+                assert_same_outcome(&saved, &boundary, &what);
+                assert_eq!(voxel_bits(&saved), voxel_bits(&boundary), "{what}: voxels");
+                let level = |o: &Outcome| format!("{:?}", o.params);
+                assert_eq!(level(&saved), level(&boundary), "{what}: level");
+                saved.stop = StopReason::Interrupted;
+                let resumed = engine::resume(&c, saved, backend, None, &mut |_| {}).unwrap();
+                assert_same_outcome(&full, &resumed, &format!("{what}: resumed"));
+            }
+            // the stops fell all over the packing (each iteration has several launches)
+            assert!(
+                abandoned > full.iterations.len(),
+                "{pipeline:?} {precision:?}"
+            );
         }
     }
 }

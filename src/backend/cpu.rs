@@ -5,13 +5,14 @@
 //! file only implements [`Device`].
 
 use std::ffi::c_void;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
 
 use super::Backend;
-use crate::error::Result;
-use crate::kernel::device::{Device, Element, HostRange, RawLaunch, MARKS};
+use crate::error::{Error, Result};
+use crate::kernel::device::{Device, Element, HostRange, RawLaunch, Stop, MARKS};
 use crate::kernel::PrecisionKind;
 pub use crate::kernel::{figures_overlap, philox, sincos, voxel_blocked_by};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
@@ -49,12 +50,14 @@ pub fn exclusive_scan(data: &mut [u32]) -> u32 {
 /// CHUNK-sized ranges on all cores, and the timers are the host's clock.
 pub struct CpuDevice {
     marks: [Instant; MARKS],
+    stop: Stop,
 }
 
 impl Default for CpuDevice {
     fn default() -> Self {
         CpuDevice {
             marks: [Instant::now(); MARKS],
+            stop: Stop::default(),
         }
     }
 }
@@ -144,15 +147,27 @@ impl Device for CpuDevice {
             params: launch.params,
             arguments: launch.arguments,
         };
+        // A stop that comes during the launch leaves the ranges not yet begun (one long
+        // iteration of a many-disk shape is minutes on two cores); the pipeline then abandons
+        // the iteration, so what the ranges already wrote is never used.
+        let stopped = AtomicBool::new(false);
+        let stop = &self.stop;
         (0..items.div_ceil(CHUNK))
             .into_par_iter()
             .for_each(|chunk| {
+                if stopped.load(Ordering::Relaxed) || stop.due() {
+                    stopped.store(true, Ordering::Relaxed);
+                    return;
+                }
                 let first = chunk * CHUNK;
                 // SAFETY: the caller's contract (launch_raw): valid pointers, buffers that hold
                 // every element these items index.
                 unsafe { pointers.run(range, first, CHUNK.min(items - first)) }
             });
-        Ok(())
+        match stopped.into_inner() {
+            true => Err(Error::Stopped),
+            false => Ok(()),
+        }
     }
 
     fn scan(&mut self, data: &mut Vec<u32>, count: usize) -> Result<()> {
@@ -179,6 +194,14 @@ impl Device for CpuDevice {
         Ok(self.marks[to]
             .saturating_duration_since(self.marks[from])
             .as_secs_f64())
+    }
+
+    fn watch(&mut self, stop: Stop) {
+        self.stop = stop;
+    }
+
+    fn stop(&self) -> &Stop {
+        &self.stop
     }
 }
 

@@ -13,7 +13,7 @@ pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
 use super::staging::Staging;
 use super::Backend;
 use crate::error::{Error, Result};
-use crate::kernel::device::{self as table, Device, Element, RawLaunch, MARKS};
+use crate::kernel::device::{self as table, Device, Element, RawLaunch, Stop, MARKS};
 use crate::kernel::{PrecisionKind, RSA_BLOCK_SIZE, SCAN_KERNELS};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
 use cudarc::driver::sys::CUevent_flags;
@@ -241,6 +241,8 @@ pub struct CudaDevice<'a> {
     /// the GPU
     marks: Vec<CudaEvent>,
     staging: Staging,
+    /// checked before each launch (a GPU's launches take milliseconds: none is cut short)
+    stop: Stop,
 }
 
 impl<'a> CudaDevice<'a> {
@@ -270,6 +272,7 @@ impl<'a> CudaDevice<'a> {
             scan_levels: Vec::new(),
             marks,
             staging: Staging::new(),
+            stop: Stop::default(),
         })
     }
 
@@ -496,5 +499,13 @@ impl Device for CudaDevice<'_> {
             .elapsed_ms(&self.marks[to])
             .map(|ms| f64::from(ms) / 1000.0)
             .map_err(driver_error("event timing"))
+    }
+
+    fn watch(&mut self, stop: Stop) {
+        self.stop = stop;
+    }
+
+    fn stop(&self) -> &Stop {
+        &self.stop
     }
 }

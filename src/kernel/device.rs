@@ -6,9 +6,12 @@
 
 use std::ffi::c_void;
 use std::marker::PhantomData;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
 
 use super::{Precision, PrecisionKind};
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Plain data that crosses to a device as bytes: numbers and the `#[repr(C)]` structs of
 /// kernels/rsa.h.
@@ -84,6 +87,45 @@ pub trait Arguments<D: Device + ?Sized, P: Precision> {
 /// before stage A and after A, B, C and E.
 pub const MARKS: usize = 5;
 
+/// When a packing must stop launching: an interrupt (the signal handler's flag) or a deadline
+/// (`--max-seconds`). Once it is due, every device refuses the next launch ([`launch`] answers
+/// [`Error::Stopped`]) and the CPU emulation also leaves the launch in progress after the range
+/// of items it is on, so a stop is honoured within a fraction of a second even inside a long
+/// iteration; the pipeline then abandons the iteration and is back at its state before it
+/// ([`crate::pipeline::Pipeline::step`]).
+#[derive(Clone, Debug, Default)]
+pub struct Stop {
+    pub interrupt: Option<Arc<AtomicBool>>,
+    pub deadline: Option<Instant>,
+    /// due once this many more checks have been made (a test's way to stop at a chosen point
+    /// inside an iteration: every launch checks once, and the CPU once per range of items)
+    pub after_checks: Option<Arc<AtomicU64>>,
+}
+
+impl Stop {
+    /// Whether the packing must stop now.
+    pub fn due(&self) -> bool {
+        if self
+            .interrupt
+            .as_ref()
+            .is_some_and(|flag| flag.load(Ordering::Relaxed))
+        {
+            return true;
+        }
+        if self
+            .deadline
+            .is_some_and(|deadline| Instant::now() >= deadline)
+        {
+            return true;
+        }
+        self.after_checks.as_ref().is_some_and(|left| {
+            // saturating: once at zero it stays due
+            left.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1))
+                .is_err()
+        })
+    }
+}
+
 /// Where the kernels run: the CPU emulation (host memory, rayon over the range functions) or a
 /// GPU (its memory, the kernels of stages.cu). Every call is in order: a device may run them
 /// asynchronously, and then the reads ([`Device::download`], [`Device::read_counters`]) wait.
@@ -148,6 +190,10 @@ pub trait Device {
     fn mark(&mut self, index: usize) -> Result<()>;
     /// Seconds between two marks (both complete by now).
     fn seconds_between(&mut self, from: usize, to: usize) -> Result<f64>;
+    /// From now on, launches check `stop` ([`Stop`]).
+    fn watch(&mut self, stop: Stop);
+    /// What launches check.
+    fn stop(&self) -> &Stop;
 }
 
 /// One launch as a device receives it: `kernel` of `precision`'s build over `items` items, with
@@ -182,6 +228,9 @@ pub fn launch<D: Device + ?Sized, P: Precision, A: Arguments<D, P>>(
     arguments: A,
     items: usize,
 ) -> Result<()> {
+    if device.stop().due() {
+        return Err(Error::Stopped);
+    }
     let params = &params.0;
     let mut arguments = arguments;
     let raw = arguments.raw();

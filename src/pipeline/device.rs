@@ -10,7 +10,7 @@ use super::{
 };
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
-use crate::kernel::device::{self as table, launch, Device, Element, KernelParams};
+use crate::kernel::device::{self as table, launch, Device, Element, KernelParams, Stop};
 use crate::kernel::{
     Arrays, Params, Precision, RSA_COUNTERS, RSA_COUNTER_ACCEPTED, RSA_COUNTER_ERROR,
     RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
@@ -76,6 +76,14 @@ pub(super) fn download<D: Device, T: Element>(
     let mut out = Vec::new();
     device.download(buffer, len, &mut out)?;
     Ok(out)
+}
+
+/// What an abandoned iteration restores ([`DevicePipeline::abandon`]).
+struct Before {
+    level: VoxelLevel,
+    figure_count: usize,
+    batches: usize,
+    rounds: usize,
 }
 
 pub struct DevicePipeline<D: Device, P: Precision> {
@@ -331,40 +339,9 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         Ok(())
     }
 
-    /// The placement times of every figure: those of the figures placed since the last call
-    /// are made of their indices in their batches.
-    fn times(&mut self) -> Result<Vec<f64>> {
-        let known = self.times.len();
-        if known < self.figure_count {
-            let attempts = download(&mut self.device, &self.attempts, self.figure_count)?;
-            let mut begin = known;
-            for (end, plan) in &self.batches {
-                let times = attempts[begin..*end]
-                    .iter()
-                    .map(|&item| plan.placement_time(item));
-                self.times.extend(times);
-                begin = *end;
-            }
-            self.batches.clear();
-        }
-        Ok(self.times.clone())
-    }
-}
-
-impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
-    fn level(&self) -> VoxelLevel {
-        self.level
-    }
-
-    fn voxel_count(&self) -> u64 {
-        self.voxel_count as u64
-    }
-
-    fn figure_count(&self) -> u64 {
-        self.figure_count as u64
-    }
-
-    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
+    /// One iteration, A to E (an abandoned one returns [`Error::Stopped`] from the launch the
+    /// stop refused).
+    fn iterate(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let count = plan.attempts as usize;
         self.candidate_count = count;
         let device = &mut self.device;
@@ -419,6 +396,74 @@ impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
             accepted,
             split: outcome,
         })
+    }
+
+    /// Back to the state before an iteration abandoned inside: its level, figure count,
+    /// batches and rounds. The voxels are untouched (the new array replaces them only after
+    /// the iteration's last launch); stage C may have written the grid's cells, which are
+    /// rebuilt from the figures kept, as a resume builds them.
+    fn abandon(&mut self, before: Before) -> Result<()> {
+        self.level = before.level;
+        self.kernel_params = KernelParams::of(&self.level.applied(&self.constants));
+        self.figure_count = before.figure_count;
+        self.batches.truncate(before.batches);
+        self.rounds = before.rounds;
+        let figures = download(&mut self.device, &self.figures, self.figure_count)?;
+        let grid = grid_of::<P>(&self.constants, &figures)?;
+        self.device.upload(&grid.counts, &mut self.cell_counts, 0)?;
+        self.device.upload(&grid.entries, &mut self.cell_entries, 0)
+    }
+
+    /// The placement times of every figure: those of the figures placed since the last call
+    /// are made of their indices in their batches.
+    fn times(&mut self) -> Result<Vec<f64>> {
+        let known = self.times.len();
+        if known < self.figure_count {
+            let attempts = download(&mut self.device, &self.attempts, self.figure_count)?;
+            let mut begin = known;
+            for (end, plan) in &self.batches {
+                let times = attempts[begin..*end]
+                    .iter()
+                    .map(|&item| plan.placement_time(item));
+                self.times.extend(times);
+                begin = *end;
+            }
+            self.batches.clear();
+        }
+        Ok(self.times.clone())
+    }
+}
+
+impl<D: Device, P: Precision> Pipeline for DevicePipeline<D, P> {
+    fn level(&self) -> VoxelLevel {
+        self.level
+    }
+
+    fn voxel_count(&self) -> u64 {
+        self.voxel_count as u64
+    }
+
+    fn figure_count(&self) -> u64 {
+        self.figure_count as u64
+    }
+
+    fn watch(&mut self, stop: Stop) {
+        self.device.watch(stop);
+    }
+
+    fn step(
+        &mut self,
+        plan: &IterationPlan,
+        timers: &mut StageTimes,
+    ) -> Result<Option<StepReport>> {
+        let before = Before {
+            level: self.level,
+            figure_count: self.figure_count,
+            batches: self.batches.len(),
+            rounds: self.rounds,
+        };
+        let result = self.iterate(plan, timers);
+        super::unless_stopped(result, || self.abandon(before))
     }
 
     fn download(&mut self) -> Result<HostPacking> {

@@ -16,7 +16,7 @@ pub use thesis::{PackingState, ThesisPipeline};
 
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
-use crate::kernel::device::Device;
+use crate::kernel::device::{Device, Stop};
 use crate::kernel::{
     self, Arrays, Double, Figure, HostArrays, Params, Precision, PrecisionKind, Single,
     RSA_MAX_COVER_DEPTH,
@@ -319,12 +319,27 @@ pub trait Pipeline {
     fn level(&self) -> VoxelLevel;
     fn voxel_count(&self) -> u64;
     fn figure_count(&self) -> u64;
-    /// One iteration, A to E; `timers` gets the seconds of each stage.
-    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport>;
+    /// From now on, the launches of every step check `stop`.
+    fn watch(&mut self, stop: Stop);
+    /// One iteration, A to E; `timers` gets the seconds of each stage. None when the stop
+    /// [`Pipeline::watch`] gave came during the iteration: it is abandoned, and the pipeline is
+    /// back at its state before it (figures, grid, voxels, level), which a resume starts from
+    /// and then makes the iteration bit for bit as an uninterrupted run.
+    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes)
+        -> Result<Option<StepReport>>;
     /// Figures, placement times and voxels, brought to the host.
     fn download(&mut self) -> Result<HostPacking>;
     /// The last iteration's candidates and their fates, brought to the host.
     fn candidate_fates(&mut self) -> Result<CandidateFates>;
+}
+
+/// An iteration's result as [`Pipeline::step`] gives it: when a stop came inside it
+/// ([`Error::Stopped`]), `restore` puts the pipeline back at its state before it, and None.
+fn unless_stopped<T>(result: Result<T>, restore: impl FnOnce() -> Result<()>) -> Result<Option<T>> {
+    match result {
+        Err(Error::Stopped) => restore().map(|()| None),
+        other => other.map(Some),
+    }
 }
 
 /// The neighbour grid of `figures`, built by inserting them in index order, as the stages do.

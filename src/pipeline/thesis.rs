@@ -14,7 +14,7 @@ use super::{
 };
 use crate::error::Result;
 use crate::grid::NeighbourGrid;
-use crate::kernel::device::{self as table, launch, Device, KernelParams};
+use crate::kernel::device::{self as table, launch, Device, KernelParams, Stop};
 use crate::kernel::{
     self, Arrays, Params, Precision, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_NEW,
     RSA_CANDIDATE_UNDECIDED,
@@ -227,22 +227,10 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
         arrays.voxel_count = count;
         device.synchronize()
     }
-}
 
-impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
-    fn level(&self) -> VoxelLevel {
-        self.state.level
-    }
-
-    fn voxel_count(&self) -> u64 {
-        self.state.voxels.len() as u64
-    }
-
-    fn figure_count(&self) -> u64 {
-        self.state.figures.len() as u64
-    }
-
-    fn step(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
+    /// One iteration, A to E (an abandoned one returns [`Error::Stopped`] from the launch the
+    /// stop refused).
+    fn iterate(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let clock = Instant::now();
         self.generate(plan.iteration, plan.attempts as usize)?;
         timers.generation = clock.elapsed().as_secs_f64();
@@ -285,6 +273,48 @@ impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
             accepted,
             split: outcome,
         })
+    }
+
+    /// Back to the state before an iteration abandoned inside, at `level` with `figures`
+    /// figures: host stage C's figures, times and grid cells are undone, and the device's grid
+    /// and voxels (stage D may have split them there) become the host's again. The host's
+    /// voxels are untouched: stage E's voxels come down only after its launch.
+    fn abandon(&mut self, level: VoxelLevel, figures: usize) -> Result<()> {
+        let state = &mut self.state;
+        state.level = level;
+        state.figures.truncate(figures);
+        self.times.truncate(figures);
+        state.grid = grid_of::<P>(&state.constants, &state.figures)?;
+        self.figures_added(figures)?;
+        self.voxels_squashed()
+    }
+}
+
+impl<D: Device, P: Precision> Pipeline for ThesisPipeline<D, P> {
+    fn level(&self) -> VoxelLevel {
+        self.state.level
+    }
+
+    fn voxel_count(&self) -> u64 {
+        self.state.voxels.len() as u64
+    }
+
+    fn figure_count(&self) -> u64 {
+        self.state.figures.len() as u64
+    }
+
+    fn watch(&mut self, stop: Stop) {
+        self.device.watch(stop);
+    }
+
+    fn step(
+        &mut self,
+        plan: &IterationPlan,
+        timers: &mut StageTimes,
+    ) -> Result<Option<StepReport>> {
+        let (level, figures) = (self.state.level, self.state.figures.len());
+        let result = self.iterate(plan, timers);
+        super::unless_stopped(result, || self.abandon(level, figures))
     }
 
     fn download(&mut self) -> Result<HostPacking> {

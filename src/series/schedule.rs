@@ -28,7 +28,7 @@ const LEAST_SECONDS: f64 = 1e-9;
 impl Plan {
     /// Makes every packing of the series that is not finished yet, in seed order, writing its
     /// packing file, results.json after each and the state files as the module header says.
-    /// Stops after the packing in progress once `interrupt` is set. With several `workers`
+    /// Stops the packing in progress once `interrupt` is set (saving it, within about a second). With several `workers`
     /// (backends: CPU ones whose kernels share the cores, or one per GPU of `--devices`), that
     /// many packings run side by side, one on each: each packing depends only on its seed, so
     /// the files are the same as one at a time. A packing that fails on its worker (a lost
