@@ -29,6 +29,12 @@ pub enum Experiment {
         worlds: Vec<u32>,
         thesis_seconds: f64,
     },
+    /// each shape at about `target` shapes per packing (the world chosen per shape), default
+    /// flags: time and voxels per shape against the thesis's dimer (issue 27's table)
+    Shapes {
+        shapes: Vec<(String, Shape)>,
+        target: u64,
+    },
 }
 
 impl Experiment {
@@ -57,8 +63,10 @@ pub struct BenchRequest {
     /// output folder (results.json, runs.csv and the thesis's CSV forms); None:
     /// results/bench-EXPERIMENT-BACKEND
     pub out: Option<PathBuf>,
-    /// the runs' shape; the thesis used dimer_x05
+    /// the runs' shape (`bench shapes`: each of its own); the thesis used dimer_x05
     pub shape: Shape,
+    /// its name in the tables
+    pub shape_name: String,
     /// the pipeline of every run; None: `bench scale` runs both, the others the device pipeline
     pub pipeline: Option<PipelineKind>,
     /// the kernels' arithmetic; None: the backend's choice
@@ -76,6 +84,7 @@ impl Default for BenchRequest {
             probes: 20_000,
             out: None,
             shape: Config::default().shape,
+            shape_name: "dimer_x05".into(),
             pipeline: None,
             precision: None,
             force: false,
@@ -99,6 +108,7 @@ pub fn run(request: &BenchRequest) -> Result<()> {
             precision: request.precision.unwrap_or(backend.auto_precision()),
             ..Config::default()
         },
+        shape_name: request.shape_name.clone(),
         pipeline: request.pipeline,
         trials: request.trials,
         probes: request.probes,
@@ -115,6 +125,8 @@ pub fn run(request: &BenchRequest) -> Result<()> {
 pub struct Bench {
     pub experiment: Experiment,
     pub base: Config,
+    /// the name of `base.shape` in the tables
+    pub shape_name: String,
     /// the pipeline of every run; None: `bench scale` runs both, the others `base.pipeline`
     pub pipeline: Option<PipelineKind>,
     /// packings per configuration (seeds 0..trials-1)
@@ -179,6 +191,7 @@ pub fn check_out(out: &Path, force: bool) -> Result<()> {
 /// rewritten after each run; an error if any run failed its check.
 pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
     let base = &bench.base;
+    let memory = backend.free_memory().unwrap_or(1 << 30);
     let (configs, name, writer): (Vec<Config>, &str, CsvWriter) = match &bench.experiment {
         Experiment::Sweep {
             worlds,
@@ -207,13 +220,26 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
                 Some(one) => vec![one],
                 None => vec![PipelineKind::Device, PipelineKind::Thesis],
             };
-            let memory = backend.free_memory().unwrap_or(1 << 30);
             (
                 scale_configs(base, worlds, &pipelines, memory, *thesis_seconds),
                 "scale",
                 write_scale_csvs,
             )
         }
+        Experiment::Shapes { shapes, target } => {
+            if *target == 0 {
+                return Err(Error::Input("--target: must be at least 1 shape".into()));
+            }
+            let configs = shapes
+                .iter()
+                .map(|(_, shape)| shapes_config(base, shape, *target));
+            let configs = configs.map(|c| c.with_choices(None, None, None, memory));
+            (configs.collect(), "shapes", write_shapes_csvs)
+        }
+    };
+    let labels: Vec<String> = match &bench.experiment {
+        Experiment::Shapes { shapes, .. } => shapes.iter().map(|(n, _)| n.clone()).collect(),
+        _ => vec![bench.shape_name.clone(); configs.len()],
     };
     for config in &configs {
         config.validate()?;
@@ -231,7 +257,13 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
     }
     crate::tell!("bench on {} ({})", backend.name(), backend.device());
     crate::series::prepare_out(&out)?;
-    let rows = run_series(&configs, bench.trials, bench.probes, backend, &out, writer)?;
+    let runs = Runs {
+        configs: &configs,
+        labels: &labels,
+        trials: bench.trials,
+        probes: bench.probes,
+    };
+    let rows = run_series(&runs, backend, &out, writer)?;
     crate::tell!("wrote {}", out.display());
     check_all_verified(&rows)
 }
@@ -243,6 +275,10 @@ pub type CsvWriter = fn(&Path, &[BenchRow]) -> Result<()>;
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchRow {
     pub pipeline: &'static str,
+    /// the shape's name (builtin, or the bench's label for a --polydisk one)
+    pub shape: String,
+    /// its disks
+    pub disks: usize,
     pub world: u32,
     pub added: u32,
     pub threshold: f64,
@@ -257,6 +293,10 @@ pub struct BenchRow {
     pub stopped_at_limit: bool,
     /// seconds per stage, summed over the run
     pub stage_seconds: [f64; 5],
+    /// the most voxels left after any iteration, and their sum over the iterations (what
+    /// stages A and E work through)
+    pub peak_voxels: u64,
+    pub voxel_iterations: u64,
 }
 
 /// Overlap check and a saturation probe of `probes` trials: `polyrsa check`'s own code.
@@ -272,16 +312,24 @@ fn verify(config: &Config, outcome: &engine::Outcome, probes: u64) -> bool {
         && crate::check::probe(&verifier, world, probes, config.seed ^ 0x5eed) == 0
 }
 
-/// Runs `configs` in order, `trials` each, printing a table line per run and rewriting
-/// `out/results.json` and `out/<csv_name>` after each.
+/// What [`run_series`] runs: each configuration (its shape named by the label beside it)
+/// `trials` times, seeds seed..seed+trials-1, each checked with `probes` probe trials.
+pub struct Runs<'a> {
+    pub configs: &'a [Config],
+    pub labels: &'a [String],
+    pub trials: u32,
+    pub probes: u64,
+}
+
+/// Runs `runs` in order, printing a table line per run and rewriting `out/results.json` and
+/// `out/<csv_name>` after each.
 pub fn run_series(
-    configs: &[Config],
-    trials: u32,
-    probes: u64,
+    runs: &Runs,
     backend: &mut dyn Backend,
     out: &Path,
     write_csvs: CsvWriter,
 ) -> Result<Vec<BenchRow>> {
+    let (trials, probes) = (runs.trials, runs.probes);
     let mut rows = Vec::new();
     let mut results = ResultsFile {
         runs: Vec::new(),
@@ -301,7 +349,7 @@ pub fn run_series(
         "iter",
         "verified"
     );
-    for config in configs {
+    for (config, label) in runs.configs.iter().zip(runs.labels) {
         for trial in 0..trials {
             let config = Config {
                 seed: config.seed + trial as u64,
@@ -323,8 +371,11 @@ pub fn run_series(
                 }
             }
             let record = RunRecord::new(&config, &outcome);
+            let voxels = outcome.iterations.iter().map(|it| it.data.voxel_num);
             let row = BenchRow {
                 pipeline: config.pipeline.name(),
+                shape: label.clone(),
+                disks: config.shape.disks().len(),
                 world: config.cells_x,
                 added: config.added,
                 threshold: config.threshold,
@@ -337,6 +388,8 @@ pub fn run_series(
                 verified,
                 stopped_at_limit: outcome.stop == engine::StopReason::TimeLimit,
                 stage_seconds,
+                peak_voxels: voxels.clone().max().unwrap_or(0),
+                voxel_iterations: voxels.sum(),
             };
             crate::say!(
                 "{:>8} {:>6} {:>6} {:>6.4} {:>5} {:>10.4} {:>8} {:>9.6} {:>5} {:>9}",
@@ -536,6 +589,71 @@ pub fn write_scale_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
                 r.seconds,
                 r.seconds * 1e6 / r.figures.max(1) as f64,
                 r.iterations,
+                r.saturated,
+                r.verified
+            )
+        }),
+    )
+}
+
+/// The coverage `bench shapes` picks a world for: about the lowest of the builtins' saturated
+/// coverages (fibrinogen's, 0.30; the others' 0.4 to 0.59), so each packing holds about the
+/// target's shapes to twice it.
+const EXPECTED_COVERAGE: f64 = 0.3;
+
+/// `base` with `shape` in the square world of about `target` shapes at saturation.
+pub fn shapes_config(base: &Config, shape: &Shape, target: u64) -> Config {
+    let config = Config {
+        shape: shape.clone(),
+        ..base.clone()
+    };
+    let cell = config.cell_size();
+    let cells = (target as f64 * shape.area() / EXPECTED_COVERAGE).sqrt() / cell;
+    let cells = cells.round().clamp(3.0, 1e5) as u32;
+    Config {
+        cells_x: cells,
+        cells_y: cells,
+        ..config
+    }
+}
+
+/// The thesis's dimer, against which `bench shapes` states each shape's time per shape.
+const REFERENCE_SHAPE: &str = "dimer_x05";
+
+/// `bench shapes`' table, results_shapes.csv: per run, the shape, its disks and world, shapes
+/// placed, seconds and microseconds per shape (and that over the mean of the dimer_x05 runs,
+/// empty without them), the peak voxel count and the voxel-iterations per shape.
+pub fn write_shapes_csvs(out: &Path, rows: &[BenchRow]) -> Result<()> {
+    write_runs_csv(out, rows)?;
+    let per_shape = |r: &BenchRow| r.seconds * 1e6 / r.figures.max(1) as f64;
+    let dimer: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.shape == REFERENCE_SHAPE && r.saturated)
+        .map(per_shape)
+        .collect();
+    let reference = (!dimer.is_empty()).then(|| dimer.iter().sum::<f64>() / dimer.len() as f64);
+    csv(
+        &out.join("results_shapes.csv"),
+        "shape,disks,pipeline,world,trial,shapes,seconds,us_per_shape,us_per_shape_over_dimer,peak_voxels,peak_voxels_per_shape,voxel_iterations_per_shape,iterations,density,saturated,verified",
+        rows.iter().map(|r| {
+            let shapes = r.figures.max(1) as f64;
+            let over = reference.map_or(String::new(), |d| format!("{:.3}", per_shape(r) / d));
+            format!(
+                "{},{},{},{},{},{},{},{:.4},{},{},{:.3},{:.3},{},{},{},{}",
+                r.shape,
+                r.disks,
+                r.pipeline,
+                r.world,
+                r.trial,
+                r.figures,
+                r.seconds,
+                per_shape(r),
+                over,
+                r.peak_voxels,
+                r.peak_voxels as f64 / shapes,
+                r.voxel_iterations as f64 / shapes,
+                r.iterations,
+                r.density,
                 r.saturated,
                 r.verified
             )

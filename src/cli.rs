@@ -278,6 +278,24 @@ pub enum BenchExperiment {
         #[arg(long, default_value_t = 60.0)]
         thesis_seconds: f64,
     },
+    /// Time and voxels per shape for each shape at about --target shapes per packing (the world
+    /// chosen per shape), default flags, against the thesis's dimer: results_shapes.csv
+    Shapes {
+        /// Builtin shapes to run (default: every builtin)
+        #[arg(long, value_delimiter = ',')]
+        shapes: Option<Vec<String>>,
+        /// More shapes as NAME=ATTRIBUTES (RSA3D polydisk strings, as run's --polydisk);
+        /// repeat for several [default: a 10-disk straight chain of touching disks]
+        #[arg(
+            long = "polydisk",
+            value_name = "NAME=ATTRIBUTES",
+            default_value = "chain10=10 xy -0.45 0 0.05 -0.35 0 0.05 -0.25 0 0.05 -0.15 0 0.05 -0.05 0 0.05 0.05 0 0.05 0.15 0 0.05 0.25 0 0.05 0.35 0 0.05 0.45 0 0.05"
+        )]
+        polydisks: Vec<String>,
+        /// Shapes per packing the world is chosen for (the packings hold this many to twice it)
+        #[arg(long, default_value_t = 30_000)]
+        target: u64,
+    },
 }
 
 pub fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
@@ -605,6 +623,40 @@ impl BenchArgs {
                 worlds: worlds.clone(),
                 thesis_seconds: *thesis_seconds,
             },
+            BenchExperiment::Shapes {
+                shapes,
+                polydisks,
+                target,
+            } => {
+                let names: Vec<String> = match shapes {
+                    Some(names) => names.iter().map(|n| n.trim().to_string()).collect(),
+                    None => Shape::builtin_names()
+                        .iter()
+                        .map(|n| n.to_string())
+                        .collect(),
+                };
+                let mut list = Vec::new();
+                for name in names {
+                    let shape = Shape::builtin(&name)
+                        .map_err(|e| Error::Input(format!("--shapes: {e}")))?;
+                    list.push((name, shape));
+                }
+                for entry in polydisks {
+                    let Some((name, attributes)) = entry.split_once('=') else {
+                        return Err(Error::Input(format!(
+                            "--polydisk {entry:?}: expected NAME=ATTRIBUTES, e.g. \
+                             chain2=\"2 xy -0.25 0 0.25 0.25 0 0.25\""
+                        )));
+                    };
+                    let shape = Shape::from_rsa3d(attributes)
+                        .map_err(|e| Error::Input(format!("--polydisk {name}: {e}")))?;
+                    list.push((name.trim().to_string(), shape));
+                }
+                Experiment::Shapes {
+                    shapes: list,
+                    target: *target,
+                }
+            }
         };
         Ok(BenchRequest {
             experiment,
@@ -613,6 +665,7 @@ impl BenchArgs {
             probes: self.probes,
             out: self.out.clone(),
             shape: Shape::builtin(&self.shape)?,
+            shape_name: self.shape.clone(),
             pipeline: self.pipeline,
             precision: self.precision,
             force: self.force,

@@ -1,0 +1,89 @@
+//! `polyrsa bench shapes` (issue 27's table): a row per shape with its time and voxels per
+//! shape against the thesis's dimer, the world chosen per shape; bad shape lists are usage
+//! errors naming the flag.
+
+mod common;
+use common::{polyrsa, scratch};
+
+fn stderr_of(output: &std::process::Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+#[test]
+fn bench_shapes_writes_a_row_per_shape_with_time_and_voxels_per_shape() {
+    let dir = scratch("bench-shapes");
+    let target = 200;
+    let output = polyrsa(&[
+        "bench",
+        "shapes",
+        "--backend",
+        "cpu",
+        "--trials",
+        "1",
+        "--target",
+        &target.to_string(),
+        "--shapes",
+        "disk,dimer_x05,config3",
+        "--polydisk",
+        "chain3=3 xy -0.2 0 0.1 0 0 0.1 0.2 0 0.1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr_of(&output));
+    let table = std::fs::read_to_string(dir.join("results_shapes.csv")).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let names: Vec<&str> = rows.iter().map(|r| r[column("shape")]).collect();
+    assert_eq!(names, ["disk", "dimer_x05", "config3", "chain3"]);
+    let disks: Vec<&str> = rows.iter().map(|r| r[column("disks")]).collect();
+    assert_eq!(disks, ["1", "2", "4", "3"]);
+    for row in &rows {
+        let number = |name: &str| row[column(name)].parse::<f64>().unwrap();
+        let shapes = number("shapes");
+        // the world is chosen for the target at the lowest builtin coverage
+        assert!(
+            shapes >= 0.8 * target as f64 && shapes <= 2.5 * target as f64,
+            "{row:?}"
+        );
+        assert_eq!(row[column("verified")], "true", "{row:?}");
+        let per_shape = number("us_per_shape");
+        assert!((per_shape - number("seconds") * 1e6 / shapes).abs() <= 1e-3 * per_shape);
+        // every voxel that existed was live after some iteration, and the first holds a cell each
+        let world = number("world");
+        assert!(number("peak_voxels") >= 1.0);
+        assert!(number("voxel_iterations_per_shape") * shapes >= world * world);
+        assert!(number("peak_voxels_per_shape") <= number("voxel_iterations_per_shape"));
+    }
+    // the dimer is the reference: its ratio is 1
+    assert_eq!(rows[1][column("us_per_shape_over_dimer")], "1.000");
+}
+
+#[test]
+fn bench_shapes_refuses_unknown_shapes_and_bad_polydisks_naming_the_flag() {
+    let dir = scratch("bench-shapes-bad");
+    for (extra, flag) in [
+        (&["--shapes", "disk,nonesuch"][..], "--shapes"),
+        (&["--polydisk", "2 xy 0 0 1 1 0 1"][..], "--polydisk"),
+        (&["--polydisk", "bad=2 xy 0 0"][..], "--polydisk bad"),
+        (&["--target", "0"][..], "--target"),
+    ] {
+        let mut args = vec!["bench", "shapes", "--backend", "cpu"];
+        args.extend_from_slice(extra);
+        args.extend(["--out", dir.to_str().unwrap()]);
+        let output = polyrsa(&args);
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{extra:?}: {}",
+            stderr_of(&output)
+        );
+        assert!(
+            stderr_of(&output).contains(flag),
+            "{extra:?}: {}",
+            stderr_of(&output)
+        );
+        assert!(!dir.exists(), "{extra:?}: nothing is written");
+    }
+}
