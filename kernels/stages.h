@@ -499,6 +499,11 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
     VoxelBox box = rsa_voxel_box(p, voxels, index);
     if (index < split_begin || index >= split_end)
         return rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure, cover) ? 0u : 1u;
+    /* A parent that one of this iteration's figures blocks takes its children with it: each
+     * child's positions are among the parent's, so the pair that blocks the parent blocks every
+     * child, and the eight tests against every figure are not needed (against the older figures
+     * the parent was tested when they were placed). The children's own tests decide the rest. */
+    if (rsa_voxel_rejected(p, &box, figures, cell_counts, cell_entries, p->first_figure)) return 0u;
     uint32_t keep = 0;
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         VoxelBox child = rsa_voxel_child(p, box, k);
