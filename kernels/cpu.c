@@ -63,16 +63,14 @@ uint32_t RSA_CPU(children)(const Params *p) { return rsa_children(p); }
 /* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
 int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure *figure)
 {
-    DiskRange ranges[RSA_MAX_DISKS];
-    uint32_t usable[RSA_MAX_DISKS];
+    VoxelDisks disks;
     VoxelBox box = rsa_voxel_box(p, voxel, 0);
     box.side = p->voxel_side;
     box.angle_width = p->voxel_angle;
-    for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, &box, i);
-    uint32_t usable_count = rsa_usable_disks(p, ranges, usable);
+    rsa_voxel_disks(p, &box, &disks);
     real fx, fy;
     return rsa_figure_near_voxel(p, &box, figure, &fx, &fy) &&
-           rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure);
+           rsa_voxel_blocked_at(p, &disks, fx, fy, figure);
 }
 
 /* Does the certificate of stage E's union test remove the voxel (of the fine size)? */

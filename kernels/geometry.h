@@ -74,6 +74,8 @@ RSA_HOSTDEVICE real rsa_periodic_delta(real delta, real length)
     return delta;
 }
 
+RSA_HOSTDEVICE real rsa_abs(real v) { return v < RSA_R(0.0) ? -v : v; }
+
 /* The neighbour-grid cell holding point (x, y), with 0 <= x < world_x (clamped against rounding):
  * world coordinates, as the double build keeps them. */
 RSA_HOSTDEVICE uint32_t rsa_cell_of(const Params *p, real x, real y)
@@ -168,6 +170,49 @@ RSA_HOSTDEVICE void rsa_delta_to(const Params *p, uint32_t frame, real x, real y
  * Two polydisks overlap when some disk of one and some disk of the other have centre distance
  * strictly below the sum of their radii (plus p->overlap_margin, the single build's cover for
  * rounding, rsa.h). */
+/* What covers the rounding of the disk windows below: their coordinates are a few ulps off lengths
+ * near the enclosing radius, and 2^-10 of it is far above that in both precisions. */
+RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
+{
+    return p->enclosing_radius * RSA_R(1.0 / 1024.0);
+}
+
+/* Shapes of more disks than this look at pairs in windows in the overlap test. */
+#define RSA_WINDOW_DISKS 8u
+
+/* A figure's disks whose centre (x_j, y_j), in the figure's own frame, lies within `reach` of the
+ * point (along, across) there, a pair's condition to touch, pass a window: y_j within reach (the
+ * shape's [y_low, y_high] first, for all its disks at once) and x_j within reach, the disks in
+ * x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found by
+ * bisection, or disk_count when the point misses the band; the caller stops at the first
+ * x_j >= along + reach. */
+RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real across, real reach,
+                                         real y_low, real y_high)
+{
+    if (across <= y_low - reach || across >= y_high + reach) return p->disk_count;
+    uint32_t low = 0, high = p->disk_count;
+    while (low < high) {
+        uint32_t mid = (low + high) / 2u;
+        if (p->disk_x[p->disk_by_x[mid]] <= along - reach) low = mid + 1u;
+        else high = mid;
+    }
+    return low;
+}
+
+/* The lowest and highest disk centre across the shape's own axis (its y). */
+RSA_HOSTDEVICE void rsa_disk_y_bounds(const Params *p, real *y_low, real *y_high)
+{
+    real low = p->disk_y[0], high = p->disk_y[0];
+    for (uint32_t j = 1; j < p->disk_count; ++j) {
+        low = p->disk_y[j] < low ? p->disk_y[j] : low;
+        high = p->disk_y[j] > high ? p->disk_y[j] : high;
+    }
+    *y_low = low;
+    *y_high = high;
+}
+
+/* The pairs are looked at in windows (rsa_window_start): a's disk i in b's frame is (along, across),
+ * and only b's disks within r_i + r_max + margin of it in both coordinates can touch it. */
 RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real dy, real angle_b)
 {
     real reach = RSA_R(2.0) * p->enclosing_radius + p->overlap_margin;
@@ -175,10 +220,25 @@ RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real d
     real sa, ca, sb, cb;
     rsa_sincos(angle_a, &sa, &ca);
     rsa_sincos(angle_b, &sb, &cb);
+    /* a few disks' pairs cost less than their windows (callgrind: 2-3% for the dimers) */
+    const int windows = p->disk_count > RSA_WINDOW_DISKS;
+    real y_low = RSA_R(0.0), y_high = RSA_R(0.0);
+    if (windows) rsa_disk_y_bounds(p, &y_low, &y_high);
+    real widen = p->disk_r_max + p->overlap_margin + rsa_window_slack(p);
     for (uint32_t i = 0; i < p->disk_count; ++i) {
         real ax = p->disk_x[i] * ca - p->disk_y[i] * sa;
         real ay = p->disk_x[i] * sa + p->disk_y[i] * ca;
-        for (uint32_t j = 0; j < p->disk_count; ++j) {
+        real ox = ax - dx, oy = ay - dy;
+        uint32_t first = 0;
+        real limit = RSA_R(0.0);
+        if (windows) {
+            real along = ox * cb + oy * sb;
+            first = rsa_window_start(p, along, oy * cb - ox * sb, p->disk_r[i] + widen, y_low, y_high);
+            limit = along + p->disk_r[i] + widen;
+        }
+        for (uint32_t k = first; k < p->disk_count; ++k) {
+            uint32_t j = windows ? p->disk_by_x[k] : k;
+            if (windows && p->disk_x[j] >= limit) break;
             real bx = dx + p->disk_x[j] * cb - p->disk_y[j] * sb;
             real by = dy + p->disk_x[j] * sb + p->disk_y[j] * cb;
             real ex = bx - ax;
@@ -322,79 +382,117 @@ typedef struct DiskRange {
     real x_low, x_high, y_low, y_high;
 } DiskRange;
 
-RSA_HOSTDEVICE DiskRange rsa_disk_range(const Params *p, const VoxelBox *box, uint32_t disk)
+/* The bounds of cos and sin over the angle interval [low, low + width] (radians). */
+typedef struct AngleBounds {
+    real cos_min, cos_max, sin_min, sin_max;
+} AngleBounds;
+
+RSA_HOSTDEVICE AngleBounds rsa_angle_bounds(real low, real width)
 {
-    real low = rsa_radians(p, box->angle) + p->disk_direction[disk];
-    real high = low + rsa_radians(p, box->angle_width);
+    real high = low + width;
     real s_low, c_low, s_high, c_high;
     rsa_sincos(low, &s_low, &c_low);
     rsa_sincos(high, &s_high, &c_high);
     const real one = RSA_R(1.0), half_pi = RSA_R(0.5) * RSA_PI;
-    real cos_max = rsa_interval_contains(low, high, RSA_R(0.0)) ? one : (c_low > c_high ? c_low : c_high);
-    real cos_min = rsa_interval_contains(low, high, RSA_PI) ? -one : (c_low < c_high ? c_low : c_high);
-    real sin_max = rsa_interval_contains(low, high, half_pi) ? one : (s_low > s_high ? s_low : s_high);
-    real sin_min = rsa_interval_contains(low, high, -half_pi) ? -one : (s_low < s_high ? s_low : s_high);
+    AngleBounds b;
+    b.cos_max = rsa_interval_contains(low, high, RSA_R(0.0)) ? one : (c_low > c_high ? c_low : c_high);
+    b.cos_min = rsa_interval_contains(low, high, RSA_PI) ? -one : (c_low < c_high ? c_low : c_high);
+    b.sin_max = rsa_interval_contains(low, high, half_pi) ? one : (s_low > s_high ? s_low : s_high);
+    b.sin_min = rsa_interval_contains(low, high, -half_pi) ? -one : (s_low < s_high ? s_low : s_high);
+    return b;
+}
+
+RSA_HOSTDEVICE DiskRange rsa_range_of(const Params *p, const VoxelBox *box, const AngleBounds *b,
+                                      uint32_t disk)
+{
     real d = p->disk_distance[disk];
     real x = rsa_length(p, box->x), y = rsa_length(p, box->y), side = rsa_length(p, box->side);
     DiskRange range;
-    range.x_low = x + d * cos_min;
-    range.x_high = x + side + d * cos_max;
-    range.y_low = y + d * sin_min;
-    range.y_high = y + side + d * sin_max;
+    range.x_low = x + d * b->cos_min;
+    range.x_high = x + side + d * b->cos_max;
+    range.y_low = y + d * b->sin_min;
+    range.y_high = y + side + d * b->sin_max;
     return range;
 }
 
-/* Which virtual disks can take part in blocking a voxel: the farthest point of a disk's range
- * box from any point is at least the box's half-diagonal, so a disk whose half-diagonal reaches
- * r_i + r_max can block nothing. Early, large voxels have none, and skip the neighbour scan. */
-RSA_HOSTDEVICE uint32_t rsa_usable_disks(const Params *p, const DiskRange *ranges, uint32_t *usable)
+/* What stage E's single-figure test needs of the virtual shape in one voxel: every disk's range
+ * box, and which disks can take part in blocking it. The farthest point of a disk's range box
+ * from any point is at least the box's half-diagonal, so a disk whose half-diagonal reaches
+ * r_i + r_max can block nothing; early, large voxels have none, and skip the neighbour scan. */
+typedef struct VoxelDisks {
+    DiskRange range[RSA_LOCAL_DISKS];
+    uint32_t usable[RSA_LOCAL_DISKS];
+    uint32_t usable_count;
+    /* r_max + voxel_margin + what covers the rounding of rsa_voxel_blocked_at's windows */
+    real reach;
+    /* the lowest and highest disk centre across the shape's own axis (its y) */
+    real y_low, y_high;
+} VoxelDisks;
+
+RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelDisks *out)
 {
-    real r_max = RSA_R(0.0);
-    for (uint32_t j = 0; j < p->disk_count; ++j) r_max = p->disk_r[j] > r_max ? p->disk_r[j] : r_max;
+    /* Disks in one direction from the centre share their angle bounds (a chain's are all at 0
+     * or pi): the same bounds from the same inputs, computed once per run of equal directions. */
+    AngleBounds bounds;
+    real width = rsa_radians(p, box->angle_width), start = rsa_radians(p, box->angle);
+    for (uint32_t i = 0; i < p->disk_count; ++i) {
+        if (i == 0 || p->disk_direction[i] != p->disk_direction[i - 1])
+            bounds = rsa_angle_bounds(start + p->disk_direction[i], width);
+        out->range[i] = rsa_range_of(p, box, &bounds, i);
+    }
+    real r_max = p->disk_r_max;
     uint32_t count = 0;
     for (uint32_t i = 0; i < p->disk_count; ++i) {
-        real half_x = RSA_R(0.5) * (ranges[i].x_high - ranges[i].x_low);
-        real half_y = RSA_R(0.5) * (ranges[i].y_high - ranges[i].y_low);
+        const DiskRange *r = &out->range[i];
+        real half_x = RSA_R(0.5) * (r->x_high - r->x_low);
+        real half_y = RSA_R(0.5) * (r->y_high - r->y_low);
         real reach = p->disk_r[i] + r_max + p->voxel_margin;
-        if (half_x * half_x + half_y * half_y < reach * reach) usable[count++] = i;
+        if (half_x * half_x + half_y * half_y < reach * reach) out->usable[count++] = i;
     }
-    return count;
+    out->usable_count = count;
+    out->reach = r_max + p->voxel_margin + rsa_window_slack(p);
+    rsa_disk_y_bounds(p, &out->y_low, &out->y_high);
 }
 
 /* Does the placed figure, at (fx, fy) relative to the voxel's own frame (minimum image applied,
  * voxel corner at its true coordinates), overlap every shape that could be placed in the voxel?
  * True when, for some disk i of the virtual shape and disk j of the figure, the largest distance
  * between their centres over the whole voxel is below r_i + r_j (+ p->voxel_margin, rsa.h). Only
- * the `usable` virtual disks (rsa_usable_disks) are tried. (fx, fy) is where the figure sits in
- * the voxel's frame (rsa_figure_near_voxel). */
-RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const DiskRange *ranges,
-                                        const uint32_t *usable, uint32_t usable_count, real fx,
-                                        real fy, const Figure *figure)
+ * the usable virtual disks (rsa_voxel_disks) are tried. (fx, fy) is where the figure sits in
+ * the voxel's frame (rsa_figure_near_voxel).
+ *
+ * Which pairs can block: the largest distance from disk j's centre f_j to disk i's range box is
+ * at least its distance to the box's centre c_i, and |c_i - f_j| is at least the difference of
+ * either coordinate in the figure's own frame, (u, v) for c_i and (x_j, y_j) for f_j. So a pair
+ * blocks only if |u - x_j| and |v - y_j| are both below r_i + r_max + margin: a virtual disk whose
+ * v is that far outside the figure's [y_low, y_high] meets none of its disks, and the others only
+ * the disks in a window of x (disk_by_x), found by bisection. A thin shape's figure is a band
+ * that most virtual disks miss, and each disk of a chain meets two or three of another's. The
+ * windows only skip pairs that cannot block, so the answer is the one every pair would give. */
+RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks, real fx, real fy,
+                                        const Figure *figure)
 {
-    /* A pair (i, j) can only block when disk j's centre is within r_i + r_j of the centre of
-     * disk i's range box; disk j lies within R - r_j of the figure's centre, so only virtual
-     * disks whose box centre is within R + r_i of the figure's centre can take part. */
-    uint32_t near[RSA_LOCAL_DISKS];
-    uint32_t near_count = 0;
-    for (uint32_t u = 0; u < usable_count; ++u) {
-        uint32_t i = usable[u];
-        real cx = RSA_R(0.5) * (ranges[i].x_low + ranges[i].x_high) - fx;
-        real cy = RSA_R(0.5) * (ranges[i].y_low + ranges[i].y_high) - fy;
-        real reach = p->enclosing_radius + p->disk_r[i] + p->voxel_margin;
-        if (cx * cx + cy * cy < reach * reach) near[near_count++] = i;
-    }
-    if (near_count == 0) return 0;
     real sf, cf;
     rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
-    for (uint32_t j = 0; j < p->disk_count; ++j) {
-        real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;
-        real py = fy + p->disk_x[j] * sf + p->disk_y[j] * cf;
-        for (uint32_t u = 0; u < near_count; ++u) {
-            uint32_t i = near[u];
-            real ax = px - ranges[i].x_low;
-            real bx = ranges[i].x_high - px;
-            real ay = py - ranges[i].y_low;
-            real by = ranges[i].y_high - py;
+    for (uint32_t u = 0; u < disks->usable_count; ++u) {
+        uint32_t i = disks->usable[u];
+        const DiskRange *range = &disks->range[i];
+        real cx = RSA_R(0.5) * (range->x_low + range->x_high) - fx;
+        real cy = RSA_R(0.5) * (range->y_low + range->y_high) - fy;
+        real along = cx * cf + cy * sf;  /* c_i in the figure's frame */
+        real across = cy * cf - cx * sf;
+        real reach = p->disk_r[i] + disks->reach;
+        real limit = along + reach;
+        for (uint32_t k = rsa_window_start(p, along, across, reach, disks->y_low, disks->y_high);
+             k < p->disk_count; ++k) {
+            uint32_t j = p->disk_by_x[k];
+            if (p->disk_x[j] >= limit) break;
+            real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;
+            real py = fy + p->disk_x[j] * sf + p->disk_y[j] * cf;
+            real ax = px - range->x_low;
+            real bx = range->x_high - px;
+            real ay = py - range->y_low;
+            real by = range->y_high - py;
             real far_x = ax > bx ? ax : bx;
             real far_y = ay > by ? ay : by;
             real contact = p->disk_r[i] + p->disk_r[j] + p->voxel_margin;

@@ -241,9 +241,7 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     corner.angle = box->angle;
 #endif
     /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
-    DiskRange ranges[RSA_LOCAL_DISKS];
-    uint32_t usable[RSA_LOCAL_DISKS];
-    uint32_t usable_count = 0;
+    VoxelDisks disks;
     int ranges_ready = 0;
     uint32_t home = rsa_box_cell(p, box);
     for (int k = 0; k < 9; ++k) {
@@ -261,12 +259,11 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
             real fx, fy;
             if (!rsa_figure_near_voxel(p, box, figure, &fx, &fy)) continue;
             if (!ranges_ready) {
-                for (uint32_t i = 0; i < p->disk_count; ++i) ranges[i] = rsa_disk_range(p, box, i);
-                usable_count = rsa_usable_disks(p, ranges, usable);
+                rsa_voxel_disks(p, box, &disks);
                 ranges_ready = 1;
             }
-            if (usable_count == 0) return 0;
-            if (rsa_voxel_blocked_at(p, ranges, usable, usable_count, fx, fy, figure)) return 1;
+            if (disks.usable_count == 0) return 0;
+            if (rsa_voxel_blocked_at(p, &disks, fx, fy, figure)) return 1;
         }
     }
     return 0;
@@ -301,8 +298,6 @@ typedef struct UnionTerm {
     real turn;   /* (q . J m) / R */
     real rest;   /* the second-order bound over the box */
 } UnionTerm;
-
-RSA_HOSTDEVICE real rsa_abs(real v) { return v < RSA_R(0.0) ? -v : v; }
 
 /* The bound of the weighted mean of up to three terms over the box. */
 RSA_HOSTDEVICE real rsa_union_bound(const UnionTerm *a, const UnionTerm *b, const UnionTerm *c,
@@ -383,6 +378,9 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
     UnionTerm terms[RSA_UNION_TERMS];
     uint32_t n = 0;
     uint32_t home = rsa_box_cell(p, box);
+    real y_low, y_high;
+    rsa_disk_y_bounds(p, &y_low, &y_high);
+    real widen = p->disk_r_max + p->voxel_margin + rsa_window_slack(p);
     for (int k = 0; k < 9; ++k) {
         CellList list = rsa_neighbour_list(p, cell_counts, cell_entries, home, k);
         for (uint32_t e = 0; e < list.count; ++e) {
@@ -395,7 +393,21 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
                 real mx = p->disk_x[i] * c0 - p->disk_y[i] * s0;
                 real my = p->disk_x[i] * s0 + p->disk_y[i] * c0;
                 real spread = reach_d + p->disk_distance[i] * half_angle;
-                for (uint32_t j = 0; j < p->disk_count; ++j) {
+                /* The test below drops a pair whose bound stays positive over the box; it is
+                 * at least (|q|^2 - 2 |q| S - R^2) / 2R with S = sqrt(2) h + |m| (a + a^2 / 2),
+                 * positive once |q| >= R + 2 S. So only the disks within R + 2 S of disk i's
+                 * centre in either coordinate of the figure's frame are looked at (the same
+                 * windows as the single-figure test's, rsa_window_start). */
+                real cx = (x0 + mx) - fx, cy = (y0 + my) - fy;
+                real along = cx * cf + cy * sf;
+                real s = RSA_R(1.4142135623730951) * half_side +
+                         p->disk_distance[i] * (half_angle + half * half_angle * half_angle);
+                real reach = p->disk_r[i] + widen + RSA_R(2.0) * s;
+                real limit = along + reach;
+                for (uint32_t w = rsa_window_start(p, along, cy * cf - cx * sf, reach, y_low, y_high);
+                     w < p->disk_count; ++w) {
+                    uint32_t j = p->disk_by_x[w];
+                    if (p->disk_x[j] >= limit) break;
                     real qx = (x0 + mx) - (fx + p->disk_x[j] * cf - p->disk_y[j] * sf);
                     real qy = (y0 + my) - (fy + p->disk_x[j] * sf + p->disk_y[j] * cf);
                     real contact = p->disk_r[i] + p->disk_r[j] + p->voxel_margin;

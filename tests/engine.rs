@@ -50,6 +50,53 @@ fn packings_have_no_overlap_by_brute_force(backend: &mut dyn Backend) {
     assert!(checked > 1000);
 }
 
+test_device!(the_order_of_a_shapes_disks_does_not_change_its_packing);
+/// Stages B and E look at a figure's disks in windows of x (the disks sorted by x, kernels'
+/// `disk_by_x`), skipping only pairs that cannot touch: so listing the disks in another order
+/// (a sorted order that is then not the identity) gives the same packing, overlap-free. A wrong
+/// window or sort would skip touching pairs: overlaps, or voxels kept that one figure blocks.
+fn the_order_of_a_shapes_disks_does_not_change_its_packing(backend: &mut dyn Backend) {
+    let chain: Vec<polyrsa::Disk> = (0..10)
+        .map(|k| polyrsa::Disk {
+            x: -0.45 + 0.1 * k as f64,
+            y: 0.0,
+            r: 0.05,
+        })
+        .collect();
+    let fibrinogen = Shape::builtin("fibrinogen")
+        .expect("builtin")
+        .disks()
+        .to_vec();
+    for (name, disks, cells) in [("fibrinogen", fibrinogen, 6), ("chain", chain, 8)] {
+        // a fixed shuffle: every disk moves
+        let n = disks.len();
+        let shuffled: Vec<_> = (0..n).map(|k| disks[(7 * k + 3) % n]).collect();
+        assert_ne!(shuffled, disks);
+        for seed in [1u64, 2] {
+            let mut c = config("dimer_x05", cells, seed);
+            c.shape = Shape::from_centred_disks(disks.clone()).expect("shape");
+            let ordered = pack_on(&c, backend);
+            c.shape = Shape::from_centred_disks(shuffled.clone()).expect("shape");
+            let other = pack_on(&c, backend);
+            assert!(
+                ordered.saturated() && other.saturated(),
+                "{name} seed {seed}"
+            );
+            // the figures bit for bit (the placement times use the shape's area, a sum over its
+            // disks whose last bit depends on their order)
+            let bits = |o: &polyrsa::Outcome| {
+                o.figures
+                    .iter()
+                    .map(|f| [f.x.to_bits(), f.y.to_bits(), f.angle.to_bits()])
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&ordered), bits(&other), "{name} {cells}^2 seed {seed}");
+            let overlaps = brute_force_overlaps(&c.shape, world(&other), &other.figures);
+            assert!(overlaps.is_empty(), "{name} seed {seed}: {overlaps:?}");
+        }
+    }
+}
+
 test_device!(saturated_packings_pass_the_probe);
 fn saturated_packings_pass_the_probe(backend: &mut dyn Backend) {
     for (shape, cells) in [

@@ -61,12 +61,14 @@ pub struct Params {
     pub fine_voxels: u32,
     pub cover_depth: u32,
     pub split_angle: u32,
+    pub disk_by_x: [u32; 64usize],
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
     pub disk_distance: [real; 64usize],
     pub disk_direction: [real; 64usize],
     pub enclosing_radius: real,
+    pub disk_r_max: real,
     pub cell_size: real,
     pub world_x: real,
     pub world_y: real,
@@ -79,7 +81,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 2672usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 2936usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -91,28 +93,30 @@ const _: () = {
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 32usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 544usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1056usize];
+    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 288usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 800usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1312usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1568usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1824usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 2080usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 2336usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 2592usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2600usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2608usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2616usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 2848usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 2856usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2864usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2872usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2880usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 2624usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2632usize];
+        [::std::mem::offset_of!(Params, angle_range) - 2888usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2896usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 2640usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 2904usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 2648usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 2912usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 2656usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2664usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 2920usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2928usize];
 };
 impl Default for Params {
     fn default() -> Self {

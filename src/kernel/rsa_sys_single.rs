@@ -65,12 +65,14 @@ pub struct Params {
     pub fine_voxels: u32,
     pub cover_depth: u32,
     pub split_angle: u32,
+    pub disk_by_x: [u32; 64usize],
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
     pub disk_distance: [real; 64usize],
     pub disk_direction: [real; 64usize],
     pub enclosing_radius: real,
+    pub disk_r_max: real,
     pub cell_size: real,
     pub world_x: real,
     pub world_y: real,
@@ -83,7 +85,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 1360usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 1616usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -95,28 +97,30 @@ const _: () = {
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 32usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 288usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 544usize];
+    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 288usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 544usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 800usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 800usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1056usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 1056usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 1312usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 1312usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1316usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1320usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1324usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 1568usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1572usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1576usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1580usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1584usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 1328usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1332usize];
+        [::std::mem::offset_of!(Params, angle_range) - 1588usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1592usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 1336usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 1596usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 1340usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 1600usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 1344usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1352usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 1604usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1608usize];
 };
 impl Default for Params {
     fn default() -> Self {
