@@ -166,10 +166,6 @@ RSA_HOSTDEVICE void rsa_delta_to(const Params *p, uint32_t frame, real x, real y
 #endif
 }
 
-/* Does figure b, displaced by (dx, dy) from figure a (minimum image already applied), overlap a?
- * Two polydisks overlap when some disk of one and some disk of the other have centre distance
- * strictly below the sum of their radii (plus p->overlap_margin, the single build's cover for
- * rounding, rsa.h). */
 /* What covers the rounding of the disk windows below: their coordinates are a few ulps off lengths
  * near the enclosing radius, and 2^-10 of it is far above that in both precisions. */
 RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
@@ -182,14 +178,13 @@ RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
 
 /* A figure's disks whose centre (x_j, y_j), in the figure's own frame, lies within `reach` of the
  * point (along, across) there, a pair's condition to touch, pass a window: y_j within reach (the
- * shape's [y_low, y_high] first, for all its disks at once) and x_j within reach, the disks in
- * x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found by
+ * shape's [disk_y_low, disk_y_high] first, for all its disks at once) and x_j within reach, the
+ * disks in x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found by
  * bisection, or disk_count when the point misses the band; the caller stops at the first
  * x_j >= along + reach. */
-RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real across, real reach,
-                                         real y_low, real y_high)
+RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real across, real reach)
 {
-    if (across <= y_low - reach || across >= y_high + reach) return p->disk_count;
+    if (across <= p->disk_y_low - reach || across >= p->disk_y_high + reach) return p->disk_count;
     uint32_t low = 0, high = p->disk_count;
     while (low < high) {
         uint32_t mid = (low + high) / 2u;
@@ -199,20 +194,12 @@ RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real acros
     return low;
 }
 
-/* The lowest and highest disk centre across the shape's own axis (its y). */
-RSA_HOSTDEVICE void rsa_disk_y_bounds(const Params *p, real *y_low, real *y_high)
-{
-    real low = p->disk_y[0], high = p->disk_y[0];
-    for (uint32_t j = 1; j < p->disk_count; ++j) {
-        low = p->disk_y[j] < low ? p->disk_y[j] : low;
-        high = p->disk_y[j] > high ? p->disk_y[j] : high;
-    }
-    *y_low = low;
-    *y_high = high;
-}
-
-/* The pairs are looked at in windows (rsa_window_start): a's disk i in b's frame is (along, across),
- * and only b's disks within r_i + r_max + margin of it in both coordinates can touch it. */
+/* Does figure b, displaced by (dx, dy) from figure a (minimum image already applied), overlap a?
+ * Two polydisks overlap when some disk of one and some disk of the other have centre distance
+ * strictly below the sum of their radii (plus p->overlap_margin, the single build's cover for
+ * rounding, rsa.h). The pairs are looked at in windows (rsa_window_start): a's disk i in b's frame
+ * is (along, across), and only b's disks within r_i + r_max + margin of it in both coordinates
+ * can touch it. */
 RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real dy, real angle_b)
 {
     real reach = RSA_R(2.0) * p->enclosing_radius + p->overlap_margin;
@@ -222,8 +209,6 @@ RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real d
     rsa_sincos(angle_b, &sb, &cb);
     /* a few disks' pairs cost less than their windows (callgrind: 2-3% for the dimers) */
     const int windows = p->disk_count > RSA_WINDOW_DISKS;
-    real y_low = RSA_R(0.0), y_high = RSA_R(0.0);
-    if (windows) rsa_disk_y_bounds(p, &y_low, &y_high);
     real widen = p->disk_r_max + p->overlap_margin + rsa_window_slack(p);
     for (uint32_t i = 0; i < p->disk_count; ++i) {
         real ax = p->disk_x[i] * ca - p->disk_y[i] * sa;
@@ -233,7 +218,7 @@ RSA_HOSTDEVICE int rsa_overlap_at(const Params *p, real angle_a, real dx, real d
         real limit = RSA_R(0.0);
         if (windows) {
             real along = ox * cb + oy * sb;
-            first = rsa_window_start(p, along, oy * cb - ox * sb, p->disk_r[i] + widen, y_low, y_high);
+            first = rsa_window_start(p, along, oy * cb - ox * sb, p->disk_r[i] + widen);
             limit = along + p->disk_r[i] + widen;
         }
         for (uint32_t k = first; k < p->disk_count; ++k) {
@@ -425,8 +410,6 @@ typedef struct VoxelDisks {
     uint32_t usable_count;
     /* r_max + voxel_margin + what covers the rounding of rsa_voxel_blocked_at's windows */
     real reach;
-    /* the lowest and highest disk centre across the shape's own axis (its y) */
-    real y_low, y_high;
 } VoxelDisks;
 
 RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelDisks *out)
@@ -451,7 +434,6 @@ RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelD
     }
     out->usable_count = count;
     out->reach = r_max + p->voxel_margin + rsa_window_slack(p);
-    rsa_disk_y_bounds(p, &out->y_low, &out->y_high);
 }
 
 /* Does the placed figure, at (fx, fy) relative to the voxel's own frame (minimum image applied,
@@ -465,7 +447,7 @@ RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelD
  * at least its distance to the box's centre c_i, and |c_i - f_j| is at least the difference of
  * either coordinate in the figure's own frame, (u, v) for c_i and (x_j, y_j) for f_j. So a pair
  * blocks only if |u - x_j| and |v - y_j| are both below r_i + r_max + margin: a virtual disk whose
- * v is that far outside the figure's [y_low, y_high] meets none of its disks, and the others only
+ * v is that far outside the figure's [disk_y_low, disk_y_high] meets none of its disks, and the others only
  * the disks in a window of x (disk_by_x), found by bisection. A thin shape's figure is a band
  * that most virtual disks miss, and each disk of a chain meets two or three of another's. The
  * windows only skip pairs that cannot block, so the answer is the one every pair would give. */
@@ -483,8 +465,7 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks
         real across = cy * cf - cx * sf;
         real reach = p->disk_r[i] + disks->reach;
         real limit = along + reach;
-        for (uint32_t k = rsa_window_start(p, along, across, reach, disks->y_low, disks->y_high);
-             k < p->disk_count; ++k) {
+        for (uint32_t k = rsa_window_start(p, along, across, reach); k < p->disk_count; ++k) {
             uint32_t j = p->disk_by_x[k];
             if (p->disk_x[j] >= limit) break;
             real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;

@@ -100,8 +100,9 @@ typedef struct Params {
     /* 1: a split halves the angle too (8 children); 0: the shape looks the same at every angle
      * (a centred disk, concentric disks), so the angle is never split (4 children) */
     uint32_t split_angle;
-    /* the disks in the order of disk_x (ties in any order): stage E's test looks at a figure's
-     * disks in a window of x around each virtual disk (rsa_voxel_blocked_at) */
+    /* the disks in the order of disk_x (ties in any order): the pair tests of stages B and E look
+     * at a figure's disks in a window of x around each disk of the other shape (geometry.h,
+     * rsa_window_start) */
     uint32_t disk_by_x[RSA_MAX_DISKS];
     real disk_x[RSA_MAX_DISKS];
     real disk_y[RSA_MAX_DISKS];
@@ -111,8 +112,11 @@ typedef struct Params {
     real disk_direction[RSA_MAX_DISKS];
     /* radius of the minimal enclosing circle */
     real enclosing_radius;
-    /* the largest disk radius */
+    /* the largest disk radius, and the lowest and highest disk centre across the shape's own
+     * axis (disk_y): the windows' reach and band */
     real disk_r_max;
+    real disk_y_low;
+    real disk_y_high;
     real cell_size;
     real world_x;
     real world_y;

@@ -240,7 +240,8 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     corner.y = box->y;
     corner.angle = box->angle;
 #endif
-    /* the range boxes cost four sin/cos per disk: computed only once a figure is near enough */
+    /* the range boxes cost four sin/cos per direction of the disks from the centre: computed only
+     * once a figure is near enough */
     VoxelDisks disks;
     int ranges_ready = 0;
     uint32_t home = rsa_box_cell(p, box);
@@ -378,8 +379,6 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
     UnionTerm terms[RSA_UNION_TERMS];
     uint32_t n = 0;
     uint32_t home = rsa_box_cell(p, box);
-    real y_low, y_high;
-    rsa_disk_y_bounds(p, &y_low, &y_high);
     real widen = p->disk_r_max + p->voxel_margin + rsa_window_slack(p);
     for (int k = 0; k < 9; ++k) {
         CellList list = rsa_neighbour_list(p, cell_counts, cell_entries, home, k);
@@ -400,11 +399,10 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
                  * windows as the single-figure test's, rsa_window_start). */
                 real cx = (x0 + mx) - fx, cy = (y0 + my) - fy;
                 real along = cx * cf + cy * sf;
-                real s = RSA_R(1.4142135623730951) * half_side +
-                         p->disk_distance[i] * (half_angle + half * half_angle * half_angle);
+                real s = spread + p->disk_distance[i] * half * half_angle * half_angle;
                 real reach = p->disk_r[i] + widen + RSA_R(2.0) * s;
                 real limit = along + reach;
-                for (uint32_t w = rsa_window_start(p, along, cy * cf - cx * sf, reach, y_low, y_high);
+                for (uint32_t w = rsa_window_start(p, along, cy * cf - cx * sf, reach);
                      w < p->disk_count; ++w) {
                     uint32_t j = p->disk_by_x[w];
                     if (p->disk_x[j] >= limit) break;

@@ -266,13 +266,15 @@ impl Config {
             p.disk_distance[i] = d.x.hypot(d.y);
             p.disk_direction[i] = d.y.atan2(d.x);
         }
-        // stage E looks at a figure's disks in windows of x (kernels/geometry.h)
+        // stages B and E look at a figure's disks in windows of x (kernels/geometry.h)
         let mut by_x: Vec<u32> = (0..disks.len() as u32).collect();
         by_x.sort_by(|&a, &b| disks[a as usize].x.total_cmp(&disks[b as usize].x));
         p.disk_by_x[..by_x.len()].copy_from_slice(&by_x);
         let c = self.cell_size();
         p.enclosing_radius = self.shape.enclosing_radius();
         p.disk_r_max = disks.iter().map(|d| d.r).fold(0.0, f64::max);
+        p.disk_y_low = disks.iter().map(|d| d.y).fold(f64::INFINITY, f64::min);
+        p.disk_y_high = disks.iter().map(|d| d.y).fold(f64::NEG_INFINITY, f64::max);
         p.cells_x = self.cells_x;
         p.cells_y = self.cells_y;
         p.cell_size = c;

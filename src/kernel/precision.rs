@@ -262,6 +262,8 @@ impl Precision for Single {
             disk_direction: disks(&host.disk_direction),
             enclosing_radius: host.enclosing_radius as f32,
             disk_r_max: host.disk_r_max as f32,
+            disk_y_low: host.disk_y_low as f32,
+            disk_y_high: host.disk_y_high as f32,
             cell_size: host.cell_size as f32,
             world_x: host.world_x as f32,
             world_y: host.world_y as f32,

@@ -69,6 +69,8 @@ pub struct Params {
     pub disk_direction: [real; 64usize],
     pub enclosing_radius: real,
     pub disk_r_max: real,
+    pub disk_y_low: real,
+    pub disk_y_high: real,
     pub cell_size: real,
     pub world_x: real,
     pub world_y: real,
@@ -81,7 +83,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 2936usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 2952usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -104,19 +106,22 @@ const _: () = {
     ["Offset of field: Params::enclosing_radius"]
         [::std::mem::offset_of!(Params, enclosing_radius) - 2848usize];
     ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 2856usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2864usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2872usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2880usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 2864usize];
+    ["Offset of field: Params::disk_y_high"]
+        [::std::mem::offset_of!(Params, disk_y_high) - 2872usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2880usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2888usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2896usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 2888usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2896usize];
+        [::std::mem::offset_of!(Params, angle_range) - 2904usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2912usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 2904usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 2920usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 2912usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 2928usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 2920usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2928usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 2936usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2944usize];
 };
 impl Default for Params {
     fn default() -> Self {

@@ -73,6 +73,8 @@ pub struct Params {
     pub disk_direction: [real; 64usize],
     pub enclosing_radius: real,
     pub disk_r_max: real,
+    pub disk_y_low: real,
+    pub disk_y_high: real,
     pub cell_size: real,
     pub world_x: real,
     pub world_y: real,
@@ -85,7 +87,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 1616usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 1624usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -108,19 +110,22 @@ const _: () = {
     ["Offset of field: Params::enclosing_radius"]
         [::std::mem::offset_of!(Params, enclosing_radius) - 1568usize];
     ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1572usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1576usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1580usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1584usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1576usize];
+    ["Offset of field: Params::disk_y_high"]
+        [::std::mem::offset_of!(Params, disk_y_high) - 1580usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1584usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1588usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1592usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 1588usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1592usize];
+        [::std::mem::offset_of!(Params, angle_range) - 1596usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1600usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 1596usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 1604usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 1600usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 1608usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 1604usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1608usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 1612usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1616usize];
 };
 impl Default for Params {
     fn default() -> Self {
