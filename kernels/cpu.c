@@ -70,7 +70,7 @@ int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure 
     rsa_voxel_disks(p, &box, &disks);
     real fx, fy;
     return rsa_figure_near_voxel(p, &box, figure, &fx, &fy) &&
-           rsa_voxel_blocked_at(p, &disks, fx, fy, figure);
+           rsa_voxel_blocked_by(p, &disks, fx, fy, figure);
 }
 
 /* Does the certificate of stage E's union test remove the voxel (of the fine size)? */

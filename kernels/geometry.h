@@ -408,6 +408,7 @@ typedef struct VoxelDisks {
     DiskRange range[RSA_LOCAL_DISKS];
     uint32_t usable[RSA_LOCAL_DISKS];
     uint32_t usable_count;
+    uint64_t usable_mask; /* bit i: disk i is usable */
     /* r_max + voxel_margin + what covers the rounding of rsa_voxel_blocked_at's windows */
     real reach;
 } VoxelDisks;
@@ -425,23 +426,47 @@ RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelD
     }
     real r_max = p->disk_r_max;
     uint32_t count = 0;
+    uint64_t mask = 0;
     for (uint32_t i = 0; i < p->disk_count; ++i) {
         const DiskRange *r = &out->range[i];
         real half_x = RSA_R(0.5) * (r->x_high - r->x_low);
         real half_y = RSA_R(0.5) * (r->y_high - r->y_low);
         real reach = p->disk_r[i] + r_max + p->voxel_margin;
-        if (half_x * half_x + half_y * half_y < reach * reach) out->usable[count++] = i;
+        if (half_x * half_x + half_y * half_y < reach * reach) {
+            out->usable[count++] = i;
+            mask |= (uint64_t)1 << i;
+        }
     }
     out->usable_count = count;
+    out->usable_mask = mask;
     out->reach = r_max + p->voxel_margin + rsa_window_slack(p);
 }
 
+/* Does disk j of the placed figure (at (fx, fy) in the voxel's frame, its angle's sine and cosine
+ * sf, cf) overlap disk i of every shape that could be placed in the voxel: is the largest distance
+ * from its centre to disk i's range box below r_i + r_j (+ p->voxel_margin)? */
+RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range, uint32_t i,
+                                        uint32_t j, real fx, real fy, real sf, real cf)
+{
+    real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;
+    real py = fy + p->disk_x[j] * sf + p->disk_y[j] * cf;
+    real ax = px - range->x_low;
+    real bx = range->x_high - px;
+    real ay = py - range->y_low;
+    real by = range->y_high - py;
+    real far_x = ax > bx ? ax : bx;
+    real far_y = ay > by ? ay : by;
+    real contact = p->disk_r[i] + p->disk_r[j] + p->voxel_margin;
+    return far_x * far_x + far_y * far_y < contact * contact;
+}
+
 /* Does the placed figure, at (fx, fy) relative to the voxel's own frame (minimum image applied,
- * voxel corner at its true coordinates), overlap every shape that could be placed in the voxel?
- * True when, for some disk i of the virtual shape and disk j of the figure, the largest distance
- * between their centres over the whole voxel is below r_i + r_j (+ p->voxel_margin, rsa.h). Only
- * the usable virtual disks (rsa_voxel_disks) are tried. (fx, fy) is where the figure sits in
- * the voxel's frame (rsa_figure_near_voxel).
+ * voxel corner at its true coordinates; rsa_figure_near_voxel), sf and cf the sine and cosine of
+ * its angle, overlap every shape that could be placed in the voxel? True when, for some disk i
+ * of the virtual shape and disk j of the figure, the largest distance between their centres over
+ * the whole voxel is below r_i + r_j (+ p->voxel_margin, rsa.h). Only the usable virtual disks
+ * (rsa_voxel_disks) in `allowed` (bit i: disk i) are tried: the caller passes all disks, or
+ * leaves out only disks that cannot block (a split's children, rsa_parent_figures in stages.h).
  *
  * Which pairs can block: the largest distance from disk j's centre f_j to disk i's range box is
  * at least its distance to the box's centre c_i, and |c_i - f_j| is at least the difference of
@@ -452,12 +477,11 @@ RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelD
  * that most virtual disks miss, and each disk of a chain meets two or three of another's. The
  * windows only skip pairs that cannot block, so the answer is the one every pair would give. */
 RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks, real fx, real fy,
-                                        const Figure *figure)
+                                        real sf, real cf, uint64_t allowed)
 {
-    real sf, cf;
-    rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
     for (uint32_t u = 0; u < disks->usable_count; ++u) {
         uint32_t i = disks->usable[u];
+        if (!((allowed >> i) & 1u)) continue;
         const DiskRange *range = &disks->range[i];
         real cx = RSA_R(0.5) * (range->x_low + range->x_high) - fx;
         real cy = RSA_R(0.5) * (range->y_low + range->y_high) - fy;
@@ -468,19 +492,19 @@ RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks
         for (uint32_t k = rsa_window_start(p, along, across, reach); k < p->disk_count; ++k) {
             uint32_t j = p->disk_by_x[k];
             if (p->disk_x[j] >= limit) break;
-            real px = fx + p->disk_x[j] * cf - p->disk_y[j] * sf;
-            real py = fy + p->disk_x[j] * sf + p->disk_y[j] * cf;
-            real ax = px - range->x_low;
-            real bx = range->x_high - px;
-            real ay = py - range->y_low;
-            real by = range->y_high - py;
-            real far_x = ax > bx ? ax : bx;
-            real far_y = ay > by ? ay : by;
-            real contact = p->disk_r[i] + p->disk_r[j] + p->voxel_margin;
-            if (far_x * far_x + far_y * far_y < contact * contact) return 1;
+            if (rsa_disk_pair_blocks(p, range, i, j, fx, fy, sf, cf)) return 1;
         }
     }
     return 0;
+}
+
+/* rsa_voxel_blocked_at with every disk, for a figure. */
+RSA_HOSTDEVICE int rsa_voxel_blocked_by(const Params *p, const VoxelDisks *disks, real fx, real fy,
+                                        const Figure *figure)
+{
+    real sf, cf;
+    rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
+    return rsa_voxel_blocked_at(p, disks, fx, fy, sf, cf, ~(uint64_t)0);
 }
 
 /* Where a figure sits in the voxel's frame: the minimum image of its centre relative to the

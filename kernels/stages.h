@@ -264,7 +264,7 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
                 ranges_ready = 1;
             }
             if (disks.usable_count == 0) return 0;
-            if (rsa_voxel_blocked_at(p, &disks, fx, fy, figure)) return 1;
+            if (rsa_voxel_blocked_by(p, &disks, fx, fy, figure)) return 1;
         }
     }
     return 0;
@@ -451,11 +451,25 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
  * in it. This never removes free space. Depth first, stopping at the first sub-voxel left
  * uncovered at the deepest level. While cover_depth is 0 (splits still pay) the kernels
  * launch the single-figure test alone (rsa_voxel_gone). */
+RSA_HOSTDEVICE uint8_t rsa_voxel_covered_together(const Params *p, const VoxelBox *box,
+                                                  const Figure *figures,
+                                                  const uint32_t *cell_counts,
+                                                  const uint32_t *cell_entries);
+
 RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
                                          const Figure *figures, const uint32_t *cell_counts,
                                          const uint32_t *cell_entries, uint32_t first_figure)
 {
     if (rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure)) return 1;
+    return rsa_voxel_covered_together(p, box, figures, cell_counts, cell_entries);
+}
+
+/* rsa_voxel_covered's part after the single-figure test: the certificate, then the sub-voxels. */
+RSA_HOSTDEVICE uint8_t rsa_voxel_covered_together(const Params *p, const VoxelBox *box,
+                                                  const Figure *figures,
+                                                  const uint32_t *cell_counts,
+                                                  const uint32_t *cell_entries)
+{
     if (p->cover_depth == 0 || rsa_box_finest(p, box)) return 0;
     if (rsa_voxel_union_blocked(p, box, figures, cell_counts, cell_entries)) return 1;
     uint32_t depth = (p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH) - 1u;
@@ -495,6 +509,124 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_gone(const Params *p, const VoxelBox *box, cons
                  : rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure);
 }
 
+/* ---- Stage E, a split's children share their parent's figures ----
+ * Each child of a split would look for a blocking figure on its own: every figure of the 9 cells,
+ * and each of the virtual shape's disks in the figure's frame (rsa_voxel_blocked_at), 8 times
+ * over the same figures. A child's positions are among its parent's, so disk i's range box of a
+ * child lies in the parent's, and its centre within (hx_i, hy_i), the parent box's half sides, of
+ * the parent box's centre: in the figure's frame, within hx_i + hy_i in either coordinate. So a
+ * virtual disk that meets a figure's disk in a child's window meets it in the parent's window
+ * widened by hx_i + hy_i (and a slack for the rounding), and a figure near a child
+ * (rsa_figure_near_voxel) lies within 2R + margin + side / 2 of the parent's centre. The parent
+ * lists those figures once, each with the virtual disks that meet one of its disks so, and each
+ * child tries only those, with its own near test, range boxes, usable disks and windows. A disk
+ * left out meets no disk in the child's window, and a pair outside it cannot block
+ * (rsa_voxel_blocked_at), so each child's answer is the one rsa_voxel_rejected gives it. A thin
+ * shape's figure crosses the virtual one at a few disks. A list that would overflow is not used:
+ * the children then scan the cells themselves. */
+#define RSA_PARENT_FIGURES 24
+
+typedef struct ParentFigures {
+    uint32_t count;
+    uint32_t home; /* the parent's cell: its children's too (rsa_box_cell) */
+    uint32_t figure[RSA_PARENT_FIGURES];
+    real sine[RSA_PARENT_FIGURES], cosine[RSA_PARENT_FIGURES]; /* of the figure's angle */
+    uint64_t disks[RSA_PARENT_FIGURES]; /* bit i: virtual disk i can meet one of its disks */
+} ParentFigures;
+
+/* Lists the figures that can block some child of `parent`; 0 when they do not fit (or, in a world
+ * so small that two children could see different images of a figure, not tried). */
+RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
+                                      const Figure *figures, const uint32_t *cell_counts,
+                                      const uint32_t *cell_entries, ParentFigures *out)
+{
+    const real half = RSA_R(0.5);
+    real slack = rsa_window_slack(p);
+    real side = rsa_length(p, parent->side);
+    real near = RSA_R(2.0) * p->enclosing_radius + p->voxel_margin + half * side + slack;
+#if !RSA_CELL_RELATIVE
+    /* the image of a figure is the same for every child while it is nearer than half the world
+     * (the single build's images are chosen by cells, the same for parent and children) */
+    if (RSA_R(2.0) * (near + side) >= p->world_x || RSA_R(2.0) * (near + side) >= p->world_y)
+        return 0;
+#endif
+    VoxelDisks disks;
+    rsa_voxel_disks(p, parent, &disks);
+    real centre_x = rsa_length(p, parent->x) + half * side;
+    real centre_y = rsa_length(p, parent->y) + half * side;
+    uint32_t home = rsa_box_cell(p, parent);
+    uint32_t count = 0;
+    for (int k = 0; k < 9; ++k) {
+        CellList list = rsa_neighbour_list(p, cell_counts, cell_entries, home, k);
+        for (uint32_t e = 0; e < list.count; ++e) {
+            const Figure *figure = &figures[list.entries[e]];
+            real dx, dy;
+            rsa_delta_to(p, home, centre_x, centre_y, figure, &dx, &dy);
+            if (dx * dx + dy * dy >= near * near) continue;
+            real fx = centre_x + dx, fy = centre_y + dy;
+            real sf, cf;
+            rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
+            uint64_t meet = 0;
+            for (uint32_t i = 0; i < p->disk_count; ++i) {
+                const DiskRange *range = &disks.range[i];
+                real cx = half * (range->x_low + range->x_high) - fx;
+                real cy = half * (range->y_low + range->y_high) - fy;
+                real along = cx * cf + cy * sf;
+                real across = cy * cf - cx * sf;
+                real spread = half * (range->x_high - range->x_low) +
+                              half * (range->y_high - range->y_low);
+                real reach = p->disk_r[i] + disks.reach + spread + slack;
+                uint32_t w = rsa_window_start(p, along, across, reach);
+                if (w < p->disk_count && p->disk_x[p->disk_by_x[w]] < along + reach)
+                    meet |= (uint64_t)1 << i;
+            }
+            if (meet == 0) continue;
+            if (count == RSA_PARENT_FIGURES) return 0;
+            out->figure[count] = list.entries[e];
+            out->sine[count] = sf;
+            out->cosine[count] = cf;
+            out->disks[count] = meet;
+            ++count;
+        }
+    }
+    out->count = count;
+    out->home = home;
+    return 1;
+}
+
+/* rsa_voxel_rejected(p, child, ..., 0) for a child of the parent that listed `parent`. */
+RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child,
+                                          const Figure *figures, const ParentFigures *parent)
+{
+    VoxelDisks disks;
+    int ranges_ready = 0;
+    for (uint32_t s = 0; s < parent->count; ++s) {
+        real fx, fy;
+        if (!rsa_figure_near_voxel(p, child, &figures[parent->figure[s]], &fx, &fy)) continue;
+        if (!ranges_ready) {
+            rsa_voxel_disks(p, child, &disks);
+            ranges_ready = 1;
+        }
+        if (disks.usable_count == 0) return 0;
+        if (rsa_voxel_blocked_at(p, &disks, fx, fy, parent->sine[s], parent->cosine[s],
+                                 parent->disks[s]))
+            return 1;
+    }
+    return 0;
+}
+
+/* Stage E's verdict on a child of a split (rsa_voxel_gone against every figure), from its
+ * parent's figures where it has them. */
+RSA_HOSTDEVICE uint8_t rsa_child_gone(const Params *p, const VoxelBox *child, const Figure *figures,
+                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
+                                      const ParentFigures *parent, int cover)
+{
+    if (!parent || rsa_box_cell(p, child) != parent->home)
+        return rsa_voxel_gone(p, child, figures, cell_counts, cell_entries, 0, cover);
+    if (rsa_child_rejected(p, child, figures, parent)) return 1;
+    return cover ? rsa_voxel_covered_together(p, child, figures, cell_counts, cell_entries) : 0;
+}
+
 /* Stage D and E fused (device pipeline): voxel `index` is split if it lies in [split_begin,
  * split_end), and its children are tested before anything is written; otherwise it is tested
  * against the figures from p->first_figure on (`cover`: rsa_voxel_gone). Returns the bit mask
@@ -514,10 +646,19 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
      * child, and the eight tests against every figure are not needed (against the older figures
      * the parent was tested when they were placed). The children's own tests decide the rest. */
     if (rsa_voxel_rejected(p, &box, figures, cell_counts, cell_entries, p->first_figure)) return 0u;
+    /* the finest children are decided by the exact overlap test (rsa_voxel_rejected) */
+    ParentFigures near;
+    near.count = 0;
+    near.home = 0;
+    VoxelBox first_child = rsa_voxel_child(p, box, 0);
+    int shared = !rsa_box_finest(p, &first_child) &&
+                 rsa_parent_figures(p, &box, figures, cell_counts, cell_entries, &near);
     uint32_t keep = 0;
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         VoxelBox child = rsa_voxel_child(p, box, k);
-        if (!rsa_voxel_gone(p, &child, figures, cell_counts, cell_entries, 0, cover)) keep |= 1u << k;
+        if (!rsa_child_gone(p, &child, figures, cell_counts, cell_entries, shared ? &near : 0,
+                            cover))
+            keep |= 1u << k;
     }
     return keep;
 }
