@@ -550,10 +550,26 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
     if (RSA_R(2.0) * (near + side) >= p->world_x || RSA_R(2.0) * (near + side) >= p->world_y)
         return 0;
 #endif
-    VoxelDisks disks;
-    rsa_voxel_disks(p, parent, &disks);
     real centre_x = rsa_length(p, parent->x) + half * side;
     real centre_y = rsa_length(p, parent->y) + half * side;
+    /* each disk's range box (rsa_range_of) by its centre and the reach of its widened window */
+    struct {
+        real x, y, reach;
+    } window[RSA_LOCAL_DISKS];
+    {
+        AngleBounds b;
+        real width = rsa_radians(p, parent->angle_width), start = rsa_radians(p, parent->angle);
+        real base = p->disk_r_max + p->voxel_margin + RSA_R(2.0) * slack + side;
+        for (uint32_t i = 0; i < p->disk_count; ++i) {
+            if (i == 0 || p->disk_direction[i] != p->disk_direction[i - 1])
+                b = rsa_angle_bounds(start + p->disk_direction[i], width);
+            real d = half * p->disk_distance[i];
+            window[i].x = centre_x + d * (b.cos_min + b.cos_max);
+            window[i].y = centre_y + d * (b.sin_min + b.sin_max);
+            window[i].reach = p->disk_r[i] + base +
+                              d * ((b.cos_max - b.cos_min) + (b.sin_max - b.sin_min));
+        }
+    }
     uint32_t home = rsa_box_cell(p, parent);
     uint32_t count = 0;
     for (int k = 0; k < 9; ++k) {
@@ -568,14 +584,10 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
             rsa_sincos(rsa_radians(p, figure->angle), &sf, &cf);
             uint64_t meet = 0;
             for (uint32_t i = 0; i < p->disk_count; ++i) {
-                const DiskRange *range = &disks.range[i];
-                real cx = half * (range->x_low + range->x_high) - fx;
-                real cy = half * (range->y_low + range->y_high) - fy;
+                real cx = window[i].x - fx, cy = window[i].y - fy;
                 real along = cx * cf + cy * sf;
                 real across = cy * cf - cx * sf;
-                real spread = half * (range->x_high - range->x_low) +
-                              half * (range->y_high - range->y_low);
-                real reach = p->disk_r[i] + disks.reach + spread + slack;
+                real reach = window[i].reach;
                 uint32_t w = rsa_window_start(p, along, across, reach);
                 if (w < p->disk_count && p->disk_x[p->disk_by_x[w]] < along + reach)
                     meet |= (uint64_t)1 << i;
