@@ -387,17 +387,43 @@ RSA_HOSTDEVICE AngleBounds rsa_angle_bounds(real low, real width)
     return b;
 }
 
-RSA_HOSTDEVICE DiskRange rsa_range_of(const Params *p, const VoxelBox *box, const AngleBounds *b,
-                                      uint32_t disk)
+/* Disk `disk`'s range box less the voxel's corner and side: d times the bounds of cos and sin.
+ * The same for every voxel of one angle interval (a split's children of one angle half). */
+RSA_HOSTDEVICE DiskRange rsa_disk_offset(const Params *p, const AngleBounds *b, uint32_t disk)
 {
     real d = p->disk_distance[disk];
+    DiskRange offset;
+    offset.x_low = d * b->cos_min;
+    offset.x_high = d * b->cos_max;
+    offset.y_low = d * b->sin_min;
+    offset.y_high = d * b->sin_max;
+    return offset;
+}
+
+/* The range box in `box` of the disk with that offset. */
+RSA_HOSTDEVICE DiskRange rsa_range_at(const Params *p, const VoxelBox *box, const DiskRange *offset)
+{
     real x = rsa_length(p, box->x), y = rsa_length(p, box->y), side = rsa_length(p, box->side);
     DiskRange range;
-    range.x_low = x + d * b->cos_min;
-    range.x_high = x + side + d * b->cos_max;
-    range.y_low = y + d * b->sin_min;
-    range.y_high = y + side + d * b->sin_max;
+    range.x_low = x + offset->x_low;
+    range.x_high = x + side + offset->x_high;
+    range.y_low = y + offset->y_low;
+    range.y_high = y + side + offset->y_high;
     return range;
+}
+
+/* Every disk's offset for the angle interval of `box` (rsa_disk_offset). Disks in one direction
+ * from the centre share their angle bounds (a chain's are all at 0 or pi): the same bounds from
+ * the same inputs, computed once per run of equal directions. */
+RSA_HOSTDEVICE void rsa_disk_offsets(const Params *p, const VoxelBox *box, DiskRange *offsets)
+{
+    AngleBounds bounds;
+    real width = rsa_radians(p, box->angle_width), start = rsa_radians(p, box->angle);
+    for (uint32_t i = 0; i < p->disk_count; ++i) {
+        if (i == 0 || p->disk_direction[i] != p->disk_direction[i - 1])
+            bounds = rsa_angle_bounds(start + p->disk_direction[i], width);
+        offsets[i] = rsa_disk_offset(p, &bounds, i);
+    }
 }
 
 /* What stage E's single-figure test needs of the virtual shape in one voxel: every disk's range
@@ -413,17 +439,9 @@ typedef struct VoxelDisks {
     real reach;
 } VoxelDisks;
 
-RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelDisks *out)
+/* The usable disks of out->range (VoxelDisks). */
+RSA_HOSTDEVICE void rsa_voxel_usable(const Params *p, VoxelDisks *out)
 {
-    /* Disks in one direction from the centre share their angle bounds (a chain's are all at 0
-     * or pi): the same bounds from the same inputs, computed once per run of equal directions. */
-    AngleBounds bounds;
-    real width = rsa_radians(p, box->angle_width), start = rsa_radians(p, box->angle);
-    for (uint32_t i = 0; i < p->disk_count; ++i) {
-        if (i == 0 || p->disk_direction[i] != p->disk_direction[i - 1])
-            bounds = rsa_angle_bounds(start + p->disk_direction[i], width);
-        out->range[i] = rsa_range_of(p, box, &bounds, i);
-    }
     real r_max = p->disk_r_max;
     uint32_t count = 0;
     uint64_t mask = 0;
@@ -440,6 +458,21 @@ RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelD
     out->usable_count = count;
     out->usable_mask = mask;
     out->reach = r_max + p->voxel_margin + rsa_window_slack(p);
+}
+
+/* VoxelDisks of a box whose angle interval's offsets are known (rsa_disk_offsets). */
+RSA_HOSTDEVICE void rsa_voxel_disks_at(const Params *p, const VoxelBox *box,
+                                       const DiskRange *offsets, VoxelDisks *out)
+{
+    for (uint32_t i = 0; i < p->disk_count; ++i) out->range[i] = rsa_range_at(p, box, &offsets[i]);
+    rsa_voxel_usable(p, out);
+}
+
+RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelDisks *out)
+{
+    rsa_disk_offsets(p, box, out->range);
+    for (uint32_t i = 0; i < p->disk_count; ++i) out->range[i] = rsa_range_at(p, box, &out->range[i]);
+    rsa_voxel_usable(p, out);
 }
 
 /* Does disk j of the placed figure (at (fx, fy) in the voxel's frame, its angle's sine and cosine

@@ -552,7 +552,7 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
 #endif
     real centre_x = rsa_length(p, parent->x) + half * side;
     real centre_y = rsa_length(p, parent->y) + half * side;
-    /* each disk's range box (rsa_range_of) by its centre and the reach of its widened window */
+    /* each disk's range box (rsa_range_at) by its centre and the reach of its widened window */
     struct {
         real x, y, reach;
     } window[RSA_LOCAL_DISKS];
@@ -606,9 +606,17 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
     return 1;
 }
 
-/* rsa_voxel_rejected(p, child, ..., 0) for a child of the parent that listed `parent`. */
-RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child,
-                                          const Figure *figures, const ParentFigures *parent)
+/* The disks' offsets (rsa_disk_offsets) of the children of one angle half, shared by those
+ * four: computed for the first of them that needs its range boxes. */
+typedef struct ChildOffsets {
+    DiskRange offset[RSA_LOCAL_DISKS];
+    int half; /* the angle half they are for; -1: none yet */
+} ChildOffsets;
+
+/* rsa_voxel_rejected(p, child, ..., 0) for child k of the parent that listed `parent`. */
+RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child, uint32_t k,
+                                          const Figure *figures, const ParentFigures *parent,
+                                          ChildOffsets *offsets)
 {
     VoxelDisks disks;
     int ranges_ready = 0;
@@ -616,7 +624,12 @@ RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child
         real fx, fy;
         if (!rsa_figure_near_voxel(p, child, &figures[parent->figure[s]], &fx, &fy)) continue;
         if (!ranges_ready) {
-            rsa_voxel_disks(p, child, &disks);
+            int half = (int)(k >> 2);
+            if (offsets->half != half) {
+                rsa_disk_offsets(p, child, offsets->offset);
+                offsets->half = half;
+            }
+            rsa_voxel_disks_at(p, child, offsets->offset, &disks);
             ranges_ready = 1;
         }
         if (disks.usable_count == 0) return 0;
@@ -629,13 +642,14 @@ RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child
 
 /* Stage E's verdict on a child of a split (rsa_voxel_gone against every figure), from its
  * parent's figures where it has them. */
-RSA_HOSTDEVICE uint8_t rsa_child_gone(const Params *p, const VoxelBox *child, const Figure *figures,
-                                      const uint32_t *cell_counts, const uint32_t *cell_entries,
-                                      const ParentFigures *parent, int cover)
+RSA_HOSTDEVICE uint8_t rsa_child_gone(const Params *p, const VoxelBox *child, uint32_t k,
+                                      const Figure *figures, const uint32_t *cell_counts,
+                                      const uint32_t *cell_entries, const ParentFigures *parent,
+                                      ChildOffsets *offsets, int cover)
 {
     if (!parent || rsa_box_cell(p, child) != parent->home)
         return rsa_voxel_gone(p, child, figures, cell_counts, cell_entries, 0, cover);
-    if (rsa_child_rejected(p, child, figures, parent)) return 1;
+    if (rsa_child_rejected(p, child, k, figures, parent, offsets)) return 1;
     return cover ? rsa_voxel_covered_together(p, child, figures, cell_counts, cell_entries) : 0;
 }
 
@@ -665,11 +679,13 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
     VoxelBox first_child = rsa_voxel_child(p, box, 0);
     int shared = !rsa_box_finest(p, &first_child) &&
                  rsa_parent_figures(p, &box, figures, cell_counts, cell_entries, &near);
+    ChildOffsets offsets;
+    offsets.half = -1;
     uint32_t keep = 0;
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         VoxelBox child = rsa_voxel_child(p, box, k);
-        if (!rsa_child_gone(p, &child, figures, cell_counts, cell_entries, shared ? &near : 0,
-                            cover))
+        if (!rsa_child_gone(p, &child, k, figures, cell_counts, cell_entries, shared ? &near : 0,
+                            &offsets, cover))
             keep |= 1u << k;
     }
     return keep;
