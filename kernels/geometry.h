@@ -439,6 +439,15 @@ typedef struct VoxelDisks {
     real reach;
 } VoxelDisks;
 
+/* Can disk i, with this range box, take part in blocking a voxel (VoxelDisks)? */
+RSA_HOSTDEVICE int rsa_disk_usable(const Params *p, const DiskRange *r, uint32_t i)
+{
+    real half_x = RSA_R(0.5) * (r->x_high - r->x_low);
+    real half_y = RSA_R(0.5) * (r->y_high - r->y_low);
+    real reach = p->disk_r[i] + p->disk_r_max + p->voxel_margin;
+    return half_x * half_x + half_y * half_y < reach * reach;
+}
+
 /* The usable disks of out->range (VoxelDisks). */
 RSA_HOSTDEVICE void rsa_voxel_usable(const Params *p, VoxelDisks *out)
 {
@@ -446,11 +455,7 @@ RSA_HOSTDEVICE void rsa_voxel_usable(const Params *p, VoxelDisks *out)
     uint32_t count = 0;
     uint64_t mask = 0;
     for (uint32_t i = 0; i < p->disk_count; ++i) {
-        const DiskRange *r = &out->range[i];
-        real half_x = RSA_R(0.5) * (r->x_high - r->x_low);
-        real half_y = RSA_R(0.5) * (r->y_high - r->y_low);
-        real reach = p->disk_r[i] + r_max + p->voxel_margin;
-        if (half_x * half_x + half_y * half_y < reach * reach) {
+        if (rsa_disk_usable(p, &out->range[i], i)) {
             out->usable[count++] = i;
             mask |= (uint64_t)1 << i;
         }
@@ -493,6 +498,25 @@ RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range,
     return far_x * far_x + far_y * far_y < contact * contact;
 }
 
+/* Does disk j of the figure, for some j in disk i's window, block the voxel (rsa_disk_pair_blocks)?
+ * `reach` is VoxelDisks.reach. */
+RSA_HOSTDEVICE int rsa_disk_blocked_at(const Params *p, const DiskRange *range, uint32_t i,
+                                       real reach, real fx, real fy, real sf, real cf)
+{
+    real cx = RSA_R(0.5) * (range->x_low + range->x_high) - fx;
+    real cy = RSA_R(0.5) * (range->y_low + range->y_high) - fy;
+    real along = cx * cf + cy * sf; /* c_i in the figure's frame */
+    real across = cy * cf - cx * sf;
+    real disk_reach = p->disk_r[i] + reach;
+    real limit = along + disk_reach;
+    for (uint32_t k = rsa_window_start(p, along, across, disk_reach); k < p->disk_count; ++k) {
+        uint32_t j = p->disk_by_x[k];
+        if (p->disk_x[j] >= limit) break;
+        if (rsa_disk_pair_blocks(p, range, i, j, fx, fy, sf, cf)) return 1;
+    }
+    return 0;
+}
+
 /* Does the placed figure, at (fx, fy) relative to the voxel's own frame (minimum image applied,
  * voxel corner at its true coordinates; rsa_figure_near_voxel), sf and cf the sine and cosine of
  * its angle, overlap every shape that could be placed in the voxel? True when, for some disk i
@@ -500,6 +524,7 @@ RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range,
  * the whole voxel is below r_i + r_j (+ p->voxel_margin, rsa.h). Only the usable virtual disks
  * (rsa_voxel_disks) in `allowed` (bit i: disk i) are tried: the caller passes all disks, or
  * leaves out only disks that cannot block (a split's children, rsa_parent_figures in stages.h).
+ * Returns 1 + the first virtual disk found to block, or 0.
  *
  * Which pairs can block: the largest distance from disk j's centre f_j to disk i's range box is
  * at least its distance to the box's centre c_i, and |c_i - f_j| is at least the difference of
@@ -509,24 +534,13 @@ RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range,
  * the disks in a window of x (disk_by_x), found by bisection. A thin shape's figure is a band
  * that most virtual disks miss, and each disk of a chain meets two or three of another's. The
  * windows only skip pairs that cannot block, so the answer is the one every pair would give. */
-RSA_HOSTDEVICE int rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks, real fx, real fy,
-                                        real sf, real cf, uint64_t allowed)
+RSA_HOSTDEVICE uint32_t rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks, real fx,
+                                             real fy, real sf, real cf, uint64_t allowed)
 {
     for (uint32_t u = 0; u < disks->usable_count; ++u) {
         uint32_t i = disks->usable[u];
         if (!((allowed >> i) & 1u)) continue;
-        const DiskRange *range = &disks->range[i];
-        real cx = RSA_R(0.5) * (range->x_low + range->x_high) - fx;
-        real cy = RSA_R(0.5) * (range->y_low + range->y_high) - fy;
-        real along = cx * cf + cy * sf;  /* c_i in the figure's frame */
-        real across = cy * cf - cx * sf;
-        real reach = p->disk_r[i] + disks->reach;
-        real limit = along + reach;
-        for (uint32_t k = rsa_window_start(p, along, across, reach); k < p->disk_count; ++k) {
-            uint32_t j = p->disk_by_x[k];
-            if (p->disk_x[j] >= limit) break;
-            if (rsa_disk_pair_blocks(p, range, i, j, fx, fy, sf, cf)) return 1;
-        }
+        if (rsa_disk_blocked_at(p, &disks->range[i], i, disks->reach, fx, fy, sf, cf)) return i + 1u;
     }
     return 0;
 }

@@ -606,36 +606,64 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
     return 1;
 }
 
-/* The disks' offsets (rsa_disk_offsets) of the children of one angle half, shared by those
- * four: computed for the first of them that needs its range boxes. */
-typedef struct ChildOffsets {
+/* What the children of one split share as they are tested in turn: the disks' offsets
+ * (rsa_disk_offsets) of one angle half, computed for the first of its four children that needs
+ * range boxes; and the listed figure and virtual disk that blocked the last child blocked, tried
+ * first (siblings are mostly blocked by the same pair, and a child is decided as soon as one
+ * pair blocks it, so the order changes no answer). */
+typedef struct Siblings {
     DiskRange offset[RSA_LOCAL_DISKS];
-    int half; /* the angle half they are for; -1: none yet */
-} ChildOffsets;
+    int half; /* the angle half the offsets are for; -1: none yet */
+    uint32_t blocked_by; /* 1 + the listed figure's place; 0: none yet */
+    uint32_t blocked_disk;
+} Siblings;
+
+/* The offsets of child k's angle half. */
+RSA_HOSTDEVICE const DiskRange *rsa_sibling_offsets(const Params *p, const VoxelBox *child,
+                                                    uint32_t k, Siblings *siblings)
+{
+    int half = (int)(k >> 2);
+    if (siblings->half != half) {
+        rsa_disk_offsets(p, child, siblings->offset);
+        siblings->half = half;
+    }
+    return siblings->offset;
+}
 
 /* rsa_voxel_rejected(p, child, ..., 0) for child k of the parent that listed `parent`. */
 RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child, uint32_t k,
                                           const Figure *figures, const ParentFigures *parent,
-                                          ChildOffsets *offsets)
+                                          Siblings *siblings)
 {
+    real fx, fy;
+    if (siblings->blocked_by) {
+        /* the pair that blocked the last sibling: the same test as below, of one disk */
+        uint32_t s = siblings->blocked_by - 1u, i = siblings->blocked_disk;
+        if (rsa_figure_near_voxel(p, child, &figures[parent->figure[s]], &fx, &fy)) {
+            const DiskRange *offsets = rsa_sibling_offsets(p, child, k, siblings);
+            DiskRange range = rsa_range_at(p, child, &offsets[i]);
+            real reach = p->disk_r_max + p->voxel_margin + rsa_window_slack(p);
+            if (rsa_disk_usable(p, &range, i) &&
+                rsa_disk_blocked_at(p, &range, i, reach, fx, fy, parent->sine[s], parent->cosine[s]))
+                return 1;
+        }
+    }
     VoxelDisks disks;
     int ranges_ready = 0;
     for (uint32_t s = 0; s < parent->count; ++s) {
-        real fx, fy;
         if (!rsa_figure_near_voxel(p, child, &figures[parent->figure[s]], &fx, &fy)) continue;
         if (!ranges_ready) {
-            int half = (int)(k >> 2);
-            if (offsets->half != half) {
-                rsa_disk_offsets(p, child, offsets->offset);
-                offsets->half = half;
-            }
-            rsa_voxel_disks_at(p, child, offsets->offset, &disks);
+            rsa_voxel_disks_at(p, child, rsa_sibling_offsets(p, child, k, siblings), &disks);
             ranges_ready = 1;
         }
         if (disks.usable_count == 0) return 0;
-        if (rsa_voxel_blocked_at(p, &disks, fx, fy, parent->sine[s], parent->cosine[s],
-                                 parent->disks[s]))
+        uint32_t blocked = rsa_voxel_blocked_at(p, &disks, fx, fy, parent->sine[s],
+                                                parent->cosine[s], parent->disks[s]);
+        if (blocked) {
+            siblings->blocked_by = s + 1u;
+            siblings->blocked_disk = blocked - 1u;
             return 1;
+        }
     }
     return 0;
 }
@@ -645,11 +673,11 @@ RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child
 RSA_HOSTDEVICE uint8_t rsa_child_gone(const Params *p, const VoxelBox *child, uint32_t k,
                                       const Figure *figures, const uint32_t *cell_counts,
                                       const uint32_t *cell_entries, const ParentFigures *parent,
-                                      ChildOffsets *offsets, int cover)
+                                      Siblings *siblings, int cover)
 {
     if (!parent || rsa_box_cell(p, child) != parent->home)
         return rsa_voxel_gone(p, child, figures, cell_counts, cell_entries, 0, cover);
-    if (rsa_child_rejected(p, child, k, figures, parent, offsets)) return 1;
+    if (rsa_child_rejected(p, child, k, figures, parent, siblings)) return 1;
     return cover ? rsa_voxel_covered_together(p, child, figures, cell_counts, cell_entries) : 0;
 }
 
@@ -679,13 +707,15 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
     VoxelBox first_child = rsa_voxel_child(p, box, 0);
     int shared = !rsa_box_finest(p, &first_child) &&
                  rsa_parent_figures(p, &box, figures, cell_counts, cell_entries, &near);
-    ChildOffsets offsets;
-    offsets.half = -1;
+    Siblings siblings;
+    siblings.half = -1;
+    siblings.blocked_by = 0;
+    siblings.blocked_disk = 0;
     uint32_t keep = 0;
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         VoxelBox child = rsa_voxel_child(p, box, k);
         if (!rsa_child_gone(p, &child, k, figures, cell_counts, cell_entries, shared ? &near : 0,
-                            &offsets, cover))
+                            &siblings, cover))
             keep |= 1u << k;
     }
     return keep;
