@@ -412,15 +412,21 @@ RSA_HOSTDEVICE DiskRange rsa_range_at(const Params *p, const VoxelBox *box, cons
     return range;
 }
 
-/* Every disk's offset for the angle interval of `box` (rsa_disk_offset). Disks in one direction
- * from the centre share their angle bounds (a chain's are all at 0 or pi): the same bounds from
- * the same inputs, computed once per run of equal directions. */
+/* Does disk i start a run of equal directions from the centre? Disks of one run share their
+ * angle bounds (a chain's are all at 0 or pi): loops over the disks in order compute the bounds
+ * only where a run starts (the same bounds from the same inputs). */
+RSA_HOSTDEVICE int rsa_direction_changes(const Params *p, uint32_t i)
+{
+    return i == 0 || p->disk_direction[i] != p->disk_direction[i - 1];
+}
+
+/* Every disk's offset for the angle interval of `box` (rsa_disk_offset). */
 RSA_HOSTDEVICE void rsa_disk_offsets(const Params *p, const VoxelBox *box, DiskRange *offsets)
 {
     AngleBounds bounds;
     real width = rsa_radians(p, box->angle_width), start = rsa_radians(p, box->angle);
     for (uint32_t i = 0; i < p->disk_count; ++i) {
-        if (i == 0 || p->disk_direction[i] != p->disk_direction[i - 1])
+        if (rsa_direction_changes(p, i))
             bounds = rsa_angle_bounds(start + p->disk_direction[i], width);
         offsets[i] = rsa_disk_offset(p, &bounds, i);
     }
@@ -434,10 +440,15 @@ typedef struct VoxelDisks {
     DiskRange range[RSA_LOCAL_DISKS];
     uint32_t usable[RSA_LOCAL_DISKS];
     uint32_t usable_count;
-    uint64_t usable_mask; /* bit i: disk i is usable */
-    /* r_max + voxel_margin + what covers the rounding of rsa_voxel_blocked_at's windows */
-    real reach;
+    real reach; /* rsa_voxel_reach */
 } VoxelDisks;
+
+/* r_max + voxel_margin + what covers the rounding of the windows of rsa_disk_blocked_at: the
+ * reach of a virtual disk's window, less its radius. */
+RSA_HOSTDEVICE real rsa_voxel_reach(const Params *p)
+{
+    return p->disk_r_max + p->voxel_margin + rsa_window_slack(p);
+}
 
 /* Can disk i, with this range box, take part in blocking a voxel (VoxelDisks)? */
 RSA_HOSTDEVICE int rsa_disk_usable(const Params *p, const DiskRange *r, uint32_t i)
@@ -451,18 +462,11 @@ RSA_HOSTDEVICE int rsa_disk_usable(const Params *p, const DiskRange *r, uint32_t
 /* The usable disks of out->range (VoxelDisks). */
 RSA_HOSTDEVICE void rsa_voxel_usable(const Params *p, VoxelDisks *out)
 {
-    real r_max = p->disk_r_max;
     uint32_t count = 0;
-    uint64_t mask = 0;
-    for (uint32_t i = 0; i < p->disk_count; ++i) {
-        if (rsa_disk_usable(p, &out->range[i], i)) {
-            out->usable[count++] = i;
-            mask |= (uint64_t)1 << i;
-        }
-    }
+    for (uint32_t i = 0; i < p->disk_count; ++i)
+        if (rsa_disk_usable(p, &out->range[i], i)) out->usable[count++] = i;
     out->usable_count = count;
-    out->usable_mask = mask;
-    out->reach = r_max + p->voxel_margin + rsa_window_slack(p);
+    out->reach = rsa_voxel_reach(p);
 }
 
 /* VoxelDisks of a box whose angle interval's offsets are known (rsa_disk_offsets). */
@@ -473,11 +477,11 @@ RSA_HOSTDEVICE void rsa_voxel_disks_at(const Params *p, const VoxelBox *box,
     rsa_voxel_usable(p, out);
 }
 
+/* The box's own offsets are computed into the range boxes' place, each then turned into its box. */
 RSA_HOSTDEVICE void rsa_voxel_disks(const Params *p, const VoxelBox *box, VoxelDisks *out)
 {
     rsa_disk_offsets(p, box, out->range);
-    for (uint32_t i = 0; i < p->disk_count; ++i) out->range[i] = rsa_range_at(p, box, &out->range[i]);
-    rsa_voxel_usable(p, out);
+    rsa_voxel_disks_at(p, box, out->range, out);
 }
 
 /* Does disk j of the placed figure (at (fx, fy) in the voxel's frame, its angle's sine and cosine
@@ -499,7 +503,7 @@ RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range,
 }
 
 /* Does disk j of the figure, for some j in disk i's window, block the voxel (rsa_disk_pair_blocks)?
- * `reach` is VoxelDisks.reach. */
+ * `reach` is rsa_voxel_reach. */
 RSA_HOSTDEVICE int rsa_disk_blocked_at(const Params *p, const DiskRange *range, uint32_t i,
                                        real reach, real fx, real fy, real sf, real cf)
 {

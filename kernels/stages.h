@@ -561,7 +561,7 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
         real width = rsa_radians(p, parent->angle_width), start = rsa_radians(p, parent->angle);
         real base = p->disk_r_max + p->voxel_margin + RSA_R(2.0) * slack + side;
         for (uint32_t i = 0; i < p->disk_count; ++i) {
-            if (i == 0 || p->disk_direction[i] != p->disk_direction[i - 1])
+            if (rsa_direction_changes(p, i))
                 b = rsa_angle_bounds(start + p->disk_direction[i], width);
             real d = half * p->disk_distance[i];
             window[i].x = centre_x + d * (b.cos_min + b.cos_max);
@@ -642,9 +642,9 @@ RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child
         if (rsa_figure_near_voxel(p, child, &figures[parent->figure[s]], &fx, &fy)) {
             const DiskRange *offsets = rsa_sibling_offsets(p, child, k, siblings);
             DiskRange range = rsa_range_at(p, child, &offsets[i]);
-            real reach = p->disk_r_max + p->voxel_margin + rsa_window_slack(p);
             if (rsa_disk_usable(p, &range, i) &&
-                rsa_disk_blocked_at(p, &range, i, reach, fx, fy, parent->sine[s], parent->cosine[s]))
+                rsa_disk_blocked_at(p, &range, i, rsa_voxel_reach(p), fx, fy, parent->sine[s],
+                                    parent->cosine[s]))
                 return 1;
         }
     }
