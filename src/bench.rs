@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::backend::{Backend, BackendKind};
+use crate::backend::{AtOnce, Backend, BackendKind};
 use crate::check::Verifier;
 use crate::engine::{self, Config};
 use crate::error::{Error, Result};
@@ -34,6 +34,14 @@ pub enum Experiment {
     Shapes {
         shapes: Vec<(String, Shape)>,
         target: u64,
+    },
+    /// issue 23's series: per world a series of about `cells_per_series / cells` packings,
+    /// made as `run` makes them with each of `at_once` (packings side by side): collectors and
+    /// shapes per second, the packing time apart from writing files
+    Series {
+        worlds: Vec<u32>,
+        cells_per_series: u64,
+        at_once: Vec<AtOnce>,
     },
 }
 
@@ -190,6 +198,14 @@ pub fn check_out(out: &Path, force: bool) -> Result<()> {
 /// Runs `bench` on `backend`: every configuration `trials` times, each verified, the files
 /// rewritten after each run; an error if any run failed its check.
 pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
+    if let Experiment::Series {
+        worlds,
+        cells_per_series,
+        at_once,
+    } = &bench.experiment
+    {
+        return series_command(bench, backend, worlds, *cells_per_series, at_once);
+    }
     let base = &bench.base;
     let memory = backend.free_memory().unwrap_or(1 << 30);
     let (configs, name, writer): (Vec<Config>, &str, CsvWriter) = match &bench.experiment {
@@ -226,6 +242,7 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
                 write_scale_csvs,
             )
         }
+        Experiment::Series { .. } => unreachable!("bench series returned above"),
         Experiment::Shapes { shapes, target } => {
             if *target == 0 {
                 return Err(Error::Input("--target: must be at least 1 shape".into()));
@@ -247,16 +264,7 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
     if bench.trials == 0 {
         return Err(Error::Input("--trials: must be at least 1".into()));
     }
-    let out = bench
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("results/bench-{name}-{}", backend.name())));
-    check_out(&out, bench.force)?;
-    for warning in &bench.warnings {
-        crate::tell!("warning: {warning}");
-    }
-    crate::tell!("bench on {} ({})", backend.name(), backend.device());
-    crate::series::prepare_out(&out)?;
+    let out = open_out(bench, backend, name)?;
     let runs = Runs {
         configs: &configs,
         labels: &labels,
@@ -266,6 +274,22 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
     let rows = run_series(&runs, backend, &out, writer)?;
     crate::tell!("wrote {}", out.display());
     check_all_verified(&rows)
+}
+
+/// The bench's output folder (default results/bench-NAME-BACKEND), checked ([`check_out`]) and
+/// made, once the bench's own checks have passed: then its warnings are told.
+fn open_out(bench: &Bench, backend: &dyn Backend, name: &str) -> Result<PathBuf> {
+    let out = bench
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("results/bench-{name}-{}", backend.name())));
+    check_out(&out, bench.force)?;
+    for warning in &bench.warnings {
+        crate::tell!("warning: {warning}");
+    }
+    crate::tell!("bench {name} on {} ({})", backend.name(), backend.device());
+    crate::series::prepare_out(&out)?;
+    Ok(out)
 }
 
 /// Writes a bench's CSV files from the rows so far.
@@ -674,4 +698,201 @@ pub fn check_all_verified(rows: &[BenchRow]) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// One series of `bench series`: a world, how many packings side by side, and where the time
+/// went (the packings apart from writing their files; start-up not counted).
+#[derive(Clone, Debug)]
+pub struct SeriesRow {
+    pub world: u32,
+    /// the --packings-at-once asked for ("1", "auto", ...) and what it made side by side
+    pub at_once: String,
+    pub side_by_side: usize,
+    pub trial: u32,
+    pub collectors: u64,
+    pub shapes: u64,
+    /// from the series' start until its last packing was made
+    pub packing_seconds: f64,
+    /// writing packing files and results.json beside the packings
+    pub files_seconds: f64,
+    /// until every file was written
+    pub total_seconds: f64,
+    pub collectors_per_second: f64,
+    pub shapes_per_second: f64,
+    pub us_per_shape: f64,
+    /// every packing saturated and passed `polyrsa check`'s overlap test and probe
+    pub verified: bool,
+}
+
+fn at_once_name(at_once: AtOnce) -> String {
+    match at_once {
+        AtOnce::Auto => "auto".into(),
+        AtOnce::Count(n) => n.to_string(),
+    }
+}
+
+/// `bench series`: per world and packings-at-once setting, a series made by the series
+/// scheduler that `run` uses (Plan::run_timed) into OUT/series-WORLD-ATONCE/, each packing
+/// checked from its file afterwards, a row per series in results_series.csv.
+fn series_command(
+    bench: &Bench,
+    backend: &mut dyn Backend,
+    worlds: &[u32],
+    cells_per_series: u64,
+    at_once: &[AtOnce],
+) -> Result<()> {
+    if worlds.is_empty() || worlds.contains(&0) {
+        return Err(Error::Input(
+            "--worlds: each world must be at least 1 cell".into(),
+        ));
+    }
+    if cells_per_series == 0 {
+        return Err(Error::Input(
+            "--cells-per-series: must be at least 1".into(),
+        ));
+    }
+    if bench.trials == 0 {
+        return Err(Error::Input("--trials: must be at least 1".into()));
+    }
+    let kind = match backend.name() {
+        "cpu" => BackendKind::Cpu,
+        _ => BackendKind::Cuda,
+    };
+    let configs: Vec<Config> = worlds
+        .iter()
+        .map(|&world| Config {
+            cells_x: world,
+            cells_y: world,
+            seed: 0,
+            ..bench.base.clone()
+        })
+        .collect();
+    for config in &configs {
+        config
+            .clone()
+            .with_choices(None, None, None, 1 << 30)
+            .validate()?;
+    }
+    let out = open_out(bench, backend, "series")?;
+    crate::say!(
+        "{:>6} {:>7} {:>5} {:>5} {:>7} {:>10} {:>9} {:>8} {:>8} {:>10} {:>9} {:>8}",
+        "world",
+        "at_once",
+        "made",
+        "trial",
+        "packngs",
+        "shapes",
+        "packing_s",
+        "files_s",
+        "total_s",
+        "shapes/s",
+        "us/shape",
+        "verified"
+    );
+    let never = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let quiet = crate::series::Options {
+        quiet: true,
+        silent: true,
+        ..crate::series::Options::default()
+    };
+    let mut rows = Vec::new();
+    for config in &configs {
+        let (world, cells) = (
+            config.cells_x,
+            u64::from(config.cells_x) * u64::from(config.cells_y),
+        );
+        let collectors = (cells_per_series / cells).max(1);
+        for &asked in at_once {
+            for trial in 0..bench.trials {
+                let memory = backend.free_memory().unwrap_or(1 << 30);
+                let side_by_side = match asked {
+                    AtOnce::Count(n) => n.max(1),
+                    AtOnce::Auto => {
+                        crate::backend::auto_at_once(backend, cells, collectors, memory)
+                    }
+                };
+                let config =
+                    config
+                        .clone()
+                        .with_choices(None, None, None, memory / side_by_side as u64);
+                let dir = out.join(format!("series-{world}-{}", at_once_name(asked)));
+                let plan = crate::series::Plan::fresh(config, collectors, &dir, true)?;
+                let first = crate::backend::select(kind, &mut |_| {})?;
+                let mut workers = crate::backend::workers(first, side_by_side, None)?;
+                let (end, times) = plan.run_timed(&mut workers, &quiet, &never)?;
+                drop(workers);
+                let complete = matches!(&end, crate::series::End::Finished(s) if s.complete());
+                let checks = crate::check::check_dir(&dir, bench.probes, 0x5eed)?;
+                let shapes: u64 = checks.iter().map(|c| c.figures as u64).sum();
+                let row = SeriesRow {
+                    world,
+                    at_once: at_once_name(asked),
+                    side_by_side,
+                    trial,
+                    collectors,
+                    shapes,
+                    packing_seconds: times.packings,
+                    files_seconds: times.files,
+                    total_seconds: times.total,
+                    collectors_per_second: collectors as f64 / times.packings,
+                    shapes_per_second: shapes as f64 / times.packings,
+                    us_per_shape: times.packings * 1e6 / shapes.max(1) as f64,
+                    verified: complete
+                        && checks.len() as u64 == collectors
+                        && checks.iter().all(|c| c.passed()),
+                };
+                crate::say!(
+                    "{:>6} {:>7} {:>5} {:>5} {:>7} {:>10} {:>9.4} {:>8.4} {:>8.4} {:>10.4e} {:>9.4} {:>8}",
+                    row.world,
+                    row.at_once,
+                    row.side_by_side,
+                    row.trial,
+                    row.collectors,
+                    row.shapes,
+                    row.packing_seconds,
+                    row.files_seconds,
+                    row.total_seconds,
+                    row.shapes_per_second,
+                    row.us_per_shape,
+                    if row.verified { "ok" } else { "FAILED" }
+                );
+                rows.push(row);
+                write_series_csv(&out, &rows)?;
+            }
+        }
+    }
+    crate::tell!("wrote {}", out.display());
+    match rows.iter().filter(|r| !r.verified).count() {
+        0 => Ok(()),
+        failed => Err(Error::Failed(format!(
+            "{failed} of the {} series had a packing that is not saturated or failed its check",
+            rows.len()
+        ))),
+    }
+}
+
+/// `bench series`' file: results_series.csv, a row per series.
+pub fn write_series_csv(out: &Path, rows: &[SeriesRow]) -> Result<()> {
+    csv(
+        &out.join("results_series.csv"),
+        "world,at_once,side_by_side,trial,collectors,shapes,packing_seconds,files_seconds,total_seconds,collectors_per_second,shapes_per_second,us_per_shape,verified",
+        rows.iter().map(|r| {
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.world,
+                r.at_once,
+                r.side_by_side,
+                r.trial,
+                r.collectors,
+                r.shapes,
+                r.packing_seconds,
+                r.files_seconds,
+                r.total_seconds,
+                r.collectors_per_second,
+                r.shapes_per_second,
+                r.us_per_shape,
+                r.verified
+            )
+        }),
+    )
 }

@@ -11,7 +11,7 @@ use clap::builder::PossibleValue;
 use clap::{Args, Parser, Subcommand};
 
 use crate::analyze::AnalyzeRequest;
-use crate::backend::{BackendKind, Devices};
+use crate::backend::{AtOnce, BackendKind, Devices};
 use crate::bench::{BenchRequest, Experiment};
 use crate::error::{Error, Result};
 use crate::kernel::PrecisionKind;
@@ -126,15 +126,17 @@ pub struct RunArgs {
     /// not made; --resume makes them)
     #[arg(long, allow_negative_numbers = true)]
     pub max_seconds: Option<f64>,
-    /// With the CPU backend, make N packings of the series side by side, each on its own
-    /// backend, their kernels sharing the cores: for small worlds, whose single packing cannot
-    /// keep many cores busy. The files are the same as one at a time. Each packing needs its own
-    /// memory
-    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=4096))]
-    pub packings_at_once: u64,
-    /// GPUs for the series' packings, one packing on each at a time: `all`, or device numbers
-    /// such as 0,2 (a number may repeat: 0,0 makes two packings side by side on GPU 0). The
-    /// files are the same as with one GPU [default: GPU 0 only]
+    /// Make N packings of the series side by side on each device, each taking the next seed
+    /// as soon as it ends: on a GPU each has a stream of its own, so that the launches of small
+    /// worlds overlap; on the CPU their kernels share the cores. `auto`: on a GPU enough for
+    /// about 500^2 cells in flight (at most 16, one per GiB of free memory, and no more than
+    /// --collectors), on the CPU 1. The files are the same as one at a time; the packings share
+    /// the free memory (and the `auto` --voxel-cap it makes) [default: auto]
+    #[arg(long, value_name = "N|auto", default_value = "auto", value_parser = parse_at_once)]
+    pub packings_at_once: AtOnce,
+    /// GPUs for the series' packings, --packings-at-once of them on each at a time: `all`, or
+    /// device numbers such as 0,2 (a number may repeat: 0,0 doubles GPU 0's share). The files
+    /// are the same as with one GPU [default: GPU 0 only]
     #[arg(long, value_name = "LIST", value_parser = parse_devices)]
     pub devices: Option<Devices>,
     /// Make only shard I of N of the series (I from 1 to N): the I-th of N contiguous blocks of
@@ -296,6 +298,21 @@ pub enum BenchExperiment {
         #[arg(long, default_value_t = 30_000)]
         target: u64,
     },
+    /// Long series of small worlds: per world a series of --cells-per-series / cells packings
+    /// (seeds 0, 1, ...), made as `run` makes them with each --at-once; collectors and shapes
+    /// per second with the packing time apart from writing files (start-up not counted), every
+    /// packing checked from its file: results_series.csv, the packings in series-WORLD-ATONCE/
+    Series {
+        /// World sides in cells
+        #[arg(long, value_delimiter = ',', default_value = "25,50,100,250,500,1000")]
+        worlds: Vec<u32>,
+        /// Cells of all the packings of one series together (world 100: 10^7 is 1000 packings)
+        #[arg(long, default_value_t = 10_000_000)]
+        cells_per_series: u64,
+        /// --packings-at-once settings to compare, each a number or auto
+        #[arg(long, value_delimiter = ',', default_value = "1,auto", value_parser = parse_at_once)]
+        at_once: Vec<AtOnce>,
+    },
 }
 
 pub fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
@@ -309,6 +326,18 @@ pub fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
     match text.split_once(['x', 'X']) {
         Some((x, y)) => Ok((parse(x)?, parse(y)?)),
         None => parse(text).map(|n| (n, n)),
+    }
+}
+
+pub fn parse_at_once(text: &str) -> std::result::Result<AtOnce, String> {
+    if text.trim() == "auto" {
+        return Ok(AtOnce::Auto);
+    }
+    match text.trim().parse::<usize>() {
+        Ok(n) if (1..=4096).contains(&n) => Ok(AtOnce::Count(n)),
+        _ => Err(format!(
+            "{text:?} is not a number of packings from 1 to 4096, or auto"
+        )),
     }
 }
 
@@ -582,7 +611,7 @@ impl RunArgs {
         Ok(SeriesRequest {
             start,
             backend: self.backend,
-            packings_at_once: self.packings_at_once as usize,
+            packings_at_once: self.packings_at_once,
             devices: self.devices.clone(),
             limits: Limits {
                 max_iterations: self.max_iterations,
@@ -593,6 +622,7 @@ impl RunArgs {
                 checkpoint_seconds: Some(self.checkpoint_seconds),
                 snapshots: self.snapshots,
                 quiet: self.quiet,
+                silent: false,
                 log_iterations: self.log_iterations,
                 interrupt_after_iterations: self.interrupt_after_iterations,
             },
@@ -657,6 +687,15 @@ impl BenchArgs {
                     target: *target,
                 }
             }
+            BenchExperiment::Series {
+                worlds,
+                cells_per_series,
+                at_once,
+            } => Experiment::Series {
+                worlds: worlds.clone(),
+                cells_per_series: *cells_per_series,
+                at_once: at_once.clone(),
+            },
         };
         Ok(BenchRequest {
             experiment,

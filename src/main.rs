@@ -59,7 +59,16 @@ fn run_command(args: &RunArgs) -> Result<bool> {
     let Some(series::Prepared { plan, mut workers }) = request.prepare()? else {
         return Ok(false);
     };
-    let end = plan.run(&mut workers, &request.options, &interrupt_flag())?;
+    let at_once = workers.len();
+    let (end, times) = plan.run_timed(&mut workers, &request.options, &interrupt_flag())?;
+    if !request.options.quiet {
+        polyrsa::tell!(
+            "{:.3} s: the packings {:.3} s ({at_once} side by side), writing files {:.3} s beside them",
+            times.total,
+            times.packings,
+            times.files
+        );
+    }
     // The process ends next, and the driver frees a CUDA context with it, so the backends are
     // not torn down first: their release was part of the 77-80 ms from the last iteration to
     // the end of `run` (H200, POLYRSA_TRACE; not measured apart from writing the files).

@@ -87,3 +87,101 @@ fn bench_shapes_refuses_unknown_shapes_and_bad_polydisks_naming_the_flag() {
         assert!(!dir.exists(), "{extra:?}: nothing is written");
     }
 }
+
+/// `polyrsa bench series` (issue 23): a row per world and --at-once setting, the packing time
+/// apart from writing files, every packing of the series checked from its file (each series'
+/// folder holds what `run` writes: one packing file per seed); the same packings whatever
+/// --at-once; bad values are usage errors naming the flag.
+#[test]
+fn bench_series_writes_a_row_per_world_and_setting_with_every_packing_checked() {
+    let dir = scratch("bench-series");
+    let output = polyrsa(&[
+        "bench",
+        "series",
+        "--backend",
+        "cpu",
+        "--trials",
+        "1",
+        "--worlds",
+        "8,16",
+        "--cells-per-series",
+        "768",
+        "--at-once",
+        "1,2,auto",
+        "--probes",
+        "500",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr_of(&output));
+    let table = std::fs::read_to_string(dir.join("results_series.csv")).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let keys: Vec<(&str, &str, &str, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r[column("world")],
+                r[column("at_once")],
+                r[column("side_by_side")],
+                r[column("collectors")],
+            )
+        })
+        .collect();
+    // 768 cells: 12 packings of 8^2, 3 of 16^2; auto is 1 on the CPU
+    assert_eq!(
+        keys,
+        [
+            ("8", "1", "1", "12"),
+            ("8", "2", "2", "12"),
+            ("8", "auto", "1", "12"),
+            ("16", "1", "1", "3"),
+            ("16", "2", "2", "3"),
+            ("16", "auto", "1", "3")
+        ]
+    );
+    for row in &rows {
+        assert_eq!(row[column("verified")], "true", "{row:?}");
+        let packing: f64 = row[column("packing_seconds")].parse().unwrap();
+        let files: f64 = row[column("files_seconds")].parse().unwrap();
+        let total: f64 = row[column("total_seconds")].parse().unwrap();
+        let shapes: f64 = row[column("shapes")].parse().unwrap();
+        assert!(packing > 0.0 && files > 0.0 && total >= packing, "{row:?}");
+        let per_second: f64 = row[column("shapes_per_second")].parse().unwrap();
+        assert!(
+            (per_second * packing / shapes - 1.0).abs() < 1e-9,
+            "{row:?}"
+        );
+    }
+    for seed in 0..12 {
+        let name = format!("packing_{seed}.csv");
+        let one = std::fs::read(dir.join("series-8-1").join(&name)).unwrap();
+        let two = std::fs::read(dir.join("series-8-2").join(&name)).unwrap();
+        assert!(
+            one == two,
+            "{name}: one at a time and two side by side differ"
+        );
+    }
+    for (flag, value, says) in [
+        ("--at-once", "0", "--at-once"),
+        ("--at-once", "some", "--at-once"),
+        ("--cells-per-series", "0", "--cells-per-series"),
+        ("--worlds", "0", "--worlds"),
+    ] {
+        let output = polyrsa(&[
+            "bench",
+            "series",
+            "--backend",
+            "cpu",
+            flag,
+            value,
+            "--out",
+            dir.join("refused").to_str().unwrap(),
+        ]);
+        let stderr = stderr_of(&output);
+        assert_eq!(output.status.code(), Some(2), "{flag} {value}: {stderr}");
+        assert!(stderr.contains(says), "{flag} {value}: {stderr}");
+    }
+}

@@ -336,12 +336,16 @@ impl polyrsa::Backend for FailingWorker {
         &mut self,
         _request: polyrsa::pipeline::PipelineRequest,
     ) -> polyrsa::Result<Box<dyn polyrsa::pipeline::Pipeline + '_>> {
+        // late enough that the other worker's packing has begun beside it
+        std::thread::sleep(std::time::Duration::from_millis(200));
         Err(polyrsa::Error::device("CUDA launch", "device lost"))
     }
 }
 
 /// Issue 12, device faults: the packing on a failing worker ends the series with its error, and
-/// the packing the other worker made beside it is kept (its file, results.json, no state file).
+/// the packings the other worker made beside it are kept (files, results.json, no state file);
+/// none starts after the failure. Each worker takes the next seed when it is free, so the good
+/// worker makes one packing or more while the other fails.
 #[test]
 fn a_failing_worker_leaves_the_other_workers_packings_recorded() {
     use polyrsa::series::{Options, Plan};
@@ -362,13 +366,23 @@ fn a_failing_worker_leaves_the_other_workers_packings_recorded() {
         )
         .expect_err("the failing worker's packing fails the series");
     assert!(error.to_string().contains("device lost"), "{error}");
-    assert!(dir.join("packing_0.csv").exists(), "{:?}", names(&dir));
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
     let runs = results["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 1, "the good worker's packing is recorded");
-    assert_eq!(runs[0]["configuration"]["seed"], 0);
-    assert_eq!(runs[0]["summary"]["saturated"], true);
+    // the good worker made one packing or more while the other failed, each recorded with its
+    // file; the failing worker's seed is not among them
+    assert!((1..4).contains(&runs.len()), "{runs:?}");
+    for run in runs {
+        assert_eq!(run["summary"]["saturated"], true);
+        let seed = run["configuration"]["seed"].as_u64().unwrap();
+        let file = format!("packing_{seed}.csv");
+        assert!(dir.join(&file).exists(), "{file}: {:?}", names(&dir));
+    }
+    let packings = names(&dir)
+        .iter()
+        .filter(|n| n.starts_with("packing_"))
+        .count();
+    assert_eq!(packings, runs.len(), "{:?}", names(&dir));
     // the series goes on from there with a working device
     let resumed = polyrsa(&[
         "run",
@@ -417,4 +431,32 @@ fn devices_are_gpus() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("not a device number"), "{stderr}");
+}
+
+/// `--packings-at-once auto` (the default) makes the files of one at a time; a count out of
+/// range or a word other than auto is refused, naming the flag.
+#[test]
+fn packings_at_once_takes_auto_and_refuses_bad_counts() {
+    let series = ["--world", "12", "--collectors", "3"];
+    let one = scratch("at-once-one");
+    run_into(&one, &[&series[..], &["--packings-at-once", "1"]].concat());
+    let auto = scratch("at-once-auto");
+    run_into(
+        &auto,
+        &[&series[..], &["--packings-at-once", "auto"]].concat(),
+    );
+    for seed in 0..3 {
+        let name = format!("packing_{seed}.csv");
+        assert_eq!(
+            std::fs::read(one.join(&name)).unwrap(),
+            std::fs::read(auto.join(&name)).unwrap(),
+            "{name}"
+        );
+    }
+    for bad in ["0", "4097", "many"] {
+        let output = polyrsa(&["run", "--packings-at-once", bad, "--world", "10"]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{bad}: {stderr}");
+        assert!(stderr.contains("--packings-at-once"), "{bad}: {stderr}");
+    }
 }

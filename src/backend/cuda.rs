@@ -114,9 +114,9 @@ impl CudaBackend {
         crate::trace("CUDA driver and NVRTC found");
         let context = CudaContext::new(ordinal as usize).map_err(driver_error("context"))?;
         crate::trace("CUDA context");
-        // One stream, used in order: the per-buffer events cudarc records for cross-stream
-        // safety would only add cost to every launch.
-        // SAFETY: nothing here uses a second stream.
+        // One stream per backend, used in order: the per-buffer events cudarc records for
+        // cross-stream safety would only add cost to every launch.
+        // SAFETY: a backend's buffers are used on its own stream only.
         unsafe { context.disable_event_tracking() };
         if context.has_async_alloc() {
             keep_freed_memory(&context, POOL_KEPT)?;
@@ -128,7 +128,10 @@ impl CudaBackend {
         let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
         Ok(CudaBackend {
             device_name: format!("{device_name} (sm_{major}{minor}, device {ordinal})"),
-            stream: context.default_stream(),
+            // a stream of its own, not the legacy default stream: the packings of several
+            // backends on one GPU (--packings-at-once, --devices 0,0) then run side by side
+            // instead of each waiting for the others' launches
+            stream: context.new_stream().map_err(driver_error("stream"))?,
             context,
             arch,
             capability: (major as u32, minor as u32),

@@ -88,18 +88,64 @@ pub enum Devices {
     List(Vec<u32>),
 }
 
-/// The backends a series runs its packings on, one per worker: `backend` itself, and beside
-/// it, with the CPU backend, `cpu_at_once - 1` more CPU backends; with the CUDA backend and
-/// `devices`, one CUDA backend per listed device instead.
+/// `--packings-at-once`: how many packings of a series run side by side on each device.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AtOnce {
+    /// [`auto_at_once`]'s choice
+    Auto,
+    /// this many (at least 1)
+    Count(usize),
+}
+
+/// A GPU packing of fewer cells than this leaves the card mostly idle: from about 500^2 cells up
+/// the time per shape stops falling (H100, default flags: 0.12-0.16 us per shape from 500^2 up,
+/// 0.77-0.89 us at 100^2; results/h100-device-pipeline/2026-12-14-h100-final).
+const BUSY_CELLS: u64 = 500 * 500;
+
+/// `auto`'s most packings side by side on one GPU: each is driven by a host thread of its own.
+const MOST_AUTO_AT_ONCE: usize = 16;
+
+/// `auto` gives each packing side by side at least this much of the device's free memory.
+const LEAST_MEMORY_PER_PACKING: u64 = 1 << 30;
+
+/// What `--packings-at-once auto` makes side by side on each device, for a series of
+/// `collectors` packings of `cells` cells each on `backend`, with `memory` bytes free there.
+/// On the CPU one (its kernels spread one packing over every core); on a GPU enough packings
+/// for about [`BUSY_CELLS`] cells in flight, at most [`MOST_AUTO_AT_ONCE`], the host's cores
+/// and one per [`LEAST_MEMORY_PER_PACKING`] of free memory, and never more than the series has.
+pub fn auto_at_once(backend: &dyn Backend, cells: u64, collectors: u64, memory: u64) -> usize {
+    if backend.name() == "cpu" {
+        return 1;
+    }
+    let filling = BUSY_CELLS.div_ceil(cells.max(1));
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
+    let fitting = (memory / LEAST_MEMORY_PER_PACKING).max(1);
+    [
+        filling,
+        MOST_AUTO_AT_ONCE as u64,
+        cores,
+        fitting,
+        collectors.max(1),
+    ]
+    .into_iter()
+    .min()
+    .unwrap_or(1) as usize
+}
+
+/// The backends a series runs its packings on, one per worker: `backend` itself and
+/// `at_once` - 1 more like it (CPU backends whose kernels share the cores, or CUDA backends on
+/// the same GPU, each with its own stream); with `devices`, `at_once` CUDA backends per listed
+/// device instead.
 pub fn workers(
     backend: Box<dyn Backend>,
-    cpu_at_once: usize,
+    at_once: usize,
     devices: Option<&Devices>,
 ) -> Result<Vec<Box<dyn Backend>>> {
+    let at_once = at_once.max(1);
     match (backend.name(), devices) {
         ("cpu", None) => {
             let mut workers = vec![backend];
-            for _ in 1..cpu_at_once.max(1) {
+            for _ in 1..at_once {
                 workers.push(Box::new(cpu::CpuBackend::new()) as Box<dyn Backend>);
             }
             Ok(workers)
@@ -109,12 +155,25 @@ pub fn workers(
              --devices lists GPUs (use --packings-at-once N for CPU packings side by side)"
                 .into(),
         )),
-        (_, None) => Ok(vec![backend]),
+        (_, None) => {
+            let mut workers = vec![backend];
+            if at_once > 1 {
+                workers.extend(gpu_workers(&vec![0; at_once - 1])?);
+            }
+            Ok(workers)
+        }
         (_, Some(devices)) => {
+            let ordinals = match devices {
+                Devices::All => all_ordinals()?,
+                Devices::List(list) => list.clone(),
+            };
+            let each = ordinals
+                .iter()
+                .flat_map(|&d| std::iter::repeat_n(d, at_once));
             // every worker opens its own backend; the one that chose the configuration (device
             // 0's) goes only after them: the backends of a device share its primary context,
             // which dropping it first would tear down and make again
-            let workers = gpu_workers(devices);
+            let workers = gpu_workers(&each.collect::<Vec<_>>());
             drop(backend);
             workers
         }
@@ -122,18 +181,70 @@ pub fn workers(
 }
 
 #[cfg(feature = "cuda")]
-fn gpu_workers(devices: &Devices) -> Result<Vec<Box<dyn Backend>>> {
-    let ordinals = match devices {
-        Devices::All => (0..cuda::device_count()?).collect(),
-        Devices::List(list) => list.clone(),
-    };
+fn all_ordinals() -> Result<Vec<u32>> {
+    Ok((0..cuda::device_count()?).collect())
+}
+
+#[cfg(not(feature = "cuda"))]
+fn all_ordinals() -> Result<Vec<u32>> {
+    Err(no_cuda())
+}
+
+#[cfg(feature = "cuda")]
+fn gpu_workers(ordinals: &[u32]) -> Result<Vec<Box<dyn Backend>>> {
     ordinals
-        .into_iter()
-        .map(|ordinal| Ok(Box::new(cuda::CudaBackend::on_device(ordinal)?) as Box<dyn Backend>))
+        .iter()
+        .map(|&ordinal| Ok(Box::new(cuda::CudaBackend::on_device(ordinal)?) as Box<dyn Backend>))
         .collect()
 }
 
 #[cfg(not(feature = "cuda"))]
-fn gpu_workers(_devices: &Devices) -> Result<Vec<Box<dyn Backend>>> {
+fn gpu_workers(_ordinals: &[u32]) -> Result<Vec<Box<dyn Backend>>> {
     Err(no_cuda())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A backend that only has a name, for `auto_at_once`'s rule.
+    struct Named(&'static str);
+
+    impl Backend for Named {
+        fn name(&self) -> &'static str {
+            self.0
+        }
+        fn device(&self) -> String {
+            self.0.into()
+        }
+        fn free_memory(&self) -> Option<u64> {
+            None
+        }
+        fn auto_precision(&self) -> PrecisionKind {
+            PrecisionKind::F64
+        }
+        fn pipeline(&mut self, _request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
+            Err(crate::error::Error::Failed("no pipelines here".into()))
+        }
+    }
+
+    #[test]
+    fn auto_at_once_fills_a_gpu_with_small_worlds_within_memory_cores_and_the_series() {
+        let gpu = Named("cuda");
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let most = cores.min(MOST_AUTO_AT_ONCE);
+        let plenty = 80 << 30;
+        // 100^2 cells: 25 would fill the card, within 16 and the host's cores
+        assert_eq!(auto_at_once(&gpu, 100 * 100, 1000, plenty), most.min(25));
+        // a big world is one at a time; so is a series of one, or 1 GiB free
+        assert_eq!(auto_at_once(&gpu, 1000 * 1000, 1000, plenty), 1);
+        assert_eq!(auto_at_once(&gpu, 100 * 100, 1, plenty), 1);
+        assert_eq!(auto_at_once(&gpu, 100 * 100, 1000, 1 << 30), 1);
+        // 250^2: 4 fill it; 3 GiB free hold 3; a series of 2 has 2
+        assert_eq!(auto_at_once(&gpu, 250 * 250, 1000, plenty), most.min(4));
+        assert_eq!(auto_at_once(&gpu, 250 * 250, 1000, 3 << 30), most.min(3));
+        assert_eq!(auto_at_once(&gpu, 250 * 250, 2, plenty), most.min(2));
+        // the CPU spreads one packing over its cores
+        assert_eq!(auto_at_once(&Named("cpu"), 10 * 10, 1000, plenty), 1);
+    }
 }

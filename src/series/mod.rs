@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use crate::backend::{self, Backend, BackendKind, Devices};
+use crate::backend::{self, AtOnce, Backend, BackendKind, Devices};
 use crate::engine::Config;
 use crate::error::{short_number, Error, Result};
 use crate::kernel::PrecisionKind;
@@ -80,6 +80,8 @@ pub struct Options {
     pub snapshots: bool,
     /// no progress line and no iteration lines on stderr
     pub quiet: bool,
+    /// not even the line of each packing's end (`bench series`, whose own table says it)
+    pub silent: bool,
     /// one line per finished iteration on stderr instead of the progress line
     pub log_iterations: bool,
     /// testing: act as if interrupted once this many iterations have finished in this call
@@ -108,9 +110,9 @@ pub struct SeriesRequest {
     /// where the kernels run; None: `auto` for a new series, the backend the packings started
     /// on for a resume
     pub backend: Option<BackendKind>,
-    /// with the CPU backend, this many packings side by side (each on its own backend, their
-    /// kernels sharing the cores); at least 1
-    pub packings_at_once: usize,
+    /// this many packings side by side on each device (each on its own backend: CPU ones share
+    /// the cores, CUDA ones a GPU with a stream each); `Auto`: [`backend::auto_at_once`]
+    pub packings_at_once: AtOnce,
     /// GPUs for the packings, one packing on each at a time (None: GPU 0 only)
     pub devices: Option<Devices>,
     /// stop a packing (unsaturated, its state saved) at this many iterations or seconds; a
@@ -125,7 +127,7 @@ impl Default for SeriesRequest {
         SeriesRequest {
             start: Start::Fresh(FreshSeries::default()),
             backend: None,
-            packings_at_once: 1,
+            packings_at_once: AtOnce::Auto,
             devices: None,
             limits: Limits::default(),
             options: Options {
@@ -207,11 +209,11 @@ impl Default for FreshSeries {
 }
 
 impl FreshSeries {
-    /// The configuration of the series' first packing on `backend`: its free memory sizes the
-    /// `auto` voxel cap, and it knows the `auto` precision. [`Plan::fresh`] validates it.
-    pub fn config(&self, backend: &dyn Backend, limits: Limits) -> Config {
+    /// The configuration of the series' first packing on `backend`, where each packing has
+    /// `memory` bytes (its share of the free memory: it sizes the `auto` voxel cap); `backend`
+    /// knows the `auto` precision. [`Plan::fresh`] validates it.
+    pub fn config(&self, backend: &dyn Backend, limits: Limits, memory: u64) -> Config {
         let (cells_x, cells_y) = self.world;
-        let memory = backend.free_memory().unwrap_or(1 << 30);
         let mut config = Config {
             shape: self.shape.clone(),
             cells_x,
@@ -271,27 +273,35 @@ impl SeriesRequest {
                     backend::select(self.backend.unwrap_or(BackendKind::Auto), &mut |w| {
                         warnings.push(w.to_string())
                     })?;
-                let config = fresh.config(backend.as_ref(), self.limits);
-                let (config, collectors, shard) = match fresh.shard {
+                let (collectors, seed_offset, shard) = match fresh.shard {
                     Some((index, count)) => {
                         let (offset, share) =
                             crate::merge::shard_seeds(fresh.collectors, index, count)?;
-                        let seed = fresh.seed.checked_add(offset).ok_or_else(|| {
-                            Error::Input(format!("--seed {}: too large for --shard", fresh.seed))
-                        })?;
                         let shard = crate::results::ShardRecord {
                             index,
                             count,
                             series_first_seed: fresh.seed,
                             series_collectors: fresh.collectors,
                         };
-                        (Config { seed, ..config }, share, Some(shard))
+                        (share, offset, Some(shard))
                     }
-                    None => (config, fresh.collectors, None),
+                    None => (fresh.collectors, 0, None),
+                };
+                let seed = fresh.seed.checked_add(seed_offset).ok_or_else(|| {
+                    Error::Input(format!("--seed {}: too large for --shard", fresh.seed))
+                })?;
+                // the packings side by side share the device's free memory (and the auto cap
+                // that half of it makes)
+                let memory = backend.free_memory().unwrap_or(1 << 30);
+                let cells = u64::from(fresh.world.0) * u64::from(fresh.world.1);
+                let at_once = self.at_once(backend.as_ref(), cells, collectors, memory);
+                let share = memory / at_once as u64;
+                let config = Config {
+                    seed,
+                    ..fresh.config(backend.as_ref(), self.limits, share)
                 };
                 // the backends before the folder: a refused run leaves no new --out behind
-                let workers =
-                    backend::workers(backend, self.packings_at_once, self.devices.as_ref())?;
+                let workers = backend::workers(backend, at_once, self.devices.as_ref())?;
                 let earlier = match (fresh.force, fresh.replace_finished) {
                     (true, _) => Earlier::Remove,
                     (false, true) => Earlier::ReplaceFinished,
@@ -305,8 +315,20 @@ impl SeriesRequest {
                 return Ok(Some(Prepared { plan, workers }));
             }
         };
-        let workers = backend::workers(backend, self.packings_at_once, self.devices.as_ref())?;
+        let cells = u64::from(plan.base.cells_x) * u64::from(plan.base.cells_y);
+        let memory = backend.free_memory().unwrap_or(1 << 30);
+        let at_once = self.at_once(backend.as_ref(), cells, plan.series.collectors, memory);
+        let workers = backend::workers(backend, at_once, self.devices.as_ref())?;
         Ok(Some(Prepared { plan, workers }))
+    }
+
+    /// The packings side by side on each device: `--packings-at-once N`, or `auto`'s choice
+    /// for `collectors` packings of `cells` cells with `memory` bytes free.
+    fn at_once(&self, backend: &dyn Backend, cells: u64, collectors: u64, memory: u64) -> usize {
+        match self.packings_at_once {
+            AtOnce::Count(n) => n.max(1),
+            AtOnce::Auto => backend::auto_at_once(backend, cells, collectors, memory),
+        }
     }
 }
 

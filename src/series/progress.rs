@@ -13,6 +13,8 @@ pub(super) struct Progress {
     bar: ProgressBar,
     /// one line per finished iteration (and no spinner)
     log_iterations: bool,
+    /// no lines at all
+    silent: bool,
 }
 
 impl Progress {
@@ -20,12 +22,15 @@ impl Progress {
         Progress {
             bar: spinner(options.quiet || options.log_iterations),
             log_iterations: options.log_iterations && !options.quiet,
+            silent: options.silent,
         }
     }
 
     /// A line above the spinner (which is redrawn below it).
     pub(super) fn line(&self, text: &str) {
-        self.bar.suspend(|| tell!("{text}"));
+        if !self.silent {
+            self.bar.suspend(|| tell!("{text}"));
+        }
     }
 
     /// A finished iteration of the packing `label` (empty for a single packing) of `seed`.

@@ -1,10 +1,12 @@
-//! The scheduler of a series' packings: the packings not finished yet, in seed order, in
-//! batches of one per worker (backend) run side by side, each packing's files and state file,
+//! The scheduler of a series' packings: the packings not finished yet, in seed order, handed to
+//! the workers (backends) side by side as each gets free, each packing's files and state file,
 //! and results.json written as the series goes (see the module header of [`super`]).
 
+use std::collections::BTreeMap;
+use std::panic::AssertUnwindSafe;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{mpsc, Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use super::progress::Progress;
@@ -25,21 +27,98 @@ const RESULTS_EVERY: Duration = Duration::from_secs(2);
 /// engine takes only positive limits, and stops such a packing before its next iteration.
 const LEAST_SECONDS: f64 = 1e-9;
 
+/// One packing to make: its place in the series, its seed, and its saved state (a resume).
+type Job = (u64, u64, Option<SavedPacking>);
+
+/// A packing a worker made, on its way to the calling thread, which writes its files
+/// ([`Plan::keep`]) while the worker goes on with the next seed.
+struct Made {
+    seed: u64,
+    /// "packing I/N " in a series of several, for the progress lines
+    label: String,
+    config: Config,
+    record: RunRecord,
+    outcome: engine::Outcome,
+    /// when the worker was done with it
+    finished: Instant,
+}
+
+/// Where a series' time went in one invocation ([`Plan::run_timed`]), in seconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SeriesTimes {
+    /// from the start until the last packing was made (its files not yet written)
+    pub packings: f64,
+    /// writing packing files, state files and results.json, beside the packings
+    pub files: f64,
+    /// from the start until every file was written
+    pub total: f64,
+}
+
+/// The packings of the series still to make, in seed order, handed out one at a time to
+/// whichever worker is free: a packing that ends early frees its worker for the next seed.
+struct Queue {
+    /// the series' places (seed - first seed) not handed out yet: a series may have 2^64 - 1
+    /// of them, so nothing per packing is allocated up front
+    places: std::ops::Range<u64>,
+    /// the unfinished packings' states, by seed
+    saved: BTreeMap<u64, SavedPacking>,
+}
+
+impl Queue {
+    /// The next packing to make, skipping those finished earlier (whose leftover state file
+    /// goes: their packing file is never rewritten).
+    fn next_job(&mut self, plan: &Plan) -> Option<Job> {
+        for place in self.places.by_ref() {
+            let seed = plan.series.first_seed.wrapping_add(place);
+            if plan.finished_earlier(seed) {
+                let state_path = state::state_path(&plan.out, &plan.series, seed);
+                if state_path.exists() {
+                    let _ = std::fs::remove_file(&state_path);
+                }
+                continue;
+            }
+            return Some((place, seed, self.saved.remove(&seed)));
+        }
+        None
+    }
+
+    /// Whether a packing is left to make.
+    fn has_more(&self, plan: &Plan) -> bool {
+        self.places
+            .clone()
+            .any(|place| !plan.finished_earlier(plan.series.first_seed.wrapping_add(place)))
+    }
+}
+
 impl Plan {
     /// Makes every packing of the series that is not finished yet, in seed order, writing its
-    /// packing file, results.json after each and the state files as the module header says.
-    /// Stops the packing in progress once `interrupt` is set (saving it, within about a second). With several `workers`
-    /// (backends: CPU ones whose kernels share the cores, or one per GPU of `--devices`), that
-    /// many packings run side by side, one on each: each packing depends only on its seed, so
-    /// the files are the same as one at a time. A packing that fails on its worker (a lost
-    /// device, a failed launch) ends the series with that error only once the others of its
-    /// batch are done and recorded.
+    /// packing file, results.json as it goes and the state files as the module header says.
+    /// Stops the packings in progress once `interrupt` is set (saving them, within about a
+    /// second). With several `workers` (backends: CPU ones whose kernels share the cores, CUDA
+    /// ones with a stream each on one GPU, or one per GPU of `--devices`), that many packings
+    /// run side by side, each worker taking the next seed as soon as its packing ends: each
+    /// packing depends only on its seed, so the files are the same as one at a time. A packing
+    /// that fails on its worker (a lost device, a failed launch) ends the series with that
+    /// error once the packings still running are done and recorded; none starts after it.
     pub fn run(
-        mut self,
+        self,
         workers: &mut [Box<dyn Backend>],
         options: &Options,
         interrupt: &Arc<AtomicBool>,
     ) -> Result<End> {
+        self.run_timed(workers, options, interrupt)
+            .map(|(end, _)| end)
+    }
+
+    /// [`Plan::run`], and where its time went: the packings are made on the workers' threads
+    /// while the calling thread writes their files.
+    pub fn run_timed(
+        mut self,
+        workers: &mut [Box<dyn Backend>],
+        options: &Options,
+        interrupt: &Arc<AtomicBool>,
+    ) -> Result<(End, SeriesTimes)> {
+        let started = Instant::now();
         if options.interrupt_after_iterations == Some(0) {
             interrupt.store(true, Ordering::SeqCst);
         }
@@ -47,153 +126,158 @@ impl Plan {
             return Err(Error::Failed("a series needs at least one backend".into()));
         }
         // --max-seconds bounds this invocation, not each packing: each packing gets what is
-        // left of it, and none starts once it has passed (a limit too large for an Instant
-        // is no deadline: each packing keeps it)
+        // left of it, and none starts once it has passed but each worker's first (a limit too
+        // large for an Instant is no deadline: each packing keeps it)
         let deadline = self
             .base
             .max_seconds
             .and_then(|seconds| Duration::try_from_secs_f64(seconds).ok())
             .and_then(|limit| Instant::now().checked_add(limit));
         let progress = Progress::new(options);
-        let at_once = workers.len();
         let iterations_here = AtomicU64::new(0);
-        // state files of saturated packings not yet in results.json, and when it was written
+        let queue = Mutex::new(Queue {
+            places: 0..self.series.collectors,
+            saved: std::mem::take(&mut self.saved),
+        });
+        // set by a failure or an interruption: no worker starts another packing
+        let stop = AtomicBool::new(false);
+        let out_of_time = AtomicBool::new(false);
+        // the packings made in this invocation (saturated or not), and the state files of the
+        // saturated ones not yet in results.json
+        let mut made = BTreeMap::new();
         let mut unrecorded = Vec::new();
         let mut last_written = Instant::now();
         let mut interrupted = false;
-        let mut out_of_time = false;
-        // packings that ended (saturated or not) in this invocation
-        let mut made_here = 0u64;
-        // the series' places (seed - first seed) in order, taken as they are needed: a series
-        // may have 2^64 - 1 of them, so nothing per packing is allocated up front
-        let mut places = 0..self.series.collectors;
-        let mut first_batch = true;
-        loop {
-            if interrupted {
-                break;
-            }
-            if !first_batch && deadline.is_some_and(|d| Instant::now() >= d) {
-                out_of_time = true;
-                break;
-            }
-            let mut jobs: Vec<(u64, u64, Option<SavedPacking>)> = Vec::new();
-            while jobs.len() < at_once {
-                let Some(place) = places.next() else { break };
-                let seed = self.series.first_seed.wrapping_add(place);
-                if self
-                    .records
-                    .get(&seed)
-                    .is_some_and(|r| r.summary.saturated == Some(true))
-                {
-                    // finished earlier: its packing file is never rewritten
-                    let state_path = state::state_path(&self.out, &self.series, seed);
-                    if state_path.exists() {
-                        let _ = std::fs::remove_file(&state_path);
-                    }
-                    continue;
-                }
-                jobs.push((place, seed, self.saved.remove(&seed)));
-            }
-            if jobs.is_empty() {
-                break;
-            }
-            first_batch = false;
-            let max_seconds = match deadline {
-                Some(d) => Some(
-                    d.saturating_duration_since(Instant::now())
-                        .as_secs_f64()
-                        .max(LEAST_SECONDS),
-                ),
-                None => self.base.max_seconds,
-            };
-            let this = &self;
-            let (progress, counter) = (&progress, &iterations_here);
-            let made: Vec<(u64, Result<(RunRecord, StopReason)>)> = if jobs.len() == 1 {
-                let (place, seed, saved) = jobs.into_iter().next().expect("one job");
-                vec![(
-                    seed,
-                    this.make_packing(
-                        place,
-                        seed,
-                        saved,
-                        max_seconds,
-                        workers[0].as_mut(),
-                        options,
-                        interrupt,
-                        progress,
-                        counter,
-                    ),
-                )]
-            } else {
-                std::thread::scope(|scope| {
-                    let handles: Vec<_> = jobs
-                        .into_iter()
-                        .zip(workers.iter_mut())
-                        .map(|((place, seed, saved), worker)| {
-                            let handle = scope.spawn(move || {
-                                this.make_packing(
-                                    place,
-                                    seed,
-                                    saved,
-                                    max_seconds,
-                                    worker.as_mut(),
-                                    options,
-                                    interrupt,
-                                    progress,
-                                    counter,
-                                )
-                            });
-                            (seed, handle)
-                        })
-                        .collect();
-                    handles
-                        .into_iter()
-                        .map(|(seed, h)| {
-                            let result = h.join().unwrap_or_else(|_| {
-                                Err(Error::Failed("a packing's worker thread panicked".into()))
-                            });
-                            (seed, result)
-                        })
-                        .collect()
-                })
-            };
-            let mut failure = None;
-            for (seed, result) in made {
-                match result {
-                    Ok((record, stop)) => {
-                        if stop == StopReason::Saturated {
-                            unrecorded.push(state::state_path(&self.out, &self.series, seed));
+        let mut failure = None;
+        let (mut files, mut last_made) = (Duration::ZERO, started);
+        let this = &self;
+        let (progress, counter) = (&progress, &iterations_here);
+        let written = std::thread::scope(|scope| -> Result<()> {
+            // a worker waits when the files of as many packings as there are workers are still
+            // to be written: the packings in memory stay bounded
+            let (sender, receiver) = mpsc::sync_channel::<(u64, Result<Made>)>(workers.len());
+            for worker in workers.iter_mut() {
+                let sender = sender.clone();
+                let (queue, stop, out_of_time) = (&queue, &stop, &out_of_time);
+                scope.spawn(move || {
+                    let mut first = true;
+                    while !stop.load(Ordering::SeqCst) {
+                        let job = {
+                            let mut queue = queue.lock().unwrap_or_else(PoisonError::into_inner);
+                            if !first && deadline.is_some_and(|d| Instant::now() >= d) {
+                                if queue.has_more(this) {
+                                    out_of_time.store(true, Ordering::SeqCst);
+                                }
+                                break;
+                            }
+                            queue.next_job(this)
+                        };
+                        let Some((place, seed, saved)) = job else {
+                            break;
+                        };
+                        first = false;
+                        let max_seconds = match deadline {
+                            Some(d) => Some(
+                                d.saturating_duration_since(Instant::now())
+                                    .as_secs_f64()
+                                    .max(LEAST_SECONDS),
+                            ),
+                            None => this.base.max_seconds,
+                        };
+                        let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                            this.make_packing(
+                                place,
+                                seed,
+                                saved,
+                                max_seconds,
+                                worker.as_mut(),
+                                options,
+                                interrupt,
+                                progress,
+                                counter,
+                            )
+                        }))
+                        .unwrap_or_else(|_| {
+                            Err(Error::Failed("a packing's worker thread panicked".into()))
+                        });
+                        let reason = result.as_ref().map(|packing| packing.outcome.stop);
+                        if !matches!(reason, Ok(reason) if reason != StopReason::Interrupted) {
+                            stop.store(true, Ordering::SeqCst);
                         }
-                        self.records.insert(seed, record);
-                        made_here += 1;
-                        interrupted |= stop == StopReason::Interrupted;
+                        if sender.send((seed, result)).is_err() {
+                            break;
+                        }
                     }
-                    Err(error) => failure = failure.or(Some((seed, error))),
+                });
+            }
+            drop(sender);
+            for (seed, result) in receiver {
+                let result = result.and_then(|packing| {
+                    last_made = last_made.max(packing.finished);
+                    let writing = Instant::now();
+                    let kept = this.keep(&packing, progress);
+                    files += writing.elapsed();
+                    kept.map(|()| (packing.record, packing.outcome.stop))
+                });
+                if result.is_err() {
+                    stop.store(true, Ordering::SeqCst);
+                }
+                match result {
+                    Ok((record, reason)) => {
+                        if reason == StopReason::Saturated {
+                            unrecorded.push(state::state_path(&this.out, &this.series, seed));
+                        }
+                        made.insert(seed, record);
+                        interrupted |= reason == StopReason::Interrupted;
+                    }
+                    Err(error) => {
+                        failure.get_or_insert((seed, error));
+                    }
+                }
+                // (an interruption or a failure ends the series, whose end writes)
+                let ending = interrupted || failure.is_some();
+                if !ending && last_written.elapsed() >= RESULTS_EVERY {
+                    let writing = Instant::now();
+                    this.record(&made, &mut unrecorded)?;
+                    files += writing.elapsed();
+                    last_written = Instant::now();
                 }
             }
-            // the other workers' packings of the batch count: recorded before the error ends it
-            if let Some((seed, error)) = failure {
-                progress.finish();
-                self.record(&mut unrecorded)?;
-                return Err(self.failed_after(made_here, seed, error));
-            }
-            // (an interrupted batch ends the loop, whose end writes)
-            if !interrupted && last_written.elapsed() >= RESULTS_EVERY {
-                self.record(&mut unrecorded)?;
-                last_written = Instant::now();
-            }
+            Ok(())
+        });
+        let made_here = made.len() as u64;
+        self.records.append(&mut made);
+        // a failed write of results.json mid-series: the workers have finished; say so after
+        // recording what they made
+        if let Err(error) = written {
+            progress.finish();
+            self.record(&made, &mut unrecorded)?;
+            return Err(error);
         }
-        let summary = self.record(&mut unrecorded)?;
+        // the packings that ran beside a failed one count: recorded before its error ends it
+        if let Some((seed, error)) = failure {
+            progress.finish();
+            self.record(&made, &mut unrecorded)?;
+            return Err(self.failed_after(made_here, seed, error));
+        }
+        let writing = Instant::now();
+        let summary = self.record(&made, &mut unrecorded)?;
+        files += writing.elapsed();
         progress.finish();
+        let times = SeriesTimes {
+            packings: last_made.duration_since(started).as_secs_f64(),
+            files: files.as_secs_f64(),
+            total: started.elapsed().as_secs_f64(),
+        };
         if interrupted {
             tell!(
                 "interrupted: results so far in {}; continue with: polyrsa run --resume {}",
                 self.out.display(),
                 self.out.display()
             );
-            return Ok(End::Interrupted);
+            return Ok((End::Interrupted, times));
         }
-        if out_of_time {
+        if out_of_time.load(Ordering::SeqCst) {
             tell!(
                 "--max-seconds: the time is up; {} of the {} packings are not made yet",
                 self.series.collectors - summary.packings,
@@ -206,7 +290,14 @@ impl Plan {
                 self.out.display()
             );
         }
-        Ok(End::Finished(summary))
+        Ok((End::Finished(summary), times))
+    }
+
+    /// Whether results.json already records `seed`'s packing saturated.
+    fn finished_earlier(&self, seed: u64) -> bool {
+        self.records
+            .get(&seed)
+            .is_some_and(|r| r.summary.saturated == Some(true))
     }
 
     /// The error that ended the series after `made` packings of this invocation: as it is when
@@ -254,8 +345,12 @@ impl Plan {
     /// Writes results.json, then removes the state files of the saturated packings it now
     /// records (in that order: a crash between the two leaves a state that resumes to the
     /// same packing, never a finished packing without its record).
-    fn record(&self, unrecorded: &mut Vec<PathBuf>) -> Result<SeriesSummary> {
-        let summary = self.write_results()?;
+    fn record(
+        &self,
+        made: &BTreeMap<u64, RunRecord>,
+        unrecorded: &mut Vec<PathBuf>,
+    ) -> Result<SeriesSummary> {
+        let summary = self.write_results(made)?;
         crate::trace("files written");
         for state_path in unrecorded.drain(..) {
             std::fs::remove_file(&state_path)
@@ -264,8 +359,8 @@ impl Plan {
         Ok(summary)
     }
 
-    /// One packing of the series, to saturation, a limit or an interruption: its packing file
-    /// and (unless saturated) its state file written, its record returned for results.json.
+    /// One packing of the series, to saturation, a limit or an interruption, and its record for
+    /// results.json; [`Plan::keep`] writes its files.
     #[allow(clippy::too_many_arguments)]
     fn make_packing(
         &self,
@@ -278,7 +373,7 @@ impl Plan {
         interrupt: &Arc<AtomicBool>,
         progress: &Progress,
         iterations_here: &AtomicU64,
-    ) -> Result<(RunRecord, StopReason)> {
+    ) -> Result<Made> {
         let collectors = self.series.collectors;
         let state_path = state::state_path(&self.out, &self.series, seed);
         let config = Config {
@@ -380,9 +475,25 @@ impl Plan {
         record.configuration.voxel_cap_changed_from = self
             .voxel_cap_changed_from
             .filter(|&from| from != config.voxel_cap);
+        Ok(Made {
+            seed,
+            label,
+            config,
+            record,
+            outcome,
+            finished: Instant::now(),
+        })
+    }
+
+    /// Writes what a worker `made`: its packing file and, unless saturated, its state file
+    /// (order matters for a crash between two writes: the state before the results that point
+    /// to it, the results before the state of a finished packing goes), and says so.
+    fn keep(&self, made: &Made, progress: &Progress) -> Result<()> {
+        let (seed, outcome, s) = (made.seed, &made.outcome, &made.record.summary);
+        let collectors = self.series.collectors;
+        let state_path = state::state_path(&self.out, &self.series, seed);
         let packing_path = results::per_packing(&self.out, "packing", ".csv", collectors, seed);
         results::write_packing(&packing_path, &outcome.figures, &outcome.times)?;
-        let s = &record.summary;
         let status = match outcome.stop {
             StopReason::Saturated => "saturated".to_string(),
             stop => format!(
@@ -392,7 +503,8 @@ impl Plan {
             ),
         };
         progress.line(&format!(
-            "{label}seed {seed}: {} shapes, density {:.6}, {} iteration{}, {:.3} s, {status}",
+            "{}seed {seed}: {} shapes, density {:.6}, {} iteration{}, {:.3} s, {status}",
+            made.label,
             s.fig_num,
             s.density,
             outcome.iterations.len(),
@@ -403,20 +515,22 @@ impl Plan {
             },
             s.total_time,
         ));
-        // order matters for a crash between two writes: the state before the results that
-        // point to it, the results before the state of a finished packing goes
         if !outcome.saturated() {
-            state::write_state(&state_path, &config, &self.series, &outcome)?;
+            state::write_state(&state_path, &made.config, &self.series, outcome)?;
         }
-        Ok((record, outcome.stop))
+        Ok(())
     }
 
-    /// Writes results.json: the records of the series' seeds in seed order and its summary.
-    fn write_results(&self) -> Result<SeriesSummary> {
+    /// Writes results.json: the records of the series' seeds in seed order (those `made` in this
+    /// invocation in place of earlier ones) and its summary.
+    fn write_results(&self, made: &BTreeMap<u64, RunRecord>) -> Result<SeriesSummary> {
         // in the series' order (seeds may wrap past u64::MAX), never a walk over its seeds
-        let mut placed: Vec<(u64, &RunRecord)> = self
+        let earlier = self
             .records
             .iter()
+            .filter(|(seed, _)| !made.contains_key(seed));
+        let mut placed: Vec<(u64, &RunRecord)> = earlier
+            .chain(made.iter())
             .filter_map(|(&seed, r)| self.series.index_of(seed).map(|place| (place, r)))
             .collect();
         placed.sort_unstable_by_key(|&(place, _)| place);
