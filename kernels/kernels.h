@@ -45,16 +45,23 @@
                   Figure *figures; uint32_t *attempts; const uint32_t *cell_counts;              \
                   uint32_t *cell_entries; uint32_t *counters;)                                   \
     RSA_ARGUMENTS(count_placed, const Figure *candidates; const uint32_t *status;                \
-                  uint32_t *cell_counts;)                                                        \
+                  const uint32_t *counters; uint32_t *cell_counts;)                              \
+    RSA_ARGUMENTS(decide_split, uint32_t split_below; uint32_t candidate_begin;                  \
+                  uint32_t candidate_end; uint32_t cover_asked_placed;                           \
+                  uint32_t cover_asked_empty; uint32_t cover_not_asked; uint32_t *counters;)     \
     RSA_ARGUMENTS(split_and_reject_voxels, const Voxel *voxels; uint32_t voxel_count;            \
-                  uint32_t split_begin; uint32_t split_end; const Figure *figures;               \
-                  const uint32_t *cell_counts; const uint32_t *cell_entries; uint8_t *keep;      \
-                  uint32_t *kept;)                                                               \
-    RSA_ARGUMENTS(write_kept_voxels, const Voxel *voxels; uint32_t split_begin;                  \
-                  uint32_t split_end; const uint8_t *keep; const uint32_t *offsets; Voxel *out;)
+                  const uint32_t *counters; const Figure *figures; const uint32_t *cell_counts;  \
+                  const uint32_t *cell_entries; uint8_t *keep; uint32_t *kept;)                  \
+    RSA_ARGUMENTS(record_kept, const uint32_t *kept; uint32_t voxel_count;                       \
+                  uint32_t fine_voxels; uint32_t *counters;)                                     \
+    RSA_ARGUMENTS(write_kept_voxels, const Voxel *voxels; const uint32_t *counters;              \
+                  const uint8_t *keep; const uint32_t *offsets; Voxel *out;)
 
-/* Stage E comes twice, without and with the union test (p->cover_depth > 0, rsa_voxel_gone):
- * the union test has kernels of its own so that the common case does not carry its registers. */
+/* Stage E comes twice, without and with the union test (a cover depth above 0, rsa_voxel_gone):
+ * the union test has kernels of its own so that the common case does not carry its registers.
+ * In the device pipeline everything after stage C's rounds does nothing until stage C has
+ * settled (rsa_stage_c_settled), and the split and the cover depth are the device's
+ * (rsa_decide_split): the host waits once per iteration, at its end. */
 #define RSA_KERNEL_LIST(RSA_KERNEL_ITEM)                                                         \
     /* both pipelines: the voxels of a fresh packing, one per cell */                            \
     RSA_KERNEL_ITEM(initial_voxels, initial_voxels, a->voxels[item] = rsa_initial_voxel(p, item)) \
@@ -73,7 +80,7 @@
                                      a->cell_entries, 0, a->rejected))                           \
     RSA_KERNEL_ITEM(reject_voxels_covered, reject_voxels,                                        \
                     rsa_reject_voxel(p, a->voxels, item, a->figures, a->cell_counts,             \
-                                     a->cell_entries, 1, a->rejected))                           \
+                                     a->cell_entries, p->cover_depth, a->rejected))              \
     /* ---- the device pipeline: stage C, grid insertion, the fused D + E and compaction ---- */ \
     /* bucket_counts (zeroed) gets the number of survivors of B per bucket */                    \
     RSA_KERNEL_ITEM(count_buckets, count_buckets,                                                \
@@ -101,29 +108,57 @@
                     a->flags[item] =                                                             \
                         item < a->count && a->status[item] == RSA_CANDIDATE_ACCEPTED)            \
     RSA_KERNEL_ITEM(place_candidates, place_candidates,                                          \
-                    rsa_place_candidate(p, a->candidates, a->status, a->rank, a->bucket_start,   \
-                                        a->bucket_entries, a->bucket_bits, a->figure_count,      \
-                                        item, a->figures, a->attempts, a->cell_counts,           \
-                                        a->cell_entries, &a->counters[RSA_COUNTER_ERROR]))       \
+                    if (rsa_stage_c_settled(a->counters))                                        \
+                        rsa_place_candidate(p, a->candidates, a->status, a->rank,                \
+                                            a->bucket_start, a->bucket_entries, a->bucket_bits,  \
+                                            a->figure_count, item, a->figures, a->attempts,      \
+                                            a->cell_counts, a->cell_entries,                     \
+                                            &a->counters[RSA_COUNTER_ERROR]))                    \
     RSA_KERNEL_ITEM(count_placed, count_placed,                                                  \
-                    rsa_count_placed(p, a->candidates, a->status, item, a->cell_counts))         \
+                    if (rsa_stage_c_settled(a->counters))                                        \
+                        rsa_count_placed(p, a->candidates, a->status, item, a->cell_counts))     \
+    /* one item */                                                                               \
+    RSA_KERNEL_ITEM(decide_split, decide_split,                                                  \
+                    if (rsa_stage_c_settled(a->counters))                                        \
+                        rsa_decide_split(a->counters, a->split_below, a->candidate_begin,        \
+                                         a->candidate_end, a->cover_asked_placed,                \
+                                         a->cover_asked_empty, a->cover_not_asked))              \
     /* over voxel_count + 1 items: keep masks and survivor counts, and the 0 after the last      \
-     * count that the scan needs; twice, as stage E */                                           \
+     * count that the scan needs; twice, as stage E, each doing its work only at the cover      \
+     * depth the device chose (0, or above) */                                                   \
     RSA_KERNEL_ITEM(split_and_reject_voxels, split_and_reject_voxels,                            \
-                    if (item < a->voxel_count)                                                   \
-                        rsa_keep_voxel(p, a->voxels, item, a->split_begin, a->split_end,         \
-                                       a->figures, a->cell_counts, a->cell_entries, 0, a->keep,  \
-                                       a->kept);                                                 \
-                    else a->kept[item] = 0)                                                      \
+                    if (rsa_stage_c_settled(a->counters) &&                                      \
+                        a->counters[RSA_COUNTER_COVER_DEPTH] == 0u) {                            \
+                        if (item < a->voxel_count)                                               \
+                            rsa_keep_voxel(p, a->voxels, item,                                   \
+                                           a->counters[RSA_COUNTER_SPLIT_BEGIN],                 \
+                                           a->counters[RSA_COUNTER_SPLIT_END], a->figures,       \
+                                           a->cell_counts, a->cell_entries, 0u, a->keep,         \
+                                           a->kept);                                             \
+                        else a->kept[item] = 0;                                                  \
+                    })                                                                           \
     RSA_KERNEL_ITEM(split_and_reject_voxels_covered, split_and_reject_voxels,                    \
-                    if (item < a->voxel_count)                                                   \
-                        rsa_keep_voxel(p, a->voxels, item, a->split_begin, a->split_end,         \
-                                       a->figures, a->cell_counts, a->cell_entries, 1, a->keep,  \
-                                       a->kept);                                                 \
-                    else a->kept[item] = 0)                                                      \
+                    if (rsa_stage_c_settled(a->counters) &&                                      \
+                        a->counters[RSA_COUNTER_COVER_DEPTH] > 0u) {                             \
+                        if (item < a->voxel_count)                                               \
+                            rsa_keep_voxel(p, a->voxels, item,                                   \
+                                           a->counters[RSA_COUNTER_SPLIT_BEGIN],                 \
+                                           a->counters[RSA_COUNTER_SPLIT_END], a->figures,       \
+                                           a->cell_counts, a->cell_entries,                      \
+                                           a->counters[RSA_COUNTER_COVER_DEPTH], a->keep,        \
+                                           a->kept);                                             \
+                        else a->kept[item] = 0;                                                  \
+                    })                                                                           \
+    /* one item, after the scan of `kept` */                                                     \
+    RSA_KERNEL_ITEM(record_kept, record_kept,                                                    \
+                    if (rsa_stage_c_settled(a->counters))                                        \
+                        rsa_record_kept(a->kept, a->voxel_count, a->fine_voxels, a->counters))   \
     RSA_KERNEL_ITEM(write_kept_voxels, write_kept_voxels,                                        \
-                    rsa_write_voxels(p, a->voxels, item, a->split_begin, a->split_end,           \
-                                     a->keep[item], a->offsets[item], a->out))
+                    if (rsa_stage_c_settled(a->counters))                                        \
+                        rsa_write_voxels(p, a->voxels, item,                                     \
+                                         a->counters[RSA_COUNTER_SPLIT_BEGIN],                   \
+                                         a->counters[RSA_COUNTER_SPLIT_END], a->keep[item],      \
+                                         a->offsets[item], a->out))
 
 /* The argument structs. Passed by value to a CUDA kernel (pointers are device addresses) and by
  * pointer to a CPU range function (host addresses). */

@@ -149,14 +149,18 @@ typedef struct Params {
 /* Error flags a device-resident stage raises (counters[RSA_COUNTER_ERROR]). */
 #define RSA_ERROR_CELL_FULL 1u
 
-/* The words the device pipeline's host reads back per iteration, in one counter array: two
- * reads (after stage C, after stage E), each one copy and one wait. The kernels write the first
- * two; the others are copied there from the scans' totals. */
-#define RSA_COUNTER_UNDECIDED 0u /* candidates still undecided after the last round of stage C */
-#define RSA_COUNTER_ERROR 1u     /* RSA_ERROR_* flags */
-#define RSA_COUNTER_ACCEPTED 2u  /* candidates stage C accepted */
-#define RSA_COUNTER_KEPT 3u      /* voxels left after stage E */
-#define RSA_COUNTER_KEPT_FINE 4u /* ... and the fine ones among them */
-#define RSA_COUNTERS 5u
+/* The words the device pipeline's host reads back per iteration, in one counter array, with one
+ * copy and one wait at the end of the iteration (a second only when stage C needed more rounds
+ * than the host launched ahead). The kernels write them, or they are copied there from the
+ * scans' totals. */
+#define RSA_COUNTER_UNDECIDED 0u   /* candidates still undecided after the last round of stage C */
+#define RSA_COUNTER_ERROR 1u       /* RSA_ERROR_* flags */
+#define RSA_COUNTER_ACCEPTED 2u    /* candidates stage C accepted */
+#define RSA_COUNTER_KEPT 3u        /* voxels left after stage E */
+#define RSA_COUNTER_KEPT_FINE 4u   /* ... and the fine ones among them */
+#define RSA_COUNTER_SPLIT_BEGIN 5u /* this iteration's split [begin, end), empty for none ... */
+#define RSA_COUNTER_SPLIT_END 6u
+#define RSA_COUNTER_COVER_DEPTH 7u /* ... and stage E's cover depth, as rsa_decide_split chose */
+#define RSA_COUNTERS 8u
 
 #endif

@@ -454,25 +454,30 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
 RSA_HOSTDEVICE uint8_t rsa_voxel_covered_together(const Params *p, const VoxelBox *box,
                                                   const Figure *figures,
                                                   const uint32_t *cell_counts,
-                                                  const uint32_t *cell_entries);
+                                                  const uint32_t *cell_entries,
+                                                  uint32_t cover_depth);
 
 RSA_HOSTDEVICE uint8_t rsa_voxel_covered(const Params *p, const VoxelBox *box,
                                          const Figure *figures, const uint32_t *cell_counts,
-                                         const uint32_t *cell_entries, uint32_t first_figure)
+                                         const uint32_t *cell_entries, uint32_t first_figure,
+                                         uint32_t cover_depth)
 {
     if (rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure)) return 1;
-    return rsa_voxel_covered_together(p, box, figures, cell_counts, cell_entries);
+    return rsa_voxel_covered_together(p, box, figures, cell_counts, cell_entries, cover_depth);
 }
 
-/* rsa_voxel_covered's part after the single-figure test: the certificate, then the sub-voxels. */
+/* rsa_voxel_covered's part after the single-figure test: the certificate, then the sub-voxels.
+ * The cover depth is the iteration's (Params.cover_depth in the thesis pipeline; in the device
+ * pipeline rsa_decide_split's, which the device chooses). */
 RSA_HOSTDEVICE uint8_t rsa_voxel_covered_together(const Params *p, const VoxelBox *box,
                                                   const Figure *figures,
                                                   const uint32_t *cell_counts,
-                                                  const uint32_t *cell_entries)
+                                                  const uint32_t *cell_entries,
+                                                  uint32_t cover_depth)
 {
-    if (p->cover_depth == 0 || rsa_box_finest(p, box)) return 0;
+    if (cover_depth == 0 || rsa_box_finest(p, box)) return 0;
     if (rsa_voxel_union_blocked(p, box, figures, cell_counts, cell_entries)) return 1;
-    uint32_t depth = (p->cover_depth < RSA_MAX_COVER_DEPTH ? p->cover_depth : RSA_MAX_COVER_DEPTH) - 1u;
+    uint32_t depth = (cover_depth < RSA_MAX_COVER_DEPTH ? cover_depth : RSA_MAX_COVER_DEPTH) - 1u;
     if (depth == 0) return 0;
     VoxelBox parents[RSA_MAX_COVER_DEPTH];
     uint32_t next[RSA_MAX_COVER_DEPTH];
@@ -498,15 +503,17 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_covered_together(const Params *p, const VoxelBo
     }
 }
 
-/* Stage E's verdict on a box: with `cover` (p->cover_depth > 0) the union test
- * (rsa_voxel_covered), else the single-figure test it starts with. The GPU has a kernel for each,
- * so that the common case does not carry the union test's registers (stages.cu). */
+/* Stage E's verdict on a box: with a cover depth above 0 the union test (rsa_voxel_covered),
+ * else the single-figure test it starts with. The GPU has a kernel for each, so that the common
+ * case (a constant 0) does not carry the union test's registers (stages.cu). */
 RSA_HOSTDEVICE uint8_t rsa_voxel_gone(const Params *p, const VoxelBox *box, const Figure *figures,
                                       const uint32_t *cell_counts, const uint32_t *cell_entries,
-                                      uint32_t first_figure, int cover)
+                                      uint32_t first_figure, uint32_t cover_depth)
 {
-    return cover ? rsa_voxel_covered(p, box, figures, cell_counts, cell_entries, first_figure)
-                 : rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries, first_figure);
+    return cover_depth ? rsa_voxel_covered(p, box, figures, cell_counts, cell_entries,
+                                           first_figure, cover_depth)
+                       : rsa_voxel_rejected(p, box, figures, cell_counts, cell_entries,
+                                            first_figure);
 }
 
 /* ---- Stage E, a split's children share their parent's figures ----
@@ -673,28 +680,34 @@ RSA_HOSTDEVICE uint8_t rsa_child_rejected(const Params *p, const VoxelBox *child
 RSA_HOSTDEVICE uint8_t rsa_child_gone(const Params *p, const VoxelBox *child, uint32_t k,
                                       const Figure *figures, const uint32_t *cell_counts,
                                       const uint32_t *cell_entries, const ParentFigures *parent,
-                                      Siblings *siblings, int cover)
+                                      Siblings *siblings, uint32_t cover_depth)
 {
     if (!parent || rsa_box_cell(p, child) != parent->home)
-        return rsa_voxel_gone(p, child, figures, cell_counts, cell_entries, 0, cover);
+        return rsa_voxel_gone(p, child, figures, cell_counts, cell_entries, 0, cover_depth);
     if (rsa_child_rejected(p, child, k, figures, parent, siblings)) return 1;
-    return cover ? rsa_voxel_covered_together(p, child, figures, cell_counts, cell_entries) : 0;
+    return cover_depth ? rsa_voxel_covered_together(p, child, figures, cell_counts, cell_entries,
+                                                    cover_depth)
+                       : 0;
 }
 
 /* Stage D and E fused (device pipeline): voxel `index` is split if it lies in [split_begin,
  * split_end), and its children are tested before anything is written; otherwise it is tested
- * against the figures from p->first_figure on (`cover`: rsa_voxel_gone). Returns the bit mask
+ * against the figures from p->first_figure on (with `cover_depth`: rsa_voxel_gone). Returns the bit mask
  * of what survives (bit k: child k; bit 0 alone for an unsplit voxel). The survivors' count, scanned, gives where
  * rsa_write_voxels puts them: the same order as split, then squash. */
 RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel *voxels,
                                                    uint32_t index, uint32_t split_begin,
                                                    uint32_t split_end, const Figure *figures,
                                                    const uint32_t *cell_counts,
-                                                   const uint32_t *cell_entries, int cover)
+                                                   const uint32_t *cell_entries,
+                                                   uint32_t cover_depth)
 {
     VoxelBox box = rsa_voxel_box(p, voxels, index);
     if (index < split_begin || index >= split_end)
-        return rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure, cover) ? 0u : 1u;
+        return rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure,
+                              cover_depth)
+                   ? 0u
+                   : 1u;
     /* A parent that one of this iteration's figures blocks takes its children with it: each
      * child's positions are among the parent's, so the pair that blocks the parent blocks every
      * child, and the eight tests against every figure are not needed (against the older figures
@@ -715,7 +728,7 @@ RSA_HOSTDEVICE uint32_t rsa_split_and_reject_voxel(const Params *p, const Voxel 
     for (uint32_t k = 0; k < rsa_children(p); ++k) {
         VoxelBox child = rsa_voxel_child(p, box, k);
         if (!rsa_child_gone(p, &child, k, figures, cell_counts, cell_entries, shared ? &near : 0,
-                            &siblings, cover))
+                            &siblings, cover_depth))
             keep |= 1u << k;
     }
     return keep;
@@ -731,21 +744,23 @@ RSA_HOSTDEVICE uint32_t rsa_mask_count(uint32_t mask)
 /* Stage E of the thesis pipeline for voxel `index`: 1 in `rejected` when it goes. */
 RSA_HOSTDEVICE void rsa_reject_voxel(const Params *p, const Voxel *voxels, uint32_t index,
                                      const Figure *figures, const uint32_t *cell_counts,
-                                     const uint32_t *cell_entries, int cover, uint8_t *rejected)
+                                     const uint32_t *cell_entries, uint32_t cover_depth,
+                                     uint8_t *rejected)
 {
     VoxelBox box = rsa_voxel_box(p, voxels, index);
-    rejected[index] = rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure, cover);
+    rejected[index] = rsa_voxel_gone(p, &box, figures, cell_counts, cell_entries, p->first_figure,
+                                     cover_depth);
 }
 
 /* Fused D + E for voxel `index`: its keep mask and its survivors' count. */
 RSA_HOSTDEVICE void rsa_keep_voxel(const Params *p, const Voxel *voxels, uint32_t index,
                                    uint32_t split_begin, uint32_t split_end,
                                    const Figure *figures, const uint32_t *cell_counts,
-                                   const uint32_t *cell_entries, int cover, uint8_t *keep,
-                                   uint32_t *kept)
+                                   const uint32_t *cell_entries, uint32_t cover_depth,
+                                   uint8_t *keep, uint32_t *kept)
 {
     uint32_t mask = rsa_split_and_reject_voxel(p, voxels, index, split_begin, split_end, figures,
-                                               cell_counts, cell_entries, cover);
+                                               cell_counts, cell_entries, cover_depth);
     keep[index] = (uint8_t)mask;
     kept[index] = rsa_mask_count(mask);
 }
@@ -767,6 +782,46 @@ RSA_HOSTDEVICE void rsa_write_voxels(const Params *p, const Voxel *voxels, uint3
         VoxelBox child = rsa_voxel_child(p, parent, k);
         out[offset++] = rsa_voxel_of(&child);
     }
+}
+
+/* ---- The device pipeline's decisions on the device (one host wait per iteration) ----
+ * Stage C settled: no candidate is left undecided after the rounds the host launched ahead.
+ * Until it has, every launch after stage C does nothing; the host, reading the counters at the
+ * iteration's end, launches more rounds and then those launches again (src/pipeline/device.rs). */
+RSA_HOSTDEVICE int rsa_stage_c_settled(const uint32_t *counters)
+{
+    return counters[RSA_COUNTER_UNDECIDED] == 0u;
+}
+
+/* The iteration's split and cover depth from its accepted count, by the host's table of its rule
+ * (pipeline::decide_split, evaluated for every accepted count: src/pipeline/device.rs,
+ * SplitTable): the split is asked for when fewer than `split_below` were accepted, and then is
+ * [candidate_begin, candidate_end) (empty when the voxel cap refuses it), with the cover depth
+ * `cover_asked_placed` or, when nothing was placed, `cover_asked_empty`; else no split and
+ * `cover_not_asked`. */
+RSA_HOSTDEVICE void rsa_decide_split(uint32_t *counters, uint32_t split_below,
+                                     uint32_t candidate_begin, uint32_t candidate_end,
+                                     uint32_t cover_asked_placed, uint32_t cover_asked_empty,
+                                     uint32_t cover_not_asked)
+{
+    uint32_t accepted = counters[RSA_COUNTER_ACCEPTED];
+    int asked = accepted < split_below;
+    counters[RSA_COUNTER_SPLIT_BEGIN] = asked ? candidate_begin : 0u;
+    counters[RSA_COUNTER_SPLIT_END] = asked ? candidate_end : 0u;
+    counters[RSA_COUNTER_COVER_DEPTH] =
+        asked ? (accepted > 0u ? cover_asked_placed : cover_asked_empty) : cover_not_asked;
+}
+
+/* After stage E's scan of the survivors' counts (`kept`, voxel_count + 1 of them): how many
+ * voxels are left, and how many of them are fine (those before the split's end, or before the
+ * old fine ones' end when nothing was split). */
+RSA_HOSTDEVICE void rsa_record_kept(const uint32_t *kept, uint32_t voxel_count,
+                                    uint32_t fine_voxels, uint32_t *counters)
+{
+    uint32_t begin = counters[RSA_COUNTER_SPLIT_BEGIN], end = counters[RSA_COUNTER_SPLIT_END];
+    uint32_t fine_end = end > begin ? end : (fine_voxels < voxel_count ? fine_voxels : voxel_count);
+    counters[RSA_COUNTER_KEPT] = kept[voxel_count];
+    counters[RSA_COUNTER_KEPT_FINE] = kept[fine_end];
 }
 
 #endif

@@ -1,19 +1,20 @@
 //! The device pipeline, written once for every [`Device`]: the packing's arrays live where the
 //! kernels run (GPU memory, or host memory for the CPU emulation) for the whole packing; stage C,
-//! the grid insertion and the squash run there too, and per iteration the host reads back a few
-//! counters (kernels/rsa.h, RSA_COUNTER_*) in two reads. What CI runs on the CPU is, line for
+//! the grid insertion, the split decision and the squash run there too, and per iteration the
+//! host reads back a few counters (kernels/rsa.h, RSA_COUNTER_*) once, at its end. What CI runs on the CPU is, line for
 //! line, what the GPU runs.
 
 use super::{
     bucket_bits, decide_split, grid_of, CandidateFates, HostPacking, IterationPlan, Pipeline,
-    Split, StageTimes, StepReport, VoxelLevel,
+    Split, SplitOutcome, StageTimes, StepReport, VoxelLevel,
 };
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
 use crate::kernel::device::{self as table, launch, Device, Element, KernelParams, Stop};
 use crate::kernel::{
-    Arrays, Params, Precision, RSA_COUNTERS, RSA_COUNTER_ACCEPTED, RSA_COUNTER_ERROR,
-    RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
+    Arrays, Params, Precision, RSA_COUNTERS, RSA_COUNTER_ACCEPTED, RSA_COUNTER_COVER_DEPTH,
+    RSA_COUNTER_ERROR, RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_SPLIT_BEGIN,
+    RSA_COUNTER_SPLIT_END, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
 };
 
 const UNDECIDED: usize = RSA_COUNTER_UNDECIDED as usize;
@@ -21,6 +22,9 @@ const ERROR: usize = RSA_COUNTER_ERROR as usize;
 const ACCEPTED: usize = RSA_COUNTER_ACCEPTED as usize;
 const KEPT: usize = RSA_COUNTER_KEPT as usize;
 const KEPT_FINE: usize = RSA_COUNTER_KEPT_FINE as usize;
+const SPLIT_BEGIN: usize = RSA_COUNTER_SPLIT_BEGIN as usize;
+const SPLIT_END: usize = RSA_COUNTER_SPLIT_END as usize;
+const COVER_DEPTH: usize = RSA_COUNTER_COVER_DEPTH as usize;
 const COUNTERS: usize = RSA_COUNTERS as usize;
 
 /// Makes `slot` hold at least `len` elements, without keeping its contents (the old buffer goes
@@ -86,6 +90,54 @@ struct Before {
     rounds: usize,
 }
 
+/// The split rule of [`decide_split`] for every accepted count of one iteration, for the device
+/// to apply (rsa_decide_split) without the host waiting for stage C: the split is asked for
+/// below `split_below` accepted (the rejected fraction falls as more are accepted, so those
+/// counts are a prefix), and is then `candidate` (empty when the cap refuses it); the cover
+/// depth in each case. Made by evaluating the rule itself, so device and host cannot differ.
+struct SplitTable {
+    split_below: u32,
+    split: Option<Split>,
+    candidate: (u32, u32),
+    cover_asked_placed: u32,
+    cover_asked_empty: u32,
+    cover_not_asked: u32,
+}
+
+impl SplitTable {
+    fn of<P: Precision>(
+        plan: &IterationPlan,
+        constants: &Params,
+        level: &VoxelLevel,
+        voxels: u64,
+    ) -> SplitTable {
+        let attempts = plan.attempts as u64;
+        let decide = |accepted: u64| {
+            let mut after = *level;
+            let (split, outcome) = decide_split::<P>(plan, constants, &mut after, voxels, accepted);
+            (split, outcome, after.cover_depth)
+        };
+        // the first accepted count for which no split is asked (attempts + 1: none)
+        let (mut low, mut high) = (0u64, attempts + 1);
+        while low < high {
+            let middle = low + (high - low) / 2;
+            match decide(middle).1 {
+                SplitOutcome::NotAsked => high = middle,
+                _ => low = middle + 1,
+            }
+        }
+        let (split, _, cover_asked_empty) = decide(0);
+        SplitTable {
+            split_below: low as u32,
+            split,
+            candidate: split.map_or((0, 0), |s| (s.begin, s.end)),
+            cover_asked_placed: decide(1.min(attempts)).2,
+            cover_asked_empty,
+            cover_not_asked: decide(low.min(attempts)).2,
+        }
+    }
+}
+
 pub struct DevicePipeline<D: Device, P: Precision> {
     device: D,
     /// the shape and world (the host's, double, world units) ...
@@ -117,8 +169,8 @@ pub struct DevicePipeline<D: Device, P: Precision> {
     rank: D::Buffer<u32>,
     counters: D::Buffer<u32>,
     candidate_count: usize,
-    /// the rounds of stage C the last iteration needed: launched before the first read, since
-    /// a round after the last is a no-op and costs less than a wait for the host
+    /// the rounds of stage C the last iteration needed: launched ahead of the iteration's one
+    /// read, since a round after the last is a no-op and costs less than a wait for the host
     rounds: usize,
 }
 
@@ -183,9 +235,10 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         })
     }
 
-    /// Stage C on the device (rsa_resolve_candidate): candidate buckets, rounds, ranks, then the
-    /// accepted join the figures and the grid. Returns how many were accepted.
-    fn reject_against_new(&mut self, plan: &IterationPlan) -> Result<u64> {
+    /// Stage C's buckets on the device (rsa_resolve_candidate): the survivors of B per bucket,
+    /// scanned to each bucket's start (the extra last entry ends the last bucket), then the
+    /// survivors into their buckets.
+    fn fill_buckets(&mut self) -> Result<()> {
         let device = &mut self.device;
         let p = &self.kernel_params;
         let count = self.candidate_count;
@@ -195,8 +248,6 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         ensure(device, &mut self.bucket_fill, buckets)?;
         ensure(device, &mut self.bucket_entries, count)?;
         ensure(device, &mut self.rank, count + 1)?;
-        // survivors per bucket, scanned to each bucket's start (the extra last entry ends the
-        // last bucket), then the survivors into their buckets
         device.zero(&mut self.bucket_start, 0, buckets + 1)?;
         let arguments = table::CountBuckets::<D, P> {
             candidates: &self.candidates,
@@ -215,43 +266,48 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             bucket_fill: &mut self.bucket_fill,
             bucket_entries: &mut self.bucket_entries,
         };
-        launch(device, &table::FILL_BUCKETS, p, arguments, count)?;
-        // Rounds until one leaves nothing undecided, then the ranks of the accepted; the host
-        // reads both at once, so a packing whose batches settle in the rounds of the last one
-        // waits once here.
-        let (mut rounds, mut ahead) = (0, self.rounds);
-        let accepted = loop {
-            for _ in 0..ahead {
-                device.zero(&mut self.counters, UNDECIDED, UNDECIDED + 1)?;
-                let arguments = table::ResolveCandidates::<D, P> {
-                    candidates: &self.candidates,
-                    status: &mut self.status,
-                    bucket_start: &self.bucket_start,
-                    bucket_entries: &self.bucket_entries,
-                    bucket_bits: bits,
-                    counters: &mut self.counters,
-                };
-                launch(device, &table::RESOLVE_CANDIDATES, p, arguments, count)?;
-            }
-            rounds += ahead;
-            let arguments = table::AcceptedFlags::<D> {
-                status: &self.status,
-                count: count as u32,
-                flags: &mut self.rank,
+        launch(device, &table::FILL_BUCKETS, p, arguments, count)
+    }
+
+    /// `rounds` rounds of stage C, then the ranks of the accepted and their count into the
+    /// counters (RSA_COUNTER_UNDECIDED says whether the last round settled every candidate).
+    fn resolve_rounds(&mut self, rounds: usize) -> Result<()> {
+        let device = &mut self.device;
+        let p = &self.kernel_params;
+        let count = self.candidate_count;
+        let bits = bucket_bits(count);
+        for _ in 0..rounds {
+            device.zero(&mut self.counters, UNDECIDED, UNDECIDED + 1)?;
+            let arguments = table::ResolveCandidates::<D, P> {
+                candidates: &self.candidates,
+                status: &mut self.status,
+                bucket_start: &self.bucket_start,
+                bucket_entries: &self.bucket_entries,
+                bucket_bits: bits,
+                counters: &mut self.counters,
             };
-            launch(device, &table::ACCEPTED_FLAGS, p, arguments, count + 1)?;
-            device.scan(&mut self.rank, count + 1)?;
-            device.copy(&self.rank, count, &mut self.counters, ACCEPTED, 1)?;
-            let counters: [u32; COUNTERS] = device.read_counters(&self.counters)?;
-            if counters[UNDECIDED] == 0 {
-                break counters[ACCEPTED] as usize;
-            }
-            ahead = 1;
+            launch(device, &table::RESOLVE_CANDIDATES, p, arguments, count)?;
+        }
+        let arguments = table::AcceptedFlags::<D> {
+            status: &self.status,
+            count: count as u32,
+            flags: &mut self.rank,
         };
-        self.rounds = rounds;
-        let total = self.figure_count + accepted;
-        grow(device, &mut self.figures, total, self.figure_count)?;
-        grow(device, &mut self.attempts, total, self.figure_count)?;
+        launch(device, &table::ACCEPTED_FLAGS, p, arguments, count + 1)?;
+        device.scan(&mut self.rank, count + 1)?;
+        device.copy(&self.rank, count, &mut self.counters, ACCEPTED, 1)
+    }
+
+    /// Everything after stage C's rounds, each launch doing nothing unless stage C has settled
+    /// (rsa_stage_c_settled): the accepted join the figures and the grid; the device decides the
+    /// split by `table` (rsa_decide_split); stages D and E fused (children tested before
+    /// anything is written, at the cover depth decided); the order-preserving compaction
+    /// (count, scan, scatter into `spare`) and the counts of the voxels kept.
+    fn after_stage_c(&mut self, table: &SplitTable) -> Result<()> {
+        let device = &mut self.device;
+        let p = &self.kernel_params;
+        let count = self.candidate_count;
+        let bits = bucket_bits(count);
         let arguments = table::PlaceCandidates::<D, P> {
             candidates: &self.candidates,
             status: &self.status,
@@ -270,87 +326,89 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         let arguments = table::CountPlaced::<D, P> {
             candidates: &self.candidates,
             status: &self.status,
+            counters: &self.counters,
             cell_counts: &mut self.cell_counts,
         };
         launch(device, &table::COUNT_PLACED, p, arguments, count)?;
-        // the error flag comes down with stage E's counters (checked there)
-        self.figure_count = total;
-        if accepted > 0 {
-            self.batches.push((total, *plan));
+        let arguments = table::DecideSplit::<D> {
+            split_below: table.split_below,
+            candidate_begin: table.candidate.0,
+            candidate_end: table.candidate.1,
+            cover_asked_placed: table.cover_asked_placed,
+            cover_asked_empty: table.cover_asked_empty,
+            cover_not_asked: table.cover_not_asked,
+            counters: &mut self.counters,
+        };
+        launch(device, &table::DECIDE_SPLIT, p, arguments, 1)?;
+        device.mark(3)?;
+        let voxels = self.voxel_count;
+        // both stage E kernels: the one of the cover depth decided does the work
+        for kernel in [
+            &table::SPLIT_AND_REJECT_VOXELS,
+            &table::SPLIT_AND_REJECT_VOXELS_COVERED,
+        ] {
+            let arguments = table::SplitAndRejectVoxels::<D, P> {
+                voxels: &self.voxels,
+                voxel_count: voxels as u32,
+                counters: &self.counters,
+                figures: &self.figures,
+                cell_counts: &self.cell_counts,
+                cell_entries: &self.cell_entries,
+                keep: &mut self.keep,
+                kept: &mut self.kept,
+            };
+            launch(device, kernel, p, arguments, voxels + 1)?;
         }
-        Ok(accepted as u64)
-    }
-
-    /// Stages D and E fused (children tested before anything is written), then the
-    /// order-preserving compaction: count, scan, scatter.
-    fn split_and_reject_voxels(&mut self, split: Option<Split>) -> Result<()> {
-        let device = &mut self.device;
-        let p = &self.kernel_params;
-        let count = self.voxel_count;
-        let (begin, end) = split.map_or((0, 0), |s| (s.begin, s.end));
-        let after = split.map_or(count as u64, |s| s.count_after(count as u64)) as usize;
-        ensure(device, &mut self.keep, count)?;
-        ensure(device, &mut self.kept, count + 1)?;
-        ensure(device, &mut self.spare, after)?;
-        let kernel = match self.level.cover_depth {
-            0 => &table::SPLIT_AND_REJECT_VOXELS,
-            _ => &table::SPLIT_AND_REJECT_VOXELS_COVERED,
+        device.scan(&mut self.kept, voxels + 1)?;
+        let arguments = table::RecordKept::<D> {
+            kept: &self.kept,
+            voxel_count: voxels as u32,
+            fine_voxels: self.level.fine_voxels,
+            counters: &mut self.counters,
         };
-        let arguments = table::SplitAndRejectVoxels::<D, P> {
-            voxels: &self.voxels,
-            voxel_count: count as u32,
-            split_begin: begin,
-            split_end: end,
-            figures: &self.figures,
-            cell_counts: &self.cell_counts,
-            cell_entries: &self.cell_entries,
-            keep: &mut self.keep,
-            kept: &mut self.kept,
-        };
-        launch(device, kernel, p, arguments, count + 1)?;
-        device.scan(&mut self.kept, count + 1)?;
-        let fine_end = match split {
-            Some(split) => split.end as usize,
-            None => (self.level.fine_voxels as usize).min(count),
-        };
-        device.copy(&self.kept, count, &mut self.counters, KEPT, 1)?;
-        device.copy(&self.kept, fine_end, &mut self.counters, KEPT_FINE, 1)?;
+        launch(device, &table::RECORD_KEPT, p, arguments, 1)?;
         let arguments = table::WriteKeptVoxels::<D, P> {
             voxels: &self.voxels,
-            split_begin: begin,
-            split_end: end,
+            counters: &self.counters,
             keep: &self.keep,
             offsets: &self.kept,
             out: &mut self.spare,
         };
-        launch(device, &table::WRITE_KEPT_VOXELS, p, arguments, count)?;
-        std::mem::swap(&mut self.voxels, &mut self.spare);
-        device.mark(4)?;
-        let counters: [u32; COUNTERS] = device.read_counters(&self.counters)?;
-        if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
-            return Err(NeighbourGrid::full(self.constants.cell_capacity));
-        }
-        if let Some(split) = split {
-            split.resize(&mut self.level);
-        }
-        self.level.fine_voxels = counters[KEPT_FINE];
-        self.kernel_params = KernelParams::of(&self.level.applied(&self.constants));
-        self.voxel_count = counters[KEPT] as usize;
-        Ok(())
+        launch(device, &table::WRITE_KEPT_VOXELS, p, arguments, voxels)?;
+        device.mark(4)
     }
 
-    /// One iteration, A to E (an abandoned one returns [`Error::Stopped`] from the launch the
-    /// stop refused).
+    /// One iteration, A to E, with one wait for the host at its end: stage C's rounds are
+    /// launched as many as the last iteration needed, everything after them does nothing
+    /// unless they settled every candidate, and the split is decided on the device. Only when
+    /// the rounds were too few does the host wait again, for each round more, and launch the
+    /// rest once more. (An abandoned iteration returns [`Error::Stopped`] from the launch the
+    /// stop refused.)
     fn iterate(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let count = plan.attempts as usize;
         self.candidate_count = count;
+        let voxels = self.voxel_count;
+        let first_new = self.figure_count;
+        // unsplit voxels were tested against every older figure already: E needs only the new
+        self.level.first_figure = first_new as u32;
+        self.kernel_params = KernelParams::of(&self.level.applied(&self.constants));
+        let table = SplitTable::of::<P>(plan, &self.constants, &self.level, voxels as u64);
+        let after = table
+            .split
+            .map_or(voxels, |s| s.count_after(voxels as u64) as usize);
         let device = &mut self.device;
         ensure(device, &mut self.candidates, count)?;
         ensure(device, &mut self.status, count)?;
+        // room for every candidate to be accepted and for the split, if the device makes it
+        grow(device, &mut self.figures, first_new + count, first_new)?;
+        grow(device, &mut self.attempts, first_new + count, first_new)?;
+        ensure(device, &mut self.keep, voxels)?;
+        ensure(device, &mut self.kept, voxels + 1)?;
+        ensure(device, &mut self.spare, after)?;
         device.mark(0)?;
         let arguments = table::Generate::<D, P> {
             voxels: &self.voxels,
-            voxel_count: self.voxel_count as u32,
+            voxel_count: voxels as u32,
             iteration: plan.iteration,
             candidates: &mut self.candidates,
         };
@@ -377,23 +435,65 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             count,
         )?;
         device.mark(2)?;
-        let first_new = self.figure_count;
-        let accepted = self.reject_against_new(plan)?;
-        self.device.mark(3)?;
-        // unsplit voxels were tested against every older figure already: E needs only the new
-        self.level.first_figure = first_new as u32;
-        let voxels = self.voxel_count as u64;
-        let level = &mut self.level;
-        let (split, outcome) = decide_split::<P>(plan, &self.constants, level, voxels, accepted);
+        self.fill_buckets()?;
+        let mut rounds = self.rounds;
+        self.resolve_rounds(rounds)?;
+        self.after_stage_c(&table)?;
+        let mut counters: [u32; COUNTERS] = self.device.read_counters(&self.counters)?;
+        while counters[UNDECIDED] != 0 {
+            // too few rounds: what came after them did nothing
+            self.resolve_rounds(1)?;
+            rounds += 1;
+            counters = self.device.read_counters(&self.counters)?;
+            if counters[UNDECIDED] == 0 {
+                self.after_stage_c(&table)?;
+                counters = self.device.read_counters(&self.counters)?;
+            }
+        }
+        self.rounds = rounds;
+        if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
+            return Err(NeighbourGrid::full(self.constants.cell_capacity));
+        }
+        let accepted = counters[ACCEPTED] as usize;
+        self.figure_count = first_new + accepted;
+        if accepted > 0 {
+            self.batches.push((self.figure_count, *plan));
+        }
+        // the host's own decision, which the device made by its table: the level follows it
+        let (split, outcome) = decide_split::<P>(
+            plan,
+            &self.constants,
+            &mut self.level,
+            voxels as u64,
+            accepted as u64,
+        );
+        let decided = (
+            counters[SPLIT_BEGIN],
+            counters[SPLIT_END],
+            counters[COVER_DEPTH],
+        );
+        let expected = split.map_or((0, 0), |s| (s.begin, s.end));
+        if decided != (expected.0, expected.1, self.level.cover_depth) {
+            return Err(Error::Failed(format!(
+                "the device decided the split {decided:?} where the host's rule gives \
+                 {expected:?} and cover depth {} (a defect of polyrsa: please report it)",
+                self.level.cover_depth
+            )));
+        }
+        std::mem::swap(&mut self.voxels, &mut self.spare);
+        if let Some(split) = split {
+            split.resize(&mut self.level);
+        }
+        self.level.fine_voxels = counters[KEPT_FINE];
         self.kernel_params = KernelParams::of(&self.level.applied(&self.constants));
-        self.split_and_reject_voxels(split)?; // records mark 4 before its read: all are done
+        self.voxel_count = counters[KEPT] as usize;
         let device = &mut self.device;
         timers.generation = device.seconds_between(0, 1)?;
         timers.reject_vs_existing = device.seconds_between(1, 2)?;
         timers.reject_vs_new = device.seconds_between(2, 3)?;
         timers.reject_voxels = device.seconds_between(3, 4)?;
         Ok(StepReport {
-            accepted,
+            accepted: accepted as u64,
             split: outcome,
         })
     }
