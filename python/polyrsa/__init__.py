@@ -1,0 +1,234 @@
+"""polyrsa from Python: saturated random sequential adsorption (RSA) packings of polydisks.
+
+    >>> import polyrsa
+    >>> p = polyrsa.pack(shape="dimer_x05", world=50, seed=0, backend="cpu")
+    >>> p.saturated, round(p.theta, 3), p.x.shape == p.y.shape
+    (True, ..., True)
+
+The same arguments give the same packing as the CLI (`polyrsa run --shape dimer_x05 --world 50
+--seed 0`), bit for bit. Packings run in polyrsa's Rust library with the GIL released; Ctrl-C
+raises KeyboardInterrupt within about a second (with ``out=`` the folder then holds a state that
+:func:`resume` or ``polyrsa run --resume`` continues). Bad input raises ValueError with the CLI's
+message, a GPU or file failure RuntimeError.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _polyrsa
+
+__version__ = _polyrsa.__version__
+
+__all__ = ["Packing", "pack", "series", "read", "resume", "analyze", "BUILTIN_SHAPES"]
+
+#: The builtin shapes (``polyrsa run --shape NAME``).
+BUILTIN_SHAPES = tuple(_polyrsa.BUILTIN_SHAPES)
+
+PathLike = Union[str, "os.PathLike[str]"]
+World = Union[int, Tuple[int, int]]
+Polydisk = Union[str, Sequence[Tuple[float, float, float]]]
+
+
+@dataclass(repr=False)
+class Packing:
+    """One packing: the placed shapes as numpy arrays and its record.
+
+    ``x``, ``y`` (world units, the cell side is the shape's enclosing diameter unless chosen),
+    ``angle`` (radians) and ``time`` (dimensionless time of placement) are float64 arrays of one
+    entry per shape, in the order of placement. ``shape`` is the polydisk's disks as
+    ``(x, y, r)`` rows, ``box`` the periodic world's sides ``(Lx, Ly)``, ``theta`` the packing
+    fraction (results.json's ``density``), ``results`` the run's results.json record.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    angle: np.ndarray
+    time: np.ndarray
+    results: Dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def configuration(self) -> Dict[str, Any]:
+        return self.results.get("configuration", {})
+
+    @property
+    def summary(self) -> Dict[str, Any]:
+        return self.results.get("summary", {})
+
+    @property
+    def theta(self) -> float:
+        """The packing fraction: shapes x shape area / world area."""
+        return float(self.summary.get("density", float("nan")))
+
+    @property
+    def saturated(self) -> bool:
+        """Whether no further shape fits anywhere (the run's own verdict)."""
+        return bool(self.summary.get("saturated", False))
+
+    @property
+    def seed(self) -> Optional[int]:
+        return self.configuration.get("seed")
+
+    @property
+    def shape(self) -> np.ndarray:
+        """The polydisk: one row (x, y, r) per disk, in world units."""
+        c = self.configuration
+        positions = np.asarray(c.get("fig_positions", []), dtype=np.float64).reshape(-1, 2)
+        radii = np.asarray(c.get("fig_radiuses", []), dtype=np.float64).reshape(-1, 1)
+        return np.hstack([positions, radii])
+
+    @property
+    def box(self) -> Tuple[float, float]:
+        """The periodic world's sides (Lx, Ly) in world units."""
+        c = self.configuration
+        cells = c.get("cell_num_world_size", [0, 0])
+        side = float(c.get("cell_size", 0.0))
+        return (cells[0] * side, cells[1] * side)
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def __repr__(self) -> str:
+        state = "saturated" if self.saturated else "NOT saturated"
+        lx, ly = self.box
+        return (
+            f"<polyrsa.Packing {len(self)} shapes of {len(self.shape)} disk(s) in a "
+            f"{lx:g} x {ly:g} box, theta {self.theta:.6f}, {state}, seed {self.seed}>"
+        )
+
+    def save(self, dir: PathLike, format: str = "csv") -> str:
+        """Writes the packing into folder ``dir`` as ``polyrsa run`` does (packing.csv and
+        results.json), so that ``polyrsa check``, ``analyze`` and ``draw`` read it. Returns the
+        folder. Only ``format="csv"`` is written so far."""
+        if format != "csv":
+            raise ValueError(f"format: {format!r} is not written yet (csv is)")
+        os.makedirs(dir, exist_ok=True)
+        path = os.path.join(os.fspath(dir), "packing.csv")
+        if os.path.exists(path) or os.path.exists(os.path.join(os.fspath(dir), "results.json")):
+            raise ValueError(f"{os.fspath(dir)}: holds a packing already; choose another folder")
+        _polyrsa.write_csv(
+            path,
+            np.ascontiguousarray(self.x),
+            np.ascontiguousarray(self.y),
+            np.ascontiguousarray(self.angle),
+            np.ascontiguousarray(self.time),
+        )
+        with open(os.path.join(os.fspath(dir), "results.json"), "w") as f:
+            json.dump({"runs": [self.results]}, f, indent=2)
+        return os.fspath(dir)
+
+
+def _world(world: World) -> Tuple[int, int]:
+    if isinstance(world, (int, np.integer)):
+        w = int(world)
+        return (w, w)
+    try:
+        cx, cy = world
+    except (TypeError, ValueError):
+        raise ValueError(f"world: expected a number of cells or (cx, cy), got {world!r}") from None
+    return (int(cx), int(cy))
+
+
+def _packing(columns, record: str) -> Packing:
+    x, y, angle, time = columns
+    return Packing(x=x, y=y, angle=angle, time=time, results=json.loads(record))
+
+
+def pack(
+    shape: Optional[str] = None,
+    *,
+    polydisk: Optional[Polydisk] = None,
+    world: World = 75,
+    seed: int = 0,
+    backend: str = "auto",
+    pipeline: str = "device",
+    precision: Optional[str] = None,
+    added: Optional[int] = None,
+    threshold: Optional[float] = None,
+    voxel_cap: Optional[int] = None,
+    max_seconds: Optional[float] = None,
+    max_iterations: Optional[int] = None,
+    out: Optional[PathLike] = None,
+    force: bool = False,
+) -> Packing:
+    """Makes one saturated packing and returns it.
+
+    ``shape`` is a builtin name (:data:`BUILTIN_SHAPES`, default ``"dimer_x05"``) or ``polydisk``
+    the disks: the CLI's RSA3D string (``"2 xy -0.5 0 1 0.5 0 1"``) or a list of ``(x, y, r)``.
+    ``world`` is the periodic world in cells (``100`` or ``(100, 50)``). ``backend`` is
+    ``"auto"`` (the GPU if one works, else the CPU emulation), ``"cpu"`` or ``"cuda"``;
+    ``pipeline``, ``precision``, ``added`` (K), ``threshold`` (T) and ``voxel_cap`` are the CLI's
+    flags of the same names (None: polyrsa chooses). ``max_seconds`` / ``max_iterations`` stop
+    it unsaturated. With ``out`` the run writes its folder as ``polyrsa run --out`` does
+    (refusing a folder that holds a run unless ``force``), and can be resumed if interrupted.
+    """
+    columns, record = _polyrsa.pack(
+        shape,
+        polydisk,
+        _world(world),
+        int(seed),
+        backend,
+        pipeline,
+        precision,
+        added,
+        threshold,
+        voxel_cap,
+        max_seconds,
+        max_iterations,
+        None if out is None else os.fspath(out),
+        bool(force),
+    )
+    return _packing(columns, record)
+
+
+def series(
+    shape: Optional[str] = None,
+    *,
+    collectors: int,
+    seed: int = 0,
+    **arguments: Any,
+) -> Iterator[Packing]:
+    """Yields ``collectors`` packings of seeds ``seed``, ``seed + 1``, ... as each finishes (the
+    packings of ``polyrsa run --collectors N --seed S``); the other arguments are
+    :func:`pack`'s (without ``out``)."""
+    if int(collectors) < 1:
+        raise ValueError("collectors: must be at least 1")
+    if "out" in arguments:
+        raise ValueError("out: series yields packings in memory; use pack(out=...) per packing")
+    for i in range(int(collectors)):
+        yield pack(shape, seed=int(seed) + i, **arguments)
+
+
+def read(dir: PathLike) -> Union[Packing, List[Packing]]:
+    """Reads the folder ``polyrsa run`` wrote: its packing, or the list of a series' packings."""
+    packings = [_packing(columns, record) for _, columns, record in _polyrsa.read(os.fspath(dir))]
+    return packings[0] if len(packings) == 1 else packings
+
+
+def resume(dir: PathLike, backend: Optional[str] = None) -> Union[Packing, List[Packing]]:
+    """Continues the interrupted series in ``dir`` (``polyrsa run --resume DIR``) and reads it."""
+    _polyrsa.resume(os.fspath(dir), backend)
+    return read(dir)
+
+
+def analyze(
+    dirs: Union[PathLike, Sequence[PathLike]],
+    *,
+    r_max: float = 5.0,
+    bins_per_diameter: int = 50,
+    points_per_decade: int = 20,
+) -> Dict[str, Any]:
+    """The numbers of ``polyrsa analyze DIRS`` (analysis.json) as a dict: theta with its
+    standard error, the kinetics fit, theta(t) and g(r) (as CSV text), pooled over the
+    saturated packings of the run folders."""
+    if isinstance(dirs, (str, os.PathLike)):
+        dirs = [dirs]
+    text = _polyrsa.analyze(
+        [os.fspath(d) for d in dirs], float(r_max), int(bins_per_diameter), int(points_per_decade)
+    )
+    return json.loads(text)
