@@ -433,8 +433,9 @@ fn devices_are_gpus() {
     assert!(stderr.contains("not a device number"), "{stderr}");
 }
 
-/// `--packings-at-once auto` (the default) makes the files of one at a time; a count out of
-/// range or a word other than auto is refused, naming the flag.
+/// `--packings-at-once auto` (the default) makes the files of one at a time, and so do shards
+/// made two at a time, merged (their results.json records the auto voxel cap of half the
+/// memory each); a count out of range or a word other than auto is refused, naming the flag.
 #[test]
 fn packings_at_once_takes_auto_and_refuses_bad_counts() {
     let series = ["--world", "12", "--collectors", "3"];
@@ -453,6 +454,41 @@ fn packings_at_once_takes_auto_and_refuses_bad_counts() {
             "{name}"
         );
     }
+    // shards made two at a time merge into the files of one run one at a time
+    let series = ["--world", "12", "--collectors", "5", "--seed", "3"];
+    let whole = scratch("at-once-whole");
+    run_into(
+        &whole,
+        &[&series[..], &["--packings-at-once", "1"]].concat(),
+    );
+    let shards: Vec<_> = ["1/2", "2/2"]
+        .iter()
+        .map(|shard| {
+            let dir = scratch(&format!("at-once-shard-{}", &shard[..1]));
+            let flags = ["--shard", shard, "--packings-at-once", "2"];
+            run_into(&dir, &[&series[..], &flags[..]].concat());
+            dir
+        })
+        .collect();
+    let merged = scratch("at-once-merged");
+    let _ = std::fs::remove_dir_all(&merged);
+    let output = merge(&[&shards[0], &shards[1]], &merged);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for seed in 3..8 {
+        let name = format!("packing_{seed}.csv");
+        assert_eq!(
+            std::fs::read(whole.join(&name)).unwrap(),
+            std::fs::read(merged.join(&name)).unwrap(),
+            "{name}"
+        );
+    }
+    // the same theta; the auto voxel cap recorded is each packing's share of the memory
+    let theta = |dir: &Path| results_without_timings(dir)["series"]["theta"].clone();
+    assert_eq!(theta(&whole), theta(&merged));
     for bad in ["0", "4097", "many"] {
         let output = polyrsa(&["run", "--packings-at-once", bad, "--world", "10"]);
         let stderr = String::from_utf8_lossy(&output.stderr);
