@@ -223,12 +223,20 @@ def analyze(
     bins_per_diameter: int = 50,
     points_per_decade: int = 20,
 ) -> Dict[str, Any]:
-    """The numbers of ``polyrsa analyze DIRS`` (analysis.json) as a dict: theta with its
-    standard error, the kinetics fit, theta(t) and g(r) (as CSV text), pooled over the
-    saturated packings of the run folders."""
+    """The numbers of ``polyrsa analyze DIRS`` (analysis.json) as a dict, pooled over the
+    saturated packings of the run folders: theta with its standard error, the kinetics fit,
+    and the curves as numpy arrays: ``g_r`` (``r``, ``r_over_diameter``, ``g``, and
+    ``orientation`` for shapes with one) and ``theta_t`` (``t``, ``theta_mean``,
+    ``theta_se``)."""
     if isinstance(dirs, (str, os.PathLike)):
         dirs = [dirs]
     text = _polyrsa.analyze(
         [os.fspath(d) for d in dirs], float(r_max), int(bins_per_diameter), int(points_per_decade)
     )
-    return json.loads(text)
+    result = json.loads(text)
+    for curve in ("g_r", "theta_t"):
+        result[curve] = {
+            k: (np.asarray(v, dtype=np.float64) if v is not None else None)
+            for k, v in result[curve].items()
+        }
+    return result

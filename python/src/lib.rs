@@ -302,7 +302,8 @@ fn resume(py: Python<'_>, dir: PathBuf, backend: Option<&str>) -> PyResult<bool>
     }
 }
 
-/// `polyrsa analyze`'s numbers (analysis.json) for run folders, as JSON text.
+/// `polyrsa analyze`'s numbers (analysis.json) for run folders, as JSON text, with the curves
+/// (g_r, theta_t) as columns in place of their CSV files' names.
 #[pyfunction]
 #[pyo3(signature = (dirs, r_max=5.0, bins_per_diameter=50, points_per_decade=20))]
 fn analyze(
@@ -318,8 +319,25 @@ fn analyze(
         let pool = polyrsa::analyze::load(&dirs)?;
         let analysis =
             polyrsa::analyze::analyze(&pool, r_max, bins_per_diameter, points_per_decade)?;
-        serde_json::to_string(&analysis.file)
-            .map_err(|e| polyrsa::Error::Failed(format!("analysis: {e}")))
+        // analysis.json names the CSV files of the curves; here they come as columns
+        let mut file = serde_json::to_value(&analysis.file)
+            .map_err(|e| polyrsa::Error::Failed(format!("analysis: {e}")))?;
+        let pairs = &analysis.pairs;
+        let r: Vec<f64> = (0..pairs.g.len()).map(|bin| pairs.r(bin)).collect();
+        let r_over_diameter: Vec<f64> = r.iter().map(|r| r / analysis.diameter).collect();
+        file["g_r"] = serde_json::json!({
+            "r": r,
+            "r_over_diameter": r_over_diameter,
+            "g": pairs.g,
+            "orientation": pairs.orientation,
+        });
+        let curve = &analysis.curve;
+        file["theta_t"] = serde_json::json!({
+            "t": curve.iter().map(|p| p.t).collect::<Vec<_>>(),
+            "theta_mean": curve.iter().map(|p| p.theta.mean).collect::<Vec<_>>(),
+            "theta_se": curve.iter().map(|p| p.theta.se).collect::<Vec<_>>(),
+        });
+        Ok(file.to_string())
     })
 }
 

@@ -127,7 +127,11 @@ def test_analyze_gives_the_numbers_of_the_cli(tmp_path):
     theirs = json.loads(done.stdout)
     assert mine["theta"] == theirs["theta"]
     assert mine["packings"] == 4 and mine["saturated"] == 4
-    assert mine["g_r"] == theirs["g_r"]
+    table = np.loadtxt(many / "analysis" / theirs["g_r"], delimiter=",", skiprows=1, ndmin=2,
+                       usecols=(0, 1, 2))
+    assert np.allclose(mine["g_r"]["r"], table[:, 0], rtol=1e-12, atol=0)
+    assert np.allclose(mine["g_r"]["g"], table[:, 2], rtol=1e-12, atol=0)
+    assert len(mine["theta_t"]["t"]) == len(mine["theta_t"]["theta_mean"]) > 10
 
 
 def test_the_gil_is_released_while_packing():
