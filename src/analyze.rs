@@ -134,7 +134,7 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
             let rows = results::read_packing_rows(&f.path)?;
             let mut times = rows.times.ok_or_else(|| {
                 Error::Input(format!(
-                    "{}: no time column: the kinetics need the times of placement that \
+                    "{}: no times of placement (no time column): the kinetics need the times that \
                      `polyrsa run` writes",
                     f.path.display()
                 ))

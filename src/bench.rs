@@ -182,7 +182,7 @@ pub fn check_out(out: &Path, force: bool) -> Result<()> {
         // series.json too: a run's description of its series (src/series), which would make
         // the folder read as a run's again
         let is_packing_or_state = name.is_some_and(|name| {
-            crate::results::is_per_packing(&name, "packing", ".csv")
+            crate::results::is_packing_file(&name)
                 || crate::results::is_per_packing(&name, "state", ".bin")
                 || name == "series.json"
         });

@@ -14,6 +14,7 @@ use crate::analyze::AnalyzeRequest;
 use crate::backend::{AtOnce, BackendKind, Devices};
 use crate::bench::{BenchRequest, Experiment};
 use crate::error::{Error, Result};
+use crate::formats::{ConvertRequest, PackingFormat};
 use crate::kernel::PrecisionKind;
 use crate::merge::MergeRequest;
 use crate::pictures::compare::CompareRequest;
@@ -50,6 +51,46 @@ pub enum Command {
     Analyze(AnalyzeArgs),
     /// Join the folders of a series' shards (`run --shard I/N`) into the folder one run writes
     Merge(MergeArgs),
+    /// Convert a packing file to another format: csv, npy, xyz or gsd, each known by its
+    /// extension (gsd and xyz take the shape and box from the results.json beside IN)
+    #[command(long_about = CONVERT_ABOUT)]
+    Convert(ConvertArgs),
+}
+
+const CONVERT_ABOUT: &str = "Convert a packing file to another format, each known by its \
+extension: .csv (x,y,angle,time), .npy (float64 (N, 4): x, y, angle, time), .xyz (extended XYZ \
+for OVITO and ASE) or .gsd (a HOOMD-blue frame with the polydisks as a SphereUnion, for OVITO and \
+HOOMD-blue). Every format but gsd's float32 chunks holds the rows exactly, and polyrsa's gsd files \
+hold them exactly too (log/particles/polyrsa/packing), so csv -> npy/xyz/gsd -> csv gives the same \
+file. gsd and xyz record the shape and the box, which are taken from the run's results.json beside \
+IN (or --results FILE). OUT is never overwritten without --force; IN is never changed.";
+
+#[derive(Args)]
+pub struct ConvertArgs {
+    /// The packing file to read (packing.csv, packing_SEED.npy, ...)
+    #[arg(value_name = "IN")]
+    pub input: PathBuf,
+    /// The file to write; its extension names the format (.csv, .npy, .xyz, .gsd)
+    #[arg(value_name = "OUT")]
+    pub output: PathBuf,
+    /// The run's results.json, for the shape and box of gsd and xyz output [default: the
+    /// results.json beside IN]
+    #[arg(long, value_name = "FILE")]
+    pub results: Option<PathBuf>,
+    /// Replace OUT if it exists
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl ConvertArgs {
+    pub fn request(&self) -> ConvertRequest {
+        ConvertRequest {
+            input: self.input.clone(),
+            output: self.output.clone(),
+            results: self.results.clone(),
+            force: self.force,
+        }
+    }
 }
 
 #[derive(Args)]
@@ -159,6 +200,20 @@ pub struct RunArgs {
     /// kept]
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Formats of the packing files, comma-separated, each written beside the others
+    /// (packing.csv, packing.npy, packing.xyz, packing.gsd; packing_SEED.* with --collectors);
+    /// every one holds a row per shape in placement order: x, y (world coordinates, the world
+    /// from 0 to its sides), angle (radians) and the dimensionless time of placement. check,
+    /// analyze, draw and merge read whichever is present; `polyrsa convert` turns one into
+    /// another. A resume keeps the formats of the run it continues
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        value_name = "LIST",
+        default_values_t = [PackingFormat::Csv]
+    )]
+    pub packing_format: Vec<PackingFormat>,
     /// Replace the files of an earlier run in --out (results.json, packings, state files, and
     /// the files polyrsa wrote in snapshots/, pictures/ and analysis/; a file of yours there
     /// stays), which polyrsa otherwise refuses to touch
@@ -178,7 +233,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
         "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
         "seed", "collectors", "out", "snapshots", "force", "shard", "pipeline",
-        "precision",
+        "precision", "packing_format",
     ])]
     pub resume: Option<PathBuf>,
     /// One line per finished iteration on stderr instead of the progress line (for logs)
@@ -504,6 +559,32 @@ impl clap::ValueEnum for Format {
     }
 }
 
+/// The packing formats' names on the command line, with what each holds.
+impl clap::ValueEnum for PackingFormat {
+    fn value_variants<'a>() -> &'a [Self] {
+        &PackingFormat::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.name()).help(match self {
+            PackingFormat::Csv => "text: x,y,angle,time, one row per shape (the default)",
+            PackingFormat::Npy => {
+                "NumPy: one float64 array of shape (N, 4), columns x, y, angle, time (large \
+                 packings: 32 bytes a shape, numpy.load reads it)"
+            }
+            PackingFormat::Xyz => {
+                "extended XYZ for OVITO and ASE: species, pos (z = 0), orientation quaternion \
+                 (x, y, z, w), angle, time; Lattice is the box"
+            }
+            PackingFormat::Gsd => {
+                "GSD (HOOMD schema) for OVITO and HOOMD-blue: the box, float32 positions centred \
+                 on it, orientations as quaternions about z, the shape as a SphereUnion of its \
+                 disks, and the exact rows as log/particles/polyrsa/packing"
+            }
+        }))
+    }
+}
+
 // The library's choices as clap values: their names and help live here, in the flag layer.
 impl clap::ValueEnum for BackendKind {
     fn value_variants<'a>() -> &'a [Self] {
@@ -603,6 +684,7 @@ impl RunArgs {
                 collectors: self.collectors,
                 shard: self.shard,
                 out: self.out.clone().unwrap_or_else(|| PathBuf::from("out")),
+                packing_formats: self.packing_format.clone(),
                 force: self.force,
                 // the README's first command must work every time on a machine where it worked
                 replace_finished: self.out.is_none(),

@@ -75,6 +75,7 @@ pub mod cli;
 pub mod config;
 pub mod engine;
 pub mod error;
+pub mod formats;
 pub mod grid;
 pub mod kernel;
 pub mod memory;

@@ -107,6 +107,19 @@ fn main() -> ExitCode {
             .request()
             .and_then(|request| polyrsa::analyze::command(&request, args.json))
             .map(|()| true),
+        Command::Convert(args) => polyrsa::formats::convert(&args.request()).map(|done| {
+            polyrsa::say!(
+                "wrote {} ({} shapes{})",
+                args.output.display(),
+                done.rows,
+                if done.timed {
+                    ""
+                } else {
+                    ", no times of placement"
+                }
+            );
+            true
+        }),
         Command::Merge(args) => polyrsa::merge::run(&args.request()).map(|summary| {
             polyrsa::say!("{}", polyrsa::merge::report(&summary, &args.out));
             true

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::formats::PackingFormat;
 use crate::results::{self, PartialMerge, ResultsFile, RunRecord, SeriesSummary, ShardRecord};
 
 /// Shard `index` of `count` (1-based, as Slurm's array task ids can be) of `collectors`
@@ -130,6 +131,26 @@ fn check_packing_file(path: &Path, bytes: &[u8], figures: u64) -> Result<()> {
     }
     if rows != figures {
         return Err(damaged(format!("{rows} rows")));
+    }
+    Ok(())
+}
+
+/// A packing file of a format other than csv must read (src/formats.rs) and hold the
+/// `figures` rows results.json records.
+fn check_packing_rows(path: &Path, figures: u64) -> Result<()> {
+    let rows = results::read_packing_rows(path).map_err(|e| {
+        Error::Input(format!(
+            "{e}; results.json records {figures} figures: not merged (a truncated or damaged \
+             packing file)"
+        ))
+    })?;
+    if rows.figures.len() as u64 != figures {
+        return Err(Error::Input(format!(
+            "{}: {} rows; results.json records {figures} figures: not merged (a truncated or \
+             damaged packing file)",
+            path.display(),
+            rows.figures.len()
+        )));
     }
     Ok(())
 }
@@ -430,15 +451,37 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: bool) -> Result<SeriesSummar
     };
     let staging = Staging::create(out)?;
     let mut runs = Vec::with_capacity(by_seed.len());
+    // every format present is kept (a shard may have been run with --packing-format npy,gsd)
+    let mut formats = std::collections::BTreeSet::new();
     for (&seed, found) in &by_seed {
         let file = &files[found.results];
         let run = &file.runs[found.index];
-        let from = results::packing_path(&dirs[found.folder], file, found.index);
-        let to = results::per_packing(&staging.path, "packing", ".csv", collectors, seed);
-        let bytes =
-            std::fs::read(&from).map_err(|e| Error::Input(format!("{}: {e}", from.display())))?;
-        check_packing_file(&from, &bytes, run.summary.fig_num)?;
-        results::write_atomic(&to, &bytes)?;
+        let dir = &dirs[found.folder];
+        let present = results::packing_files(dir, file, found.index);
+        if present.is_empty() {
+            let csv = results::packing_name(dir, file, found.index, PackingFormat::Csv);
+            return Err(Error::Input(format!(
+                "{}: no packing file (nor one of its other formats, .npy, .xyz, .gsd) for seed                  {seed}: not merged",
+                csv.display()
+            )));
+        }
+        for (format, from) in present {
+            let to = results::per_packing(
+                &staging.path,
+                "packing",
+                format.extension(),
+                collectors,
+                seed,
+            );
+            let bytes = std::fs::read(&from)
+                .map_err(|e| Error::Input(format!("{}: {e}", from.display())))?;
+            match format {
+                PackingFormat::Csv => check_packing_file(&from, &bytes, run.summary.fig_num)?,
+                _ => check_packing_rows(&from, run.summary.fig_num)?,
+            }
+            results::write_atomic(&to, &bytes)?;
+            formats.insert(format);
+        }
         runs.push(run.clone());
     }
     let series = SeriesSummary {
@@ -446,6 +489,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: bool) -> Result<SeriesSummar
             count: recorded.map_or(0, |(_, shard)| shard.count),
             missing_shards,
         }),
+        packing_formats: formats.into_iter().collect(),
         ..SeriesSummary::of(first, collectors, &runs)
     };
     results::write_results(

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{short_number, Error, Result};
+use crate::formats::PackingFormat;
 use crate::kernel::Figure;
 use crate::shape::Disk;
 
@@ -68,6 +69,13 @@ pub struct SeriesSummary {
     /// a merge of only some of a series' shards (`merge --partial`; absent otherwise)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub partial: Option<PartialMerge>,
+    /// the formats of the packing files (`run --packing-format`: csv, npy, xyz, gsd); absent
+    /// when csv alone, the default
+    #[serde(
+        default = "crate::formats::csv_only",
+        skip_serializing_if = "crate::formats::only_csv"
+    )]
+    pub packing_formats: Vec<PackingFormat>,
 }
 
 /// Shard `index` of `count` (`run --shard I/N`) of the series of `series_collectors` packings
@@ -140,6 +148,7 @@ impl SeriesSummary {
             unfinished,
             shard: None,
             partial: None,
+            packing_formats: crate::formats::csv_only(),
         }
     }
 
@@ -355,6 +364,19 @@ pub struct RecordedGeometry {
     pub world: [f64; 2],
 }
 
+impl RecordedGeometry {
+    /// The shape and world of a record polyrsa has just made (not validated: see
+    /// [`recorded_geometry`] for a record read from a file).
+    pub fn of(run: &RunRecord) -> RecordedGeometry {
+        let c = &run.configuration;
+        let [cells_x, cells_y] = c.cell_num_world_size;
+        RecordedGeometry {
+            disks: c.disks(),
+            world: [cells_x as f64 * c.cell_size, cells_y as f64 * c.cell_size],
+        }
+    }
+}
+
 /// The shape and world of a run's record, refused (exit 2, naming `what` and the field) when
 /// they cannot describe a packing polyrsa wrote: disks that are not as many radii as positions,
 /// not finite or not positive; a cell size that is not a positive finite length or is below the
@@ -450,9 +472,7 @@ pub fn write_atomic_with(
     if let Some(folder) = path.parent() {
         remove_stale_temporaries(folder);
     }
-    let mut temporary = path.as_os_str().to_owned();
-    temporary.push(format!("{TEMPORARY_MARK}{}", std::process::id()));
-    let temporary = PathBuf::from(temporary);
+    let temporary = temporary_of(path);
     let written = (|| {
         let file = std::fs::File::create(&temporary)?;
         let mut out = BufWriter::with_capacity(1 << 16, file);
@@ -465,6 +485,31 @@ pub fn write_atomic_with(
         let _ = std::fs::remove_file(&temporary);
         Error::write(path, e)
     })
+}
+
+/// [`write_atomic_with`] for a writer that opens its file itself (the GSD layer): `fill`
+/// writes the whole file at the temporary path it is given, flushed to the disk, which is then
+/// renamed over `path`. A failed write removes the temporary.
+pub fn write_atomic_file(
+    path: &Path,
+    fill: &mut dyn FnMut(&Path) -> std::io::Result<()>,
+) -> Result<()> {
+    if let Some(folder) = path.parent() {
+        remove_stale_temporaries(folder);
+    }
+    let temporary = temporary_of(path);
+    let written = fill(&temporary).and_then(|()| std::fs::rename(&temporary, path));
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&temporary);
+        Error::write(path, e)
+    })
+}
+
+/// The temporary an atomic write of `path` writes first (`NAME.tmpPID`).
+fn temporary_of(path: &Path) -> PathBuf {
+    let mut temporary = path.as_os_str().to_owned();
+    temporary.push(format!("{TEMPORARY_MARK}{}", std::process::id()));
+    PathBuf::from(temporary)
 }
 
 pub fn write_results(path: &Path, results: &ResultsFile) -> Result<()> {
@@ -482,28 +527,53 @@ pub fn read_results(path: &Path) -> Result<ResultsFile> {
 /// packing.csv: `x,y,angle,time`, one placed figure per row in placement order, world
 /// coordinates, angle in radians, dimensionless time of placement. Numbers are written in the
 /// shortest form that reads back to the same bits.
+pub fn write_packing(path: &Path, figures: &[Figure], times: &[f64]) -> Result<()> {
+    write_csv(path, figures, Some(times))
+}
+
+/// [`write_packing`], or without times (`x,y,angle`: a conversion of a file that had none).
+pub fn write_csv(path: &Path, figures: &[Figure], times: Option<&[f64]>) -> Result<()> {
+    let header: &[u8] = match times {
+        Some(_) => b"x,y,angle,time\n",
+        None => b"x,y,angle\n",
+    };
+    write_rows(path, header, figures, times, &|text, f, t| match t {
+        Some(t) => writeln!(text, "{},{},{},{}", f.x, f.y, f.angle, t),
+        None => writeln!(text, "{},{},{}", f.x, f.y, f.angle),
+    })
+}
+
+/// One row of a text packing file: the figure and its time (if the file has times) appended
+/// to the buffer.
+pub type RowWriter = dyn Fn(&mut Vec<u8>, &Figure, Option<f64>) -> std::io::Result<()> + Sync;
+
+/// Writes a text packing file atomically: `header`, then a row per figure by `row`.
 ///
 /// Formatting the numbers is most of the cost (64,000 rows: about 35 ms on one core), so the
 /// rows are formatted in parallel, a window at a time (bounded memory), and written in order.
-pub fn write_packing(path: &Path, figures: &[Figure], times: &[f64]) -> Result<()> {
+pub fn write_rows(
+    path: &Path,
+    header: &[u8],
+    figures: &[Figure],
+    times: Option<&[f64]>,
+    row: &RowWriter,
+) -> Result<()> {
     const ROWS_PER_TASK: usize = 8192;
     const ROWS_PER_WINDOW: usize = 64 * ROWS_PER_TASK;
-    let format = |(figures, times): (&[Figure], &[f64])| {
+    let format = |(start, figures): (usize, &[Figure])| {
         let mut text = Vec::with_capacity(figures.len() * 80);
-        for (f, t) in figures.iter().zip(times) {
-            writeln!(text, "{},{},{},{}", f.x, f.y, f.angle, t)?;
+        for (k, f) in figures.iter().enumerate() {
+            row(&mut text, f, times.map(|t| t[start + k]))?;
         }
         Ok(text)
     };
     write_atomic_with(path, &mut |out| {
-        out.write_all(b"x,y,angle,time\n")?;
-        for (figures, times) in figures
-            .chunks(ROWS_PER_WINDOW)
-            .zip(times.chunks(ROWS_PER_WINDOW))
-        {
+        out.write_all(header)?;
+        for (window, figures) in figures.chunks(ROWS_PER_WINDOW).enumerate() {
             let texts: std::io::Result<Vec<Vec<u8>>> = figures
                 .par_chunks(ROWS_PER_TASK)
-                .zip(times.par_chunks(ROWS_PER_TASK))
+                .enumerate()
+                .map(|(task, chunk)| (window * ROWS_PER_WINDOW + task * ROWS_PER_TASK, chunk))
                 .map(format)
                 .collect();
             for text in texts? {
@@ -514,20 +584,26 @@ pub fn write_packing(path: &Path, figures: &[Figure], times: &[f64]) -> Result<(
     })
 }
 
-/// Reads the figures of a packing.csv (the time column is optional).
+/// Reads the figures of a packing file of any format (csv, npy, xyz, gsd: by its extension).
 pub fn read_packing(path: &Path) -> Result<Vec<Figure>> {
     Ok(read_packing_rows(path)?.figures)
 }
 
-/// A packing.csv's rows: the figures, and their times of placement when the file has a `time`
-/// column (the thesis code's files have none).
+/// A packing file's rows: the figures, and their times of placement when the file has them (the
+/// thesis code's CSV files have none, nor a GSD file of another program's).
 pub struct PackingRows {
     pub figures: Vec<Figure>,
     pub times: Option<Vec<f64>>,
 }
 
-/// Reads a packing.csv; a bad row is an error naming the file and the line.
+/// Reads a packing file of any format (by its extension: src/formats.rs); a file that does not
+/// parse is bad input naming the file (and the line or row).
 pub fn read_packing_rows(path: &Path) -> Result<PackingRows> {
+    crate::formats::read(path)
+}
+
+/// Reads a packing.csv; a bad row is an error naming the file and the line.
+pub fn read_csv(path: &Path) -> Result<PackingRows> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
     let time_column = text
@@ -608,11 +684,18 @@ pub fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// Is `name` a packing file of any format (packing.csv, packing_SEED.gsd, ...)?
+pub fn is_packing_file(name: &str) -> bool {
+    PackingFormat::ALL
+        .iter()
+        .any(|f| is_per_packing(name, "packing", f.extension()))
+}
+
 /// A name `run` gives a file or folder at the top of its output folder.
 fn is_run_file(name: &str) -> bool {
     name == "results.json"
         || name == "series.json"
-        || is_per_packing(name, "packing", ".csv")
+        || is_packing_file(name)
         || is_per_packing(name, "state", ".bin")
         || is_per_packing(name, "snapshots", "")
 }
@@ -690,9 +773,39 @@ pub fn remove_run_files(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// packing.csv or packing_SEED.csv of run `index` in a results.json (its series summary says
-/// how many packings the run was for; older files without one: how many runs it holds).
+/// The packing file of run `index` in a results.json (its series summary says how many
+/// packings the run was for; older files without one: how many runs it holds): packing.csv or
+/// packing_SEED.csv, or where there is none, the first present of the other formats in
+/// [`PackingFormat::ALL`]'s order (npy, xyz, gsd). None present: the csv's name, which the
+/// reader then reports missing.
 pub fn packing_path(dir: &Path, results: &ResultsFile, index: usize) -> PathBuf {
+    packing_files(dir, results, index)
+        .into_iter()
+        .next()
+        .map(|(_, path)| path)
+        .unwrap_or_else(|| packing_name(dir, results, index, PackingFormat::Csv))
+}
+
+/// The packing files of run `index` present in `dir`, in [`PackingFormat::ALL`]'s order.
+pub fn packing_files(
+    dir: &Path,
+    results: &ResultsFile,
+    index: usize,
+) -> Vec<(PackingFormat, PathBuf)> {
+    PackingFormat::ALL
+        .into_iter()
+        .map(|format| (format, packing_name(dir, results, index, format)))
+        .filter(|(_, path)| path.is_file())
+        .collect()
+}
+
+/// The name of run `index`'s packing file in `format` (whether or not it exists).
+pub fn packing_name(
+    dir: &Path,
+    results: &ResultsFile,
+    index: usize,
+    format: PackingFormat,
+) -> PathBuf {
     let collectors = results
         .series
         .as_ref()
@@ -701,5 +814,5 @@ pub fn packing_path(dir: &Path, results: &ResultsFile, index: usize) -> PathBuf 
         .configuration
         .seed
         .unwrap_or(index as u64);
-    per_packing(dir, "packing", ".csv", collectors, seed)
+    per_packing(dir, "packing", format.extension(), collectors, seed)
 }

@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 use crate::backend::ptx_cache::Fnv;
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
+use crate::formats::PackingFormat;
 use crate::kernel::{single, Arrays, Double, Precision, PrecisionKind, Single, SingleArrays};
 use crate::kernel::{Figure, Params, Voxel};
 use crate::pipeline::PipelineKind;
@@ -635,6 +636,8 @@ pub struct SeriesFile {
     /// the voxel cap the series started with, when a `--resume --voxel-cap` changed it since:
     /// the packings made under the new cap differ from those of an uninterrupted series
     pub voxel_cap_changed_from: Option<u64>,
+    /// the formats of the packing files (`run --packing-format`), which a resume keeps
+    pub packing_formats: Vec<PackingFormat>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -645,6 +648,12 @@ struct SeriesHeader {
     series: Series,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     voxel_cap_changed_from: Option<u64>,
+    /// absent: csv alone (the default, and every file written before the formats existed)
+    #[serde(
+        default = "crate::formats::csv_only",
+        skip_serializing_if = "crate::formats::only_csv"
+    )]
+    packing_formats: Vec<PackingFormat>,
 }
 
 /// The series file of a run folder.
@@ -659,6 +668,7 @@ pub fn write_series(path: &Path, file: &SeriesFile) -> Result<()> {
         config: saved_config(&file.config),
         series: file.series,
         voxel_cap_changed_from: file.voxel_cap_changed_from,
+        packing_formats: file.packing_formats.clone(),
     };
     let text = serde_json::to_string_pretty(&header).map_err(|e| Error::encode(path, e))?;
     crate::results::write_atomic(path, text.as_bytes())
@@ -677,9 +687,13 @@ pub fn read_series(path: &Path) -> Result<SeriesFile> {
             config.seed, header.series.first_seed, header.series.collectors
         )));
     }
+    if header.packing_formats.is_empty() {
+        return Err(bad("packing_formats: names no format".to_string()));
+    }
     Ok(SeriesFile {
         config,
         series: header.series,
         voxel_cap_changed_from: header.voxel_cap_changed_from,
+        packing_formats: header.packing_formats,
     })
 }

@@ -18,6 +18,7 @@ use std::sync::Arc;
 use crate::backend::{self, AtOnce, Backend, BackendKind, Devices};
 use crate::engine::Config;
 use crate::error::{short_number, Error, Result};
+use crate::formats::PackingFormat;
 use crate::kernel::PrecisionKind;
 use crate::pipeline::PipelineKind;
 use crate::results::SeriesSummary;
@@ -177,6 +178,9 @@ pub struct FreshSeries {
     pub shard: Option<(u64, u64)>,
     /// output folder: results.json, packing.csv (packing_SEED.csv for several), state files
     pub out: PathBuf,
+    /// the formats each packing is written in (`--packing-format`: packing.csv, .npy, .xyz,
+    /// .gsd side by side; src/formats.rs); the default csv alone. A resume keeps them
+    pub packing_formats: Vec<PackingFormat>,
     /// remove an earlier run's files in `out` instead of refusing to start
     pub force: bool,
     /// replace a finished run in `out` (with a notice) instead of refusing to start: what the
@@ -202,6 +206,7 @@ impl Default for FreshSeries {
             collectors: 1,
             shard: None,
             out: PathBuf::from("out"),
+            packing_formats: crate::formats::csv_only(),
             force: false,
             replace_finished: true,
         }
@@ -307,11 +312,13 @@ impl SeriesRequest {
                     (false, true) => Earlier::ReplaceFinished,
                     (false, false) => Earlier::Refuse,
                 };
-                let mut plan = Plan::fresh_in(config, collectors, &fresh.out, earlier)?;
+                let formats = crate::formats::normalise(&fresh.packing_formats)?;
+                let mut plan = Plan::fresh_in(config, collectors, &fresh.out, earlier, &formats)?;
                 plan.shard = shard;
                 for warning in warnings {
                     tell!("warning: {warning}");
                 }
+                plan.note_csv_size();
                 return Ok(Some(Prepared { plan, workers }));
             }
         };
@@ -319,6 +326,7 @@ impl SeriesRequest {
         let memory = backend.free_memory().unwrap_or(1 << 30);
         let at_once = self.at_once(backend.as_ref(), cells, plan.series.collectors, memory);
         let workers = backend::workers(backend, at_once, self.devices.as_ref())?;
+        plan.note_csv_size();
         Ok(Some(Prepared { plan, workers }))
     }
 

@@ -11,6 +11,7 @@ use super::{prepare_out, Limits};
 use crate::backend::BackendKind;
 use crate::engine::Config;
 use crate::error::{Error, Result};
+use crate::formats::PackingFormat;
 use crate::memory;
 use crate::results::{self, RunRecord, ShardRecord};
 use crate::state::{self, SavedPacking, Series, SeriesFile};
@@ -32,6 +33,9 @@ pub struct Plan {
     pub(super) _lock: FolderLock,
     /// the shard of a series this is (`run --shard I/N`), for results.json
     pub(super) shard: Option<ShardRecord>,
+    /// the formats each packing is written in, sorted (series.json and results.json record
+    /// them; a resume keeps them)
+    pub(super) formats: Vec<PackingFormat>,
 }
 
 /// What [`Plan::fresh_in`] does with an earlier run's files in the output folder.
@@ -56,12 +60,20 @@ impl Plan {
             true => Earlier::Remove,
             false => Earlier::Refuse,
         };
-        Plan::fresh_in(base, collectors, out, earlier)
+        Plan::fresh_in(base, collectors, out, earlier, &crate::formats::csv_only())
     }
 
-    /// [`Plan::fresh`], with `earlier` saying what to do with an earlier run's files. Every
-    /// check that needs no folder comes first, so that a refused run leaves no new folder.
-    pub fn fresh_in(base: Config, collectors: u64, out: &Path, earlier: Earlier) -> Result<Plan> {
+    /// [`Plan::fresh`], with `earlier` saying what to do with an earlier run's files, and the
+    /// packing files written in `formats`. Every check that needs no folder comes first, so
+    /// that a refused run leaves no new folder.
+    pub fn fresh_in(
+        base: Config,
+        collectors: u64,
+        out: &Path,
+        earlier: Earlier,
+        formats: &[PackingFormat],
+    ) -> Result<Plan> {
+        let formats = crate::formats::normalise(formats)?;
         base.validate()?;
         if collectors == 0 {
             return Err(Error::Input("--collectors: must be at least 1".into()));
@@ -130,6 +142,7 @@ impl Plan {
                 config: base.clone(),
                 series,
                 voxel_cap_changed_from: None,
+                packing_formats: formats.clone(),
             },
         )?;
         Ok(Plan {
@@ -141,6 +154,7 @@ impl Plan {
             voxel_cap_changed_from: None,
             _lock: lock,
             shard: None,
+            formats,
         })
     }
 
@@ -159,19 +173,21 @@ impl Plan {
         }
         let lock = lock::lock(dir, "--resume")?;
         let results_path = dir.join("results.json");
-        let (records, shard): (BTreeMap<u64, RunRecord>, _) = if results_path.exists() {
-            let file = results::read_results(&results_path)?;
-            let shard = file.series.as_ref().and_then(|series| series.shard);
-            let records = file
-                .runs
-                .into_iter()
-                .enumerate()
-                .map(|(i, run)| (run.configuration.seed.unwrap_or(i as u64), run))
-                .collect();
-            (records, shard)
-        } else {
-            (BTreeMap::new(), None)
-        };
+        let (records, shard, recorded_formats): (BTreeMap<u64, RunRecord>, _, _) =
+            if results_path.exists() {
+                let file = results::read_results(&results_path)?;
+                let shard = file.series.as_ref().and_then(|series| series.shard);
+                let formats = file.series.as_ref().map(|s| s.packing_formats.clone());
+                let records = file
+                    .runs
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, run)| (run.configuration.seed.unwrap_or(i as u64), run))
+                    .collect();
+                (records, shard, formats)
+            } else {
+                (BTreeMap::new(), None, None)
+            };
         let series_path = state::series_path(dir);
         let stored = match series_path.exists() {
             true => Some(state::read_series(&series_path)?),
@@ -238,11 +254,15 @@ impl Plan {
             .flatten()
         {
             let name = entry.file_name().to_string_lossy().into_owned();
-            let seed = match series.collectors {
-                1 => (name == "packing.csv").then_some(series.first_seed),
-                _ => name
+            // a packing file of any format (packing.csv, packing_SEED.npy, ...)
+            let stem = PackingFormat::ALL
+                .iter()
+                .find_map(|f| name.strip_suffix(f.extension()));
+            let seed = match (series.collectors, stem) {
+                (_, None) => None,
+                (1, Some(stem)) => (stem == "packing").then_some(series.first_seed),
+                (_, Some(stem)) => stem
                     .strip_prefix("packing_")
-                    .and_then(|rest| rest.strip_suffix(".csv"))
                     .and_then(|seed| seed.parse::<u64>().ok()),
             };
             let Some(seed) = seed.filter(|&s| series.contains(s)) else {
@@ -298,6 +318,14 @@ impl Plan {
                 )),
             });
         }
+        // the formats the series began with: series.json's, else results.json's (a folder of
+        // before series.json), else csv alone
+        let formats = match (&stored, recorded_formats) {
+            (Some(stored), _) => stored.packing_formats.clone(),
+            (None, Some(recorded)) => recorded,
+            (None, None) => crate::formats::csv_only(),
+        };
+        let formats = crate::formats::normalise(&formats)?;
         let plan = Plan {
             base,
             series,
@@ -307,6 +335,7 @@ impl Plan {
             voxel_cap_changed_from: changed_from,
             _lock: lock,
             shard,
+            formats,
         };
         if let Some(limit) = limits.max_iterations {
             if plan
@@ -331,9 +360,26 @@ impl Plan {
                 },
                 series,
                 voxel_cap_changed_from: changed_from,
+                packing_formats: plan.formats.clone(),
             },
         )?;
         Ok(Some(plan))
+    }
+
+    /// The formats each packing is written in.
+    pub fn packing_formats(&self) -> &[PackingFormat] {
+        &self.formats
+    }
+
+    /// Says once on stderr when each packing.csv of the series would pass 1 GB, naming npy
+    /// (src/formats.rs, [`crate::formats::csv_size_note`]).
+    pub fn note_csv_size(&self) {
+        let area = self.base.world_area();
+        if let Some(note) =
+            crate::formats::csv_size_note(&self.formats, area, self.base.shape.area())
+        {
+            tell!("{note}");
+        }
     }
 
     /// The configuration of the series' packings (the first seed's).

@@ -492,8 +492,18 @@ impl Plan {
         let (seed, outcome, s) = (made.seed, &made.outcome, &made.record.summary);
         let collectors = self.series.collectors;
         let state_path = state::state_path(&self.out, &self.series, seed);
-        let packing_path = results::per_packing(&self.out, "packing", ".csv", collectors, seed);
-        results::write_packing(&packing_path, &outcome.figures, &outcome.times)?;
+        let geometry = results::RecordedGeometry::of(&made.record);
+        for &format in &self.formats {
+            let path =
+                results::per_packing(&self.out, "packing", format.extension(), collectors, seed);
+            crate::formats::write(
+                &path,
+                format,
+                &outcome.figures,
+                Some(&outcome.times),
+                &geometry,
+            )?;
+        }
         let status = match outcome.stop {
             StopReason::Saturated => "saturated".to_string(),
             stop => format!(
@@ -537,6 +547,7 @@ impl Plan {
         let runs: Vec<RunRecord> = placed.into_iter().map(|(_, r)| r.clone()).collect();
         let series = SeriesSummary {
             shard: self.shard,
+            packing_formats: self.formats.clone(),
             ..SeriesSummary::of(self.series.first_seed, self.series.collectors, &runs)
         };
         let results = ResultsFile {
