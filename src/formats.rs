@@ -6,8 +6,8 @@
 //! - **csv** (`packing.csv`): `x,y,angle,time`, shortest round-trip decimals
 //!   ([`crate::results::write_packing`]).
 //! - **npy** (`packing.npy`): one float64 array of shape (N, 4), columns x, y, angle, time,
-//!   little-endian, C order, an NPY v1.0 header (through the `npyz` crate); (N, 3) without
-//!   times (a file converted from one that had none).
+//!   little-endian (`<f8`), C order, an NPY v1.0 header in numpy's own form (read back through
+//!   the `npyz` crate); (N, 3) without times (a file converted from one that had none).
 //! - **xyz** (`packing.xyz`): extended XYZ (ASE, OVITO): the count, a comment line with
 //!   `Lattice="Lx 0 0 0 Ly 0 0 0 0"`, `Properties=species:S:1:pos:R:3:orientation:R:4:angle:R:1:time:R:1`
 //!   and `pbc="T T F"`, then one row per shape: species `A`, x y 0, the unit quaternion
@@ -214,24 +214,44 @@ fn with_sources(error: &dyn std::error::Error) -> String {
 // ---------------------------------------------------------------------------------------------
 // npy
 
+/// The NPY v1.0 header of a float64 array of `rows` x `columns`, C order, as numpy writes it:
+/// the magic, the version, the header's length (u16, little-endian) and the dict padded with
+/// spaces and a newline so that the data start at a multiple of 64 bytes.
+pub fn npy_header(rows: u64, columns: u64) -> Vec<u8> {
+    let dict =
+        format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {columns}), }}");
+    let total = (10 + dict.len() + 1).div_ceil(64) * 64;
+    let mut header = Vec::with_capacity(total);
+    header.extend_from_slice(b"\x93NUMPY\x01\x00");
+    // at most 2 x 20 digits: far below v1.0's 65535 bytes
+    header.extend_from_slice(&((total - 10) as u16).to_le_bytes());
+    header.extend_from_slice(dict.as_bytes());
+    header.resize(total - 1, b' ');
+    header.push(b'\n');
+    header
+}
+
+/// The header is written here, in numpy's own form, which every reader parses (npyz would write
+/// the shape as `(N, 4, )`); the rows as little-endian float64. npyz reads them back.
 fn write_npy(path: &Path, figures: &[Figure], times: Option<&[f64]>) -> Result<()> {
-    use npyz::WriterBuilder;
     let columns: u64 = if times.is_some() { 4 } else { 3 };
+    let header = npy_header(figures.len() as u64, columns);
     results::write_atomic_with(path, &mut |out| {
-        let mut writer = npyz::WriteOptions::<f64>::new()
-            .default_dtype()
-            .shape(&[figures.len() as u64, columns])
-            .writer(out)
-            .begin_nd()?;
+        out.write_all(&header)?;
+        let mut buffer = Vec::with_capacity(1 << 16);
         for (row, f) in figures.iter().enumerate() {
-            writer.push(&f.x)?;
-            writer.push(&f.y)?;
-            writer.push(&f.angle)?;
+            buffer.extend_from_slice(&f.x.to_le_bytes());
+            buffer.extend_from_slice(&f.y.to_le_bytes());
+            buffer.extend_from_slice(&f.angle.to_le_bytes());
             if let Some(times) = times {
-                writer.push(&times[row])?;
+                buffer.extend_from_slice(&times[row].to_le_bytes());
+            }
+            if buffer.len() >= (1 << 16) - 32 {
+                out.write_all(&buffer)?;
+                buffer.clear();
             }
         }
-        writer.finish()
+        out.write_all(&buffer)
     })
 }
 
