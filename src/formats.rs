@@ -152,8 +152,8 @@ pub fn csv_size_note(
     (bytes > LARGE_CSV_BYTES).then(|| {
         format!(
             "note: each packing.csv will be about {:.1} GB (about {:.2e} shapes at about {} bytes \
-             a row); --packing-format npy writes the same numbers in 32 bytes a shape, and reads \
-             much faster (e.g. --packing-format npy, or csv,npy for both)",
+             a row); --packing-format npy writes the same numbers exactly in 32 bytes a shape \
+             (--packing-format npy, or csv,npy for both)",
             bytes / 1e9,
             shapes,
             CSV_ROW_BYTES
@@ -716,6 +716,14 @@ fn read_gsd_frame(path: &Path) -> Result<PackingRows> {
         let columns = entry.columns() as usize;
         return rows_of(path, rows, columns == 4, |row, column| {
             values[row * columns + column]
+        });
+    }
+    if n == 0 && file.application().starts_with("polyrsa") {
+        // polyrsa writes no chunk of zero rows (GSD readers differ on them): an empty packing
+        // of its own, whose times are as known as its rows
+        return Ok(PackingRows {
+            figures: Vec::new(),
+            times: Some(Vec::new()),
         });
     }
     // another program's file: float32 positions (centred) and orientations, no times

@@ -697,3 +697,37 @@ fn the_help_explains_the_flag_and_the_subcommand() {
         );
     }
 }
+
+/// A packing stopped before its first iteration has no rows: every format writes it and reads
+/// it back as empty, times included.
+#[test]
+fn an_empty_packing_round_trips_in_every_format() {
+    let dir = scratch("formats-empty");
+    let output = run_in(
+        &dir,
+        &[
+            "--world",
+            "6",
+            "--max-seconds",
+            "0.0001",
+            "--packing-format",
+            "csv,npy,xyz,gsd",
+        ],
+    );
+    assert!(output.status.success(), "{}", stderr_of(&output));
+    let csv = std::fs::read(dir.join("packing.csv")).unwrap();
+    assert_eq!(csv, b"x,y,angle,time\n");
+    for format in ["npy", "xyz", "gsd"] {
+        let rows = read(&dir.join(format!("packing.{format}")));
+        assert!(rows.figures.is_empty(), "{format}");
+        assert_eq!(rows.times.as_deref(), Some(&[][..]), "{format}: no times");
+        let back = dir.join(format!("back-{format}.csv"));
+        let done = polyrsa(&[
+            "convert",
+            dir.join(format!("packing.{format}")).to_str().unwrap(),
+            back.to_str().unwrap(),
+        ]);
+        assert!(done.status.success(), "{}", stderr_of(&done));
+        assert_eq!(std::fs::read(&back).unwrap(), csv, "{format}");
+    }
+}
