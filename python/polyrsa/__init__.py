@@ -101,25 +101,22 @@ class Packing:
             f"{lx:g} x {ly:g} box, theta {self.theta:.6f}, {state}, seed {self.seed}>"
         )
 
-    def save(self, dir: PathLike, format: str = "csv") -> str:
-        """Writes the packing into folder ``dir`` as ``polyrsa run`` does (packing.csv and
-        results.json), so that ``polyrsa check``, ``analyze`` and ``draw`` read it. Returns the
-        folder. Only ``format="csv"`` is written so far."""
-        if format != "csv":
-            raise ValueError(f"format: {format!r} is not written yet (csv is)")
-        os.makedirs(dir, exist_ok=True)
-        path = os.path.join(os.fspath(dir), "packing.csv")
-        if os.path.exists(path) or os.path.exists(os.path.join(os.fspath(dir), "results.json")):
-            raise ValueError(f"{os.fspath(dir)}: holds a packing already; choose another folder")
-        _polyrsa.write_csv(
-            path,
-            np.ascontiguousarray(self.x),
-            np.ascontiguousarray(self.y),
-            np.ascontiguousarray(self.angle),
-            np.ascontiguousarray(self.time),
+    def save(self, dir: PathLike, format: Union[str, Sequence[str]] = "csv") -> str:
+        """Writes the packing into folder ``dir`` as ``polyrsa run`` does: packing.FORMAT for
+        each ``format`` (``"csv"``, ``"npy"``, ``"xyz"``, ``"gsd"``, or a list of them; gsd
+        for OVITO and HOOMD-blue, with the polydisk as a SphereUnion) and results.json, so that
+        ``polyrsa check``, ``analyze`` and ``draw`` read it. Refuses a folder that holds a
+        packing. Returns the folder."""
+        formats = [format] if isinstance(format, str) else list(format)
+        _polyrsa.save(
+            os.fspath(dir),
+            np.ascontiguousarray(self.x, dtype=np.float64),
+            np.ascontiguousarray(self.y, dtype=np.float64),
+            np.ascontiguousarray(self.angle, dtype=np.float64),
+            np.ascontiguousarray(self.time, dtype=np.float64),
+            json.dumps(self.results),
+            formats,
         )
-        with open(os.path.join(os.fspath(dir), "results.json"), "w") as f:
-            json.dump({"runs": [self.results]}, f, indent=2)
         return os.fspath(dir)
 
 
@@ -155,6 +152,7 @@ def pack(
     max_iterations: Optional[int] = None,
     out: Optional[PathLike] = None,
     force: bool = False,
+    packing_format: Union[str, Sequence[str]] = "csv",
 ) -> Packing:
     """Makes one saturated packing and returns it.
 
@@ -165,8 +163,11 @@ def pack(
     ``pipeline``, ``precision``, ``added`` (K), ``threshold`` (T) and ``voxel_cap`` are the CLI's
     flags of the same names (None: polyrsa chooses). ``max_seconds`` / ``max_iterations`` stop
     it unsaturated. With ``out`` the run writes its folder as ``polyrsa run --out`` does
-    (refusing a folder that holds a run unless ``force``), and can be resumed if interrupted.
+    (refusing a folder that holds a run unless ``force``), and can be resumed if interrupted;
+    ``packing_format`` is its ``--packing-format`` (``"csv"``, ``"npy"``, ``"xyz"``, ``"gsd"``
+    or a list of them).
     """
+    formats = [packing_format] if isinstance(packing_format, str) else list(packing_format)
     columns, record = _polyrsa.pack(
         shape,
         polydisk,
@@ -182,6 +183,7 @@ def pack(
         max_iterations,
         None if out is None else os.fspath(out),
         bool(force),
+        formats,
     )
     return _packing(columns, record)
 

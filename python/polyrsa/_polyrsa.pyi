@@ -24,12 +24,19 @@ def pack(
     max_iterations: Optional[int],
     out: Optional[str],
     force: bool,
+    packing_formats: List[str],
 ) -> Tuple[_Columns, str]: ...
 def read(dir: str) -> List[Tuple[Optional[int], _Columns, str]]: ...
 def resume(dir: str, backend: Optional[str] = None) -> bool: ...
 def analyze(
     dirs: List[str], r_max: float = 5.0, bins_per_diameter: int = 50, points_per_decade: int = 20
 ) -> str: ...
-def write_csv(
-    path: str, x: np.ndarray, y: np.ndarray, angle: np.ndarray, time: np.ndarray
+def save(
+    dir: str,
+    x: np.ndarray,
+    y: np.ndarray,
+    angle: np.ndarray,
+    time: np.ndarray,
+    record: str,
+    formats: List[str],
 ) -> None: ...

@@ -16,6 +16,7 @@ use pyo3::prelude::*;
 
 use polyrsa::backend::{self, BackendKind};
 use polyrsa::engine::{self, StopReason};
+use polyrsa::formats::PackingFormat;
 use polyrsa::kernel::PrecisionKind;
 use polyrsa::pipeline::PipelineKind;
 use polyrsa::results::{self, RunRecord};
@@ -108,6 +109,21 @@ fn precision_kind(name: Option<&str>) -> PyResult<Option<PrecisionKind>> {
     }
 }
 
+/// Packing formats by name ("csv", "npy", "xyz", "gsd"), as `--packing-format` takes them.
+fn formats_of(names: Vec<String>, what: &str) -> PyResult<Vec<PackingFormat>> {
+    let formats = names
+        .iter()
+        .map(|name| {
+            PackingFormat::from_name(name).ok_or_else(|| {
+                PyValueError::new_err(format!("{what}: {name:?} is not one of csv, npy, xyz, gsd"))
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    polyrsa::formats::normalise(&formats).map_err(|_| {
+        PyValueError::new_err(format!("{what}: name at least one of csv, npy, xyz, gsd"))
+    })
+}
+
 /// The shape: a builtin name, the CLI's --polydisk string, or a list of (x, y, r) disks.
 fn shape_of(name: Option<String>, polydisk: Option<&Bound<'_, PyAny>>) -> PyResult<Shape> {
     let shape = match (name, polydisk) {
@@ -165,7 +181,7 @@ fn json_of(record: &RunRecord) -> PyResult<String> {
 /// flags); with `out` it runs as `polyrsa run --out OUT` does (files, a state file while it
 /// runs, `--resume` after an interruption) and the packing is read back from its files.
 #[pyfunction]
-#[pyo3(signature = (shape, polydisk, world, seed, backend, pipeline, precision, added, threshold, voxel_cap, max_seconds, max_iterations, out, force))]
+#[pyo3(signature = (shape, polydisk, world, seed, backend, pipeline, precision, added, threshold, voxel_cap, max_seconds, max_iterations, out, force, packing_formats))]
 #[allow(clippy::too_many_arguments)]
 fn pack<'py>(
     py: Python<'py>,
@@ -183,8 +199,16 @@ fn pack<'py>(
     max_iterations: Option<u64>,
     out: Option<PathBuf>,
     force: bool,
+    packing_formats: Vec<String>,
 ) -> PyResult<(Columns<'py>, String)> {
+    let packing_formats = formats_of(packing_formats, "packing_format")?;
+    if out.is_none() && packing_formats != polyrsa::formats::csv_only() {
+        return Err(PyValueError::new_err(
+            "packing_format: the files need a folder: give out=, or use Packing.save",
+        ));
+    }
     let fresh = FreshSeries {
+        packing_formats,
         shape: shape_of(shape, polydisk)?,
         world,
         added,
@@ -341,21 +365,30 @@ fn analyze(
     })
 }
 
-/// Writes a packing's columns as packing.csv (the CLI's format) at `path`.
+/// Writes a packing's columns into folder `dir` as `polyrsa run` does: packing.FORMAT for each of
+/// `formats` (gsd and xyz take the box and the shape from `record`, its results.json record as
+/// text) and results.json. Refuses a folder that holds a packing or results.json already.
 #[pyfunction]
-fn write_csv(
-    path: PathBuf,
+#[allow(clippy::too_many_arguments)]
+fn save(
+    dir: PathBuf,
     x: &Bound<'_, PyArray1<f64>>,
     y: &Bound<'_, PyArray1<f64>>,
     angle: &Bound<'_, PyArray1<f64>>,
     time: &Bound<'_, PyArray1<f64>>,
+    record: &str,
+    formats: Vec<String>,
 ) -> PyResult<()> {
+    let formats = formats_of(formats, "format")?;
     let (x, y, angle, time) = (x.to_vec()?, y.to_vec()?, angle.to_vec()?, time.to_vec()?);
     if x.len() != y.len() || x.len() != angle.len() || x.len() != time.len() {
         return Err(PyValueError::new_err(
             "x, y, angle and time must have the same length",
         ));
     }
+    let run: RunRecord = serde_json::from_str(record)
+        .map_err(|e| PyValueError::new_err(format!("results: not a run's record ({e})")))?;
+    let geometry = results::recorded_geometry(&run, "results").map_err(to_python)?;
     let figures: Vec<Figure> = (0..x.len())
         .map(|i| Figure {
             x: x[i],
@@ -363,7 +396,29 @@ fn write_csv(
             angle: angle[i],
         })
         .collect();
-    results::write_packing(&path, &figures, &time).map_err(to_python)
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| PyValueError::new_err(format!("{}: {e}", dir.display())))?;
+    let paths: Vec<PathBuf> = formats
+        .iter()
+        .map(|f| dir.join(format!("packing.{}", f.name())))
+        .chain([dir.join("results.json")])
+        .collect();
+    if let Some(taken) = paths.iter().find(|p| p.exists()) {
+        return Err(PyValueError::new_err(format!(
+            "{}: holds a packing already ({}); choose another folder",
+            dir.display(),
+            taken.display()
+        )));
+    }
+    for (format, path) in formats.iter().zip(&paths) {
+        polyrsa::formats::write(path, *format, &figures, Some(&time), &geometry)
+            .map_err(to_python)?;
+    }
+    let file = results::ResultsFile {
+        runs: vec![run],
+        series: None,
+    };
+    results::write_results(&dir.join("results.json"), &file).map_err(to_python)
 }
 
 #[pymodule]
@@ -372,7 +427,7 @@ fn _polyrsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(resume, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
-    m.add_function(wrap_pyfunction!(write_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(save, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("BUILTIN_SHAPES", Shape::builtin_names().to_vec())?;
     Ok(())

@@ -177,3 +177,27 @@ def test_ctrl_c_raises_keyboard_interrupt_and_resume_finishes_the_packing(tmp_pa
     assert resumed.saturated
     whole = polyrsa.pack(world=300, seed=9, backend="cpu")
     assert np.array_equal(resumed.x, whole.x) and np.array_equal(resumed.time, whole.time)
+
+
+def test_the_field_formats_from_python(tmp_path):
+    p = polyrsa.pack(world=16, seed=2, backend="cpu", out=tmp_path / "run",
+                     packing_format=["csv", "npy"])
+    table = np.load(tmp_path / "run" / "packing.npy")
+    assert table.shape == (len(p), 4) and np.array_equal(table[:, 0], p.x)
+    saved = tmp_path / "saved"
+    p.save(saved, format=["gsd", "xyz"])
+    assert sorted(os.listdir(saved)) == ["packing.gsd", "packing.xyz", "results.json"]
+    back = polyrsa.read(saved)
+    assert np.array_equal(back.x, p.x) and np.array_equal(back.angle, p.angle)
+    gsd_hoomd = pytest.importorskip("gsd.hoomd") if not os.environ.get("CI") else __import__(
+        "gsd.hoomd", fromlist=["hoomd"])
+    with gsd_hoomd.open(str(saved / "packing.gsd"), "r") as trajectory:
+        frame = trajectory[0]
+        assert frame.particles.N == len(p)
+        shape = json.loads(frame.particles.type_shapes[0]) if isinstance(
+            frame.particles.type_shapes[0], str) else frame.particles.type_shapes[0]
+        assert shape["type"] == "SphereUnion" and len(shape["centers"]) == 2
+    with pytest.raises(ValueError, match="format"):
+        p.save(tmp_path / "other", format="pdb")
+    with pytest.raises(ValueError, match="packing_format"):
+        polyrsa.pack(world=10, backend="cpu", packing_format="npy")
