@@ -4,9 +4,10 @@ standard error as the packings accumulate, and the pair correlation g(r) of the 
     pip install ./python matplotlib      # from the repository root
     python examples/python/theta_and_g.py [OUT_FOLDER]
 
-It writes OUT_FOLDER (default examples/python/out) with the run folder and theta_and_g.png (the
-picture committed beside this file was made by it, on the CPU). Without the package, or
-without matplotlib, it says so and exits.
+It writes OUT_FOLDER (default examples/python/out) with the run folders, the last packing as
+GSD (for OVITO and HOOMD-blue; HOOMD-blue reads it back when it is installed) and
+theta_and_g.png (the picture committed beside this file was made by it, on the CPU). Without
+the package, or without matplotlib, it says so and exits.
 """
 
 import math
@@ -53,6 +54,23 @@ analysis = polyrsa.analyze(
     [os.path.join(folder, f"seed-{seed}") for seed in range(COLLECTORS)], r_max=4.0
 )
 r_over_d, g = analysis["g_r"]["r_over_diameter"], analysis["g_r"]["g"]
+
+# the last packing as GSD, for OVITO (File > Load File: the polydisks are drawn from the file's
+# SphereUnion shape) and HOOMD-blue (hoomd.Simulation.create_state_from_gsd starts from it)
+gsd_folder = os.path.join(out, "last-gsd")
+if not os.path.exists(os.path.join(gsd_folder, "packing.gsd")):
+    packing.save(gsd_folder, format="gsd")
+gsd_file = os.path.join(gsd_folder, "packing.gsd")
+print(f"wrote {gsd_file}: open it in OVITO, or in HOOMD-blue:")
+print(f"    sim = hoomd.Simulation(device=hoomd.device.CPU()); sim.create_state_from_gsd({gsd_file!r})")
+try:
+    import hoomd
+
+    sim = hoomd.Simulation(device=hoomd.device.CPU())
+    sim.create_state_from_gsd(filename=gsd_file)
+    print(f"HOOMD-blue read {sim.state.N_particles} particles from it")
+except ImportError:
+    print("(HOOMD-blue is not installed here: not tried)")
 
 fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
 left.errorbar(n, mean, yerr=se, fmt="o-", ms=3, capsize=2, color="tab:blue")
