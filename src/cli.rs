@@ -33,6 +33,8 @@ pub struct Cli {
 }
 
 #[derive(Subcommand)]
+// (made once per process: its size does not matter)
+#[allow(clippy::large_enum_variant)]
 pub enum Command {
     /// Generate saturated packings (default: the thesis case, dimer x=0.5 on 75x75 cells)
     Run(RunArgs),
@@ -156,8 +158,17 @@ pub struct RunArgs {
     #[arg(long, value_enum)]
     pub precision: Option<PrecisionKind>,
     /// Independent packings with seeds seed..seed+N-1; prints theta mean +- standard error
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1)]
-    pub collectors: u64,
+    /// [default: 1; with --until-se, the upper bound 100000]
+    #[arg(long, allow_negative_numbers = true)]
+    pub collectors: Option<u64>,
+    /// Accuracy mode: make packings in seed order until the standard error of theta over them
+    /// (every one saturated, at least 10) is at most E, e.g. 1e-4; --collectors is then the
+    /// upper bound. The rule is applied in seed order, so the packings, and where the series
+    /// stops, do not depend on --packings-at-once or --devices (packings made past the stopping
+    /// seed are not kept); results.json's series records the target and whether it was
+    /// reached. Not with --shard; a resume keeps the target
+    #[arg(long, value_name = "E", allow_negative_numbers = true)]
+    pub until_se: Option<f64>,
     /// Stop a packing (not saturated, state saved for --resume) once it has made this many iterations
     #[arg(long, allow_negative_numbers = true)]
     pub max_iterations: Option<u64>,
@@ -233,7 +244,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
         "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
         "seed", "collectors", "out", "snapshots", "force", "shard", "pipeline",
-        "precision", "packing_format",
+        "precision", "packing_format", "until_se",
     ])]
     pub resume: Option<PathBuf>,
     /// One line per finished iteration on stderr instead of the progress line (for logs)
@@ -681,8 +692,12 @@ impl RunArgs {
                 seed: self.seed,
                 pipeline: self.pipeline,
                 precision: self.precision,
-                collectors: self.collectors,
+                collectors: self.collectors.unwrap_or(match self.until_se {
+                    Some(_) => crate::state::UntilSe::DEFAULT_UPPER_BOUND,
+                    None => 1,
+                }),
                 shard: self.shard,
+                until_se: self.until_se,
                 out: self.out.clone().unwrap_or_else(|| PathBuf::from("out")),
                 packing_formats: self.packing_format.clone(),
                 force: self.force,

@@ -76,6 +76,23 @@ pub struct SeriesSummary {
         skip_serializing_if = "crate::formats::only_csv"
     )]
     pub packing_formats: Vec<PackingFormat>,
+    /// accuracy mode (`run --until-se E`; absent otherwise): its target, its upper bound and
+    /// whether the target was reached (`collectors` is then the stopping count)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until_se: Option<UntilSeRecord>,
+}
+
+/// What results.json's series says of accuracy mode (`run --until-se E`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UntilSeRecord {
+    /// the standard error of theta asked for
+    pub target: f64,
+    /// the most packings the series may make (`--collectors`, else 100,000)
+    pub upper_bound: u64,
+    /// whether the first `collectors` packings, all saturated, have a standard error of theta
+    /// at most `target` (false while the series is unfinished, and where it made its upper
+    /// bound without reaching it)
+    pub reached: bool,
 }
 
 /// Shard `index` of `count` (`run --shard I/N`) of the series of `series_collectors` packings
@@ -149,6 +166,7 @@ impl SeriesSummary {
             shard: None,
             partial: None,
             packing_formats: crate::formats::csv_only(),
+            until_se: None,
         }
     }
 

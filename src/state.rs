@@ -638,6 +638,25 @@ pub struct SeriesFile {
     pub voxel_cap_changed_from: Option<u64>,
     /// the formats of the packing files (`run --packing-format`), which a resume keeps
     pub packing_formats: Vec<PackingFormat>,
+    /// accuracy mode (`run --until-se E`), which a resume keeps: the series' `collectors` is
+    /// its upper bound until the target is reached, then the stopping count
+    pub until_se: Option<UntilSe>,
+}
+
+/// Accuracy mode (`run --until-se E`): packings in seed order until the standard error of
+/// theta over them (every one saturated, at least [`UntilSe::LEAST`]) is at most `target`, or
+/// `upper_bound` packings have been made.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UntilSe {
+    pub target: f64,
+    pub upper_bound: u64,
+}
+
+impl UntilSe {
+    /// The least packings the rule looks at.
+    pub const LEAST: u64 = 10;
+    /// The upper bound where `--collectors` is not given.
+    pub const DEFAULT_UPPER_BOUND: u64 = 100_000;
 }
 
 #[derive(Serialize, Deserialize)]
@@ -654,6 +673,9 @@ struct SeriesHeader {
         skip_serializing_if = "crate::formats::only_csv"
     )]
     packing_formats: Vec<PackingFormat>,
+    /// absent: not accuracy mode (and every file written before it existed)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    until_se: Option<UntilSe>,
 }
 
 /// The series file of a run folder.
@@ -669,6 +691,7 @@ pub fn write_series(path: &Path, file: &SeriesFile) -> Result<()> {
         series: file.series,
         voxel_cap_changed_from: file.voxel_cap_changed_from,
         packing_formats: file.packing_formats.clone(),
+        until_se: file.until_se,
     };
     let text = serde_json::to_string_pretty(&header).map_err(|e| Error::encode(path, e))?;
     crate::results::write_atomic(path, text.as_bytes())
@@ -695,5 +718,6 @@ pub fn read_series(path: &Path) -> Result<SeriesFile> {
         series: header.series,
         voxel_cap_changed_from: header.voxel_cap_changed_from,
         packing_formats: header.packing_formats,
+        until_se: header.until_se,
     })
 }

@@ -23,6 +23,7 @@ use crate::kernel::PrecisionKind;
 use crate::pipeline::PipelineKind;
 use crate::results::SeriesSummary;
 use crate::shape::Shape;
+use crate::state::UntilSe;
 
 pub mod lock;
 pub mod plan;
@@ -94,6 +95,8 @@ pub struct Options {
 
 /// How a series ended.
 #[derive(Clone, Debug)]
+// (one per series: its size does not matter)
+#[allow(clippy::large_enum_variant)]
 pub enum End {
     /// every packing done, saturated or at a limit: the series as results.json records it
     Finished(SeriesSummary),
@@ -176,6 +179,11 @@ pub struct FreshSeries {
     pub collectors: u64,
     /// make only shard I of N (1-based) of the series' seeds; `merge` joins the shards
     pub shard: Option<(u64, u64)>,
+    /// accuracy mode (`--until-se E`): packings in seed order until the standard error of
+    /// theta over them (all saturated, at least 10) is at most E; `collectors` is then the
+    /// upper bound (the CLI's default 100,000). Packings past the stopping seed are not kept,
+    /// so the result does not depend on `--packings-at-once` or `--devices`
+    pub until_se: Option<f64>,
     /// output folder: results.json, packing.csv (packing_SEED.csv for several), state files
     pub out: PathBuf,
     /// the formats each packing is written in (`--packing-format`: packing.csv, .npy, .xyz,
@@ -205,6 +213,7 @@ impl Default for FreshSeries {
             precision: None,
             collectors: 1,
             shard: None,
+            until_se: None,
             out: PathBuf::from("out"),
             packing_formats: crate::formats::csv_only(),
             force: false,
@@ -214,6 +223,43 @@ impl Default for FreshSeries {
 }
 
 impl FreshSeries {
+    /// Accuracy mode as asked for, checked: a finite target above 0, no shard, an upper bound
+    /// of at least [`UntilSe::LEAST`] packings.
+    pub fn until_se(&self) -> Result<Option<UntilSe>> {
+        let Some(target) = self.until_se else {
+            return Ok(None);
+        };
+        if !(target.is_finite() && target > 0.0) {
+            return Err(Error::Input(format!(
+                "--until-se {}: the target standard error of theta must be a finite number \
+                 above 0",
+                short_number(target)
+            )));
+        }
+        if self.shard.is_some() {
+            return Err(Error::Input(
+                "--until-se and --shard: accuracy mode decides how many packings to make in \
+                 seed order, which shards of a series cannot; give one of them"
+                    .into(),
+            ));
+        }
+        if self.collectors < UntilSe::LEAST {
+            return Err(Error::Input(format!(
+                "--collectors {}: with --until-se it is the upper bound of the series, and the \
+                 rule looks at no fewer than {} packings; give at least {} (or leave it out: \
+                 {})",
+                self.collectors,
+                UntilSe::LEAST,
+                UntilSe::LEAST,
+                UntilSe::DEFAULT_UPPER_BOUND
+            )));
+        }
+        Ok(Some(UntilSe {
+            target,
+            upper_bound: self.collectors,
+        }))
+    }
+
     /// The configuration of the series' first packing on `backend`, where each packing has
     /// `memory` bytes (its share of the free memory: it sizes the `auto` voxel cap); `backend`
     /// knows the `auto` precision. [`Plan::fresh`] validates it.
@@ -270,6 +316,7 @@ impl SeriesRequest {
                 (plan, backend)
             }
             Start::Fresh(fresh) => {
+                let until_se = fresh.until_se()?;
                 // the `auto` voxel cap depends on the memory of the device in use; its warnings
                 // (no GPU: the CPU emulation) wait until the request has passed its checks, so
                 // that a usage error comes first and alone
@@ -315,6 +362,10 @@ impl SeriesRequest {
                 let formats = crate::formats::normalise(&fresh.packing_formats)?;
                 let mut plan = Plan::fresh_in(config, collectors, &fresh.out, earlier, &formats)?;
                 plan.shard = shard;
+                if let Some(until_se) = until_se {
+                    plan.until_se = Some(until_se);
+                    plan.save_series()?;
+                }
                 for warning in warnings {
                     tell!("warning: {warning}");
                 }
@@ -376,7 +427,20 @@ pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
     let plural = |n: u64| if n == 1 { "" } else { "s" };
     if series.complete() {
         let n = series.packings;
-        format!("{theta}, {n} packing{}, all saturated", plural(n))
+        let accuracy = match series.until_se {
+            None => String::new(),
+            Some(u) if u.reached => format!(
+                "; --until-se {}: reached (standard error at most the target)",
+                short_number(u.target)
+            ),
+            Some(u) => format!(
+                "; --until-se {}: NOT reached: the upper bound of {} packings (--collectors) \
+                 was hit first",
+                short_number(u.target),
+                u.upper_bound
+            ),
+        };
+        format!("{theta}, {n} packing{}, all saturated{accuracy}", plural(n))
     } else {
         let (saturated, all) = (series.saturated, series.collectors);
         let which = match (saturated, all) {
@@ -395,8 +459,15 @@ pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
         } else {
             theta
         };
+        let accuracy = match series.until_se {
+            None => String::new(),
+            Some(u) => format!(
+                "; --until-se {}: not reached yet (the series is unfinished)",
+                short_number(u.target)
+            ),
+        };
         format!(
-            "{theta}, {which}: NOT FINAL{missing} (continue with: polyrsa run --resume {})",
+            "{theta}, {which}: NOT FINAL{missing} (continue with: polyrsa run --resume {}){accuracy}",
             out.display()
         )
     }

@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::formats::PackingFormat;
 use crate::memory;
 use crate::results::{self, RunRecord, ShardRecord};
-use crate::state::{self, SavedPacking, Series, SeriesFile};
+use crate::state::{self, SavedPacking, Series, SeriesFile, UntilSe};
 
 /// What a `run` works through: the series of packings, where it writes, and what is already
 /// there from an earlier, interrupted invocation.
@@ -36,6 +36,9 @@ pub struct Plan {
     /// the formats each packing is written in, sorted (series.json and results.json record
     /// them; a resume keeps them)
     pub(super) formats: Vec<PackingFormat>,
+    /// accuracy mode (`run --until-se E`): `series.collectors` is its upper bound until the
+    /// target is reached, then the stopping count (series.json keeps both)
+    pub(super) until_se: Option<UntilSe>,
 }
 
 /// What [`Plan::fresh_in`] does with an earlier run's files in the output folder.
@@ -143,6 +146,7 @@ impl Plan {
                 series,
                 voxel_cap_changed_from: None,
                 packing_formats: formats.clone(),
+                until_se: None,
             },
         )?;
         Ok(Plan {
@@ -155,6 +159,7 @@ impl Plan {
             _lock: lock,
             shard: None,
             formats,
+            until_se: None,
         })
     }
 
@@ -336,6 +341,7 @@ impl Plan {
             _lock: lock,
             shard,
             formats,
+            until_se: stored.as_ref().and_then(|s| s.until_se),
         };
         if let Some(limit) = limits.max_iterations {
             if plan
@@ -361,9 +367,33 @@ impl Plan {
                 series,
                 voxel_cap_changed_from: changed_from,
                 packing_formats: plan.formats.clone(),
+                until_se: plan.until_se,
             },
         )?;
         Ok(Some(plan))
+    }
+
+    /// Rewrites series.json from the plan (the limits left out: a resume applies its own).
+    pub(super) fn save_series(&self) -> Result<()> {
+        state::write_series(
+            &state::series_path(&self.out),
+            &SeriesFile {
+                config: Config {
+                    max_iterations: None,
+                    max_seconds: None,
+                    ..self.base.clone()
+                },
+                series: self.series,
+                voxel_cap_changed_from: self.voxel_cap_changed_from,
+                packing_formats: self.formats.clone(),
+                until_se: self.until_se,
+            },
+        )
+    }
+
+    /// Accuracy mode's target and upper bound (`run --until-se E`), if the series is in it.
+    pub fn until_se(&self) -> Option<UntilSe> {
+        self.until_se
     }
 
     /// The formats each packing is written in.

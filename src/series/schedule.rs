@@ -15,8 +15,8 @@ use crate::backend::Backend;
 use crate::engine::{self, Config, StopReason};
 use crate::error::{Error, Result};
 use crate::pictures::snapshot;
-use crate::results::{self, ResultsFile, RunRecord, SeriesSummary};
-use crate::state::{self, SavedPacking};
+use crate::results::{self, ResultsFile, RunRecord, SeriesSummary, Statistics, UntilSeRecord};
+use crate::state::{self, SavedPacking, UntilSe};
 
 /// results.json is rewritten whole (the runs and the series summary), so a long series of
 /// small packings writes it at most this often, not after every packing (which took time
@@ -90,6 +90,90 @@ impl Queue {
     }
 }
 
+/// What the calling thread kept of a packing, for accuracy mode's rule.
+#[derive(Clone, Copy)]
+struct Kept {
+    reason: StopReason,
+    density: f64,
+}
+
+/// Accuracy mode (`run --until-se E`) on the calling thread: the packings kept in seed order
+/// (one that comes before an earlier seed's waits for it), and the rule, applied after each
+/// one kept over the series' places 0..next (earlier invocations' records included), so that
+/// the stopping count depends on the packings alone, never on how many ran side by side.
+struct InOrder {
+    target: f64,
+    /// the next place of the series to keep
+    next: u64,
+    /// packings back before an earlier seed's, by place
+    waiting: BTreeMap<u64, (u64, Result<Made>)>,
+    /// the densities of places 0..next while every one is saturated
+    densities: Vec<f64>,
+    /// one of places 0..next is not saturated (a limit, an interruption, a failure): the rule
+    /// cannot be applied past it in this invocation
+    broken: bool,
+    /// Welford's running mean and sum of squared deviations of `densities`: the exact
+    /// evaluation (results::Statistics, as results.json's) runs only near the target
+    mean: f64,
+    squares: f64,
+    /// the stopping count, once the rule is met
+    reached: Option<u64>,
+}
+
+impl InOrder {
+    fn new(target: f64) -> Self {
+        InOrder {
+            target,
+            next: 0,
+            waiting: BTreeMap::new(),
+            densities: Vec::new(),
+            broken: false,
+            mean: 0.0,
+            squares: 0.0,
+            reached: None,
+        }
+    }
+
+    /// Goes past the places whose packings results.json records saturated already.
+    fn advance_earlier(&mut self, plan: &Plan) {
+        while self.reached.is_none() && self.next < plan.series.collectors {
+            let seed = plan.series.first_seed.wrapping_add(self.next);
+            if !plan.finished_earlier(seed) {
+                break;
+            }
+            self.push(plan.records.get(&seed).map(|r| Kept {
+                reason: StopReason::Saturated,
+                density: r.summary.density,
+            }));
+        }
+    }
+
+    /// The packing of place `next` kept: saturated with its density, or not (None).
+    fn push(&mut self, kept: Option<Kept>) {
+        self.next += 1;
+        let Some(density) = kept.map(|k| k.density).filter(|_| !self.broken) else {
+            self.broken = true;
+            return;
+        };
+        self.densities.push(density);
+        let n = self.densities.len() as f64;
+        let delta = density - self.mean;
+        self.mean += delta / n;
+        self.squares += delta * (density - self.mean);
+        if (self.densities.len() as u64) < UntilSe::LEAST {
+            return;
+        }
+        let estimate = (self.squares / (n - 1.0)).sqrt() / n.sqrt();
+        if estimate > self.target * (1.0 + 1e-6) {
+            return;
+        }
+        let se = Statistics::of(&self.densities).and_then(|s| s.se);
+        if se.is_some_and(|se| se <= self.target) {
+            self.reached = Some(self.next);
+        }
+    }
+}
+
 impl Plan {
     /// Makes every packing of the series that is not finished yet, in seed order, writing its
     /// packing file, results.json as it goes and the state files as the module header says.
@@ -150,6 +234,17 @@ impl Plan {
         let mut interrupted = false;
         let mut failure = None;
         let (mut files, mut last_made) = (Duration::ZERO, started);
+        // accuracy mode: the packings kept in seed order and the rule; those made past the
+        // stopping seed, not kept. The records of earlier invocations count first: a series
+        // whose target they already reach starts no packing
+        let mut order = self.until_se.map(|until| InOrder::new(until.target));
+        let mut discarded = Vec::new();
+        if let Some(order) = order.as_mut() {
+            order.advance_earlier(&self);
+            if order.reached.is_some() {
+                stop.store(true, Ordering::SeqCst);
+            }
+        }
         let this = &self;
         let (progress, counter) = (&progress, &iterations_here);
         let written = std::thread::scope(|scope| -> Result<()> {
@@ -211,7 +306,9 @@ impl Plan {
                 });
             }
             drop(sender);
-            for (seed, result) in receiver {
+            // one packing back from a worker: its files written and its record kept (None: it
+            // failed, and ends the series)
+            let mut process = |seed: u64, result: Result<Made>| -> Result<Option<Kept>> {
                 let result = result.and_then(|packing| {
                     last_made = last_made.max(packing.finished);
                     let writing = Instant::now();
@@ -222,18 +319,24 @@ impl Plan {
                 if result.is_err() {
                     stop.store(true, Ordering::SeqCst);
                 }
-                match result {
+                let kept = match result {
                     Ok((record, reason)) => {
                         if reason == StopReason::Saturated {
                             unrecorded.push(state::state_path(&this.out, &this.series, seed));
                         }
+                        let kept = Kept {
+                            reason,
+                            density: record.summary.density,
+                        };
                         made.insert(seed, record);
                         interrupted |= reason == StopReason::Interrupted;
+                        Some(kept)
                     }
                     Err(error) => {
                         failure.get_or_insert((seed, error));
+                        None
                     }
-                }
+                };
                 // (an interruption or a failure ends the series, whose end writes)
                 let ending = interrupted || failure.is_some();
                 if !ending && last_written.elapsed() >= RESULTS_EVERY {
@@ -242,9 +345,61 @@ impl Plan {
                     files += writing.elapsed();
                     last_written = Instant::now();
                 }
+                Ok(kept)
+            };
+            for (seed, result) in receiver {
+                let Some(order) = order.as_mut() else {
+                    process(seed, result)?;
+                    continue;
+                };
+                if order.reached.is_some() {
+                    // past the stopping seed: not kept
+                    discarded.push(seed);
+                    continue;
+                }
+                let place = this.series.index_of(seed).unwrap_or(u64::MAX);
+                order.waiting.insert(place, (seed, result));
+                // the packings now contiguous in seed order, kept one by one, the rule applied
+                // after each
+                loop {
+                    order.advance_earlier(this);
+                    if order.reached.is_some() {
+                        break;
+                    }
+                    let Some((seed, result)) = order.waiting.remove(&order.next) else {
+                        break;
+                    };
+                    let kept = process(seed, result)?;
+                    order.push(kept.filter(|k| k.reason == StopReason::Saturated));
+                    // a packing stopped by a limit: the rule cannot be applied past it until a
+                    // resume saturates it, so no other packing starts
+                    if kept.is_some_and(|k| {
+                        !matches!(k.reason, StopReason::Saturated | StopReason::Interrupted)
+                    }) {
+                        stop.store(true, Ordering::SeqCst);
+                    }
+                }
+                if order.reached.is_some() {
+                    stop.store(true, Ordering::SeqCst);
+                    discarded.extend(order.waiting.values().map(|&(seed, _)| seed));
+                    order.waiting.clear();
+                }
+            }
+            // (none waits here but behind a seed that never came back: kept as in any series)
+            if let Some(order) = order.as_mut() {
+                for (_, (seed, result)) in std::mem::take(&mut order.waiting) {
+                    process(seed, result)?;
+                }
             }
             Ok(())
         });
+        if let Some(count) = order.as_ref().and_then(|order| order.reached) {
+            let left = queue
+                .into_inner()
+                .unwrap_or_else(PoisonError::into_inner)
+                .saved;
+            self.end_at(count, &discarded, left.keys().copied(), &mut made)?;
+        }
         let made_here = made.len() as u64;
         self.records.append(&mut made);
         // a failed write of results.json mid-series: the workers have finished; say so after
@@ -291,6 +446,56 @@ impl Plan {
             );
         }
         Ok((End::Finished(summary), times))
+    }
+
+    /// Accuracy mode's end: the target is reached with the first `count` packings of the
+    /// series. Every packing past them is not kept: those `discarded` (made in this invocation
+    /// after the stopping seed), the saved states `left` in the queue, and the records of an
+    /// earlier invocation past them lose their packing files and state files (polyrsa's own
+    /// files of this run, never another), and the series becomes one of `count` packings
+    /// (series.json too, so that a resume finds it finished).
+    fn end_at(
+        &mut self,
+        count: u64,
+        discarded: &[u64],
+        left: impl Iterator<Item = u64>,
+        made: &mut BTreeMap<u64, RunRecord>,
+    ) -> Result<()> {
+        let past = |seed: &u64| {
+            self.series
+                .index_of(*seed)
+                .is_none_or(|place| place >= count)
+        };
+        let mut gone: Vec<u64> = discarded.iter().copied().filter(past).collect();
+        gone.extend(left.filter(past));
+        gone.extend(self.records.keys().copied().filter(past));
+        gone.extend(made.keys().copied().filter(past));
+        gone.sort_unstable();
+        gone.dedup();
+        for &seed in &gone {
+            let mut paths = vec![state::state_path(&self.out, &self.series, seed)];
+            paths.extend(self.formats.iter().map(|format| {
+                results::per_packing(
+                    &self.out,
+                    "packing",
+                    format.extension(),
+                    self.series.collectors,
+                    seed,
+                )
+            }));
+            for path in paths {
+                match std::fs::remove_file(&path) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(Error::io(format!("could not remove {}", path.display()), e))
+                    }
+                    _ => {}
+                }
+            }
+            self.records.remove(&seed);
+            made.remove(&seed);
+        }
+        self.series.collectors = count;
+        self.save_series()
     }
 
     /// Whether results.json already records `seed`'s packing saturated.
@@ -545,11 +750,22 @@ impl Plan {
             .collect();
         placed.sort_unstable_by_key(|&(place, _)| place);
         let runs: Vec<RunRecord> = placed.into_iter().map(|(_, r)| r.clone()).collect();
-        let series = SeriesSummary {
+        let mut series = SeriesSummary {
             shard: self.shard,
             packing_formats: self.formats.clone(),
             ..SeriesSummary::of(self.series.first_seed, self.series.collectors, &runs)
         };
+        series.until_se = self.until_se.map(|until| UntilSeRecord {
+            target: until.target,
+            upper_bound: until.upper_bound,
+            // (complete: every packing saturated, in seed order, as the rule saw them)
+            reached: series.complete()
+                && series.collectors >= UntilSe::LEAST
+                && series
+                    .theta
+                    .and_then(|theta| theta.se)
+                    .is_some_and(|se| se <= until.target),
+        });
         let results = ResultsFile {
             runs,
             series: Some(series.clone()),
