@@ -431,13 +431,12 @@ pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
             None => String::new(),
             Some(u) if u.reached => format!(
                 "; --until-se {}: reached (standard error at most the target)",
-                short_number(u.target)
+                u.target
             ),
             Some(u) => format!(
                 "; --until-se {}: NOT reached: the upper bound of {} packings (--collectors) \
                  was hit first",
-                short_number(u.target),
-                u.upper_bound
+                u.target, u.upper_bound
             ),
         };
         format!("{theta}, {n} packing{}, all saturated{accuracy}", plural(n))
@@ -463,7 +462,7 @@ pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
             None => String::new(),
             Some(u) => format!(
                 "; --until-se {}: not reached yet (the series is unfinished)",
-                short_number(u.target)
+                u.target
             ),
         };
         format!(
