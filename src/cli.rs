@@ -166,7 +166,8 @@ pub struct RunArgs {
     /// upper bound. The rule is applied in seed order, so the packings, and where the series
     /// stops, do not depend on --packings-at-once or --devices (packings made past the stopping
     /// seed are not kept); results.json's series records the target and whether it was
-    /// reached. Not with --shard; a resume keeps the target
+    /// reached. A packing stopped by --max-iterations ends the series' new packings (the rule
+    /// cannot look past it). Not with --shard; a resume keeps the target and the upper bound
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub until_se: Option<f64>,
     /// Stop a packing (not saturated, state saved for --resume) once it has made this many iterations

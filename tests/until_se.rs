@@ -341,3 +341,66 @@ fn bad_targets_and_shards_are_refused_naming_the_flags() {
     let output = polyrsa(&["run", "--resume", "somewhere", "--until-se", "1e-4"]);
     assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
 }
+
+#[test]
+fn a_packing_stopped_by_a_limit_ends_the_new_packings_and_a_resume_goes_on() {
+    let dir = scratch("until-limit");
+    let output = run_in(
+        &dir,
+        &args(&[
+            "--until-se",
+            "1e-9",
+            "--collectors",
+            "12",
+            "--packings-at-once",
+            "1",
+            "--max-iterations",
+            "2",
+        ]),
+    );
+    assert!(output.status.success(), "{}", stderr(&output));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("NOT FINAL") && stdout.contains("not reached yet"),
+        "{stdout}"
+    );
+    let series = &json(&dir.join("results.json"))["series"];
+    assert_eq!(series["packings"], 1, "{series}");
+    assert_eq!(series["until_se"]["reached"], false);
+    assert_eq!(
+        names(&dir),
+        [
+            "packing_5.csv",
+            "results.json",
+            "series.json",
+            "state_5.bin"
+        ]
+    );
+    let output = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--resume",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert_eq!(names(&dir), expected_names(12));
+    let series = &json(&dir.join("results.json"))["series"];
+    assert_eq!(series["saturated"], 12);
+    assert_eq!(series["until_se"]["reached"], false);
+}
+
+#[test]
+fn the_help_explains_the_flag() {
+    let output = polyrsa(&["run", "--help"]);
+    let help = String::from_utf8_lossy(&output.stdout);
+    for word in [
+        "--until-se <E>",
+        "upper bound",
+        "seed order",
+        "Not with --shard",
+    ] {
+        assert!(help.contains(word), "run --help lacks {word}: {help}");
+    }
+}

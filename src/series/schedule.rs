@@ -299,6 +299,11 @@ impl Plan {
                         if !matches!(reason, Ok(reason) if reason != StopReason::Interrupted) {
                             stop.store(true, Ordering::SeqCst);
                         }
+                        // accuracy mode: a packing stopped by a limit holds the rule back until
+                        // a resume saturates it, so this worker starts no other
+                        if this.until_se.is_some() && !matches!(reason, Ok(StopReason::Saturated)) {
+                            stop.store(true, Ordering::SeqCst);
+                        }
                         if sender.send((seed, result)).is_err() {
                             break;
                         }
