@@ -15,6 +15,7 @@ message, a GPU or file failure RuntimeError.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
@@ -191,19 +192,44 @@ def pack(
 def series(
     shape: Optional[str] = None,
     *,
-    collectors: int,
+    collectors: Optional[int] = None,
+    until_se: Optional[float] = None,
     seed: int = 0,
     **arguments: Any,
 ) -> Iterator[Packing]:
-    """Yields ``collectors`` packings of seeds ``seed``, ``seed + 1``, ... as each finishes (the
-    packings of ``polyrsa run --collectors N --seed S``); the other arguments are
-    :func:`pack`'s (without ``out``)."""
-    if int(collectors) < 1:
-        raise ValueError("collectors: must be at least 1")
+    """Yields the packings of seeds ``seed``, ``seed + 1``, ... as each finishes: ``collectors``
+    of them (``polyrsa run --collectors N --seed S``), or with ``until_se`` until the standard
+    error of theta over them is at most the target (``polyrsa run --until-se E``: at least 10
+    packings, in seed order, ``collectors`` then an upper bound, else 100,000; a packing that
+    stops unsaturated ends the series, as the rule cannot look past it). The other arguments
+    are :func:`pack`'s (without ``out``)."""
     if "out" in arguments:
         raise ValueError("out: series yields packings in memory; use pack(out=...) per packing")
-    for i in range(int(collectors)):
-        yield pack(shape, seed=int(seed) + i, **arguments)
+    if until_se is None:
+        if collectors is None:
+            raise ValueError("collectors: give the number of packings (or until_se)")
+        if int(collectors) < 1:
+            raise ValueError("collectors: must be at least 1")
+        for i in range(int(collectors)):
+            yield pack(shape, seed=int(seed) + i, **arguments)
+        return
+    target = float(until_se)
+    if not (math.isfinite(target) and target > 0):
+        raise ValueError(f"until_se: {until_se!r} must be a finite number above 0")
+    bound = _polyrsa.UNTIL_SE_UPPER_BOUND if collectors is None else int(collectors)
+    if bound < _polyrsa.UNTIL_SE_LEAST:
+        raise ValueError(
+            f"collectors: with until_se it is the upper bound, at least {_polyrsa.UNTIL_SE_LEAST}"
+        )
+    densities: List[float] = []
+    for i in range(bound):
+        packing = pack(shape, seed=int(seed) + i, **arguments)
+        yield packing
+        if not packing.saturated:
+            return
+        densities.append(packing.theta)
+        if _polyrsa.until_se_met(densities, target):
+            return
 
 
 def read(dir: PathLike) -> Union[Packing, List[Packing]]:

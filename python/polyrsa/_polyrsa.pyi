@@ -6,6 +6,8 @@ import numpy as np
 
 __version__: str
 BUILTIN_SHAPES: List[str]
+UNTIL_SE_LEAST: int
+UNTIL_SE_UPPER_BOUND: int
 
 _Columns = Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
@@ -40,3 +42,4 @@ def save(
     record: str,
     formats: List[str],
 ) -> None: ...
+def until_se_met(densities: List[float], target: float) -> bool: ...

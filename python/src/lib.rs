@@ -421,6 +421,17 @@ fn save(
     results::write_results(&dir.join("results.json"), &file).map_err(to_python)
 }
 
+/// Accuracy mode's rule (`run --until-se`), as the series applies it: at least
+/// UntilSe::LEAST saturated packings in seed order, and the standard error of their theta (as
+/// results.json computes it) at most `target`.
+#[pyfunction]
+fn until_se_met(densities: Vec<f64>, target: f64) -> bool {
+    densities.len() as u64 >= polyrsa::state::UntilSe::LEAST
+        && results::Statistics::of(&densities)
+            .and_then(|s| s.se)
+            .is_some_and(|se| se <= target)
+}
+
 #[pymodule]
 fn _polyrsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pack, m)?)?;
@@ -428,6 +439,12 @@ fn _polyrsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(resume, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(save, m)?)?;
+    m.add_function(wrap_pyfunction!(until_se_met, m)?)?;
+    m.add("UNTIL_SE_LEAST", polyrsa::state::UntilSe::LEAST)?;
+    m.add(
+        "UNTIL_SE_UPPER_BOUND",
+        polyrsa::state::UntilSe::DEFAULT_UPPER_BOUND,
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("BUILTIN_SHAPES", Shape::builtin_names().to_vec())?;
     Ok(())

@@ -87,6 +87,8 @@ def test_bad_input_raises_value_error_with_the_cli_message():
         polyrsa.pack(world=10, threshold=1.5, backend="cpu")
     with pytest.raises(ValueError, match="collectors"):
         next(polyrsa.series(collectors=0, backend="cpu"))
+    with pytest.raises(ValueError, match="collectors"):
+        next(polyrsa.series(backend="cpu"))
 
 
 def test_out_writes_the_cli_folder_and_read_and_series_agree(tmp_path):
@@ -201,3 +203,21 @@ def test_the_field_formats_from_python(tmp_path):
         p.save(tmp_path / "other", format="pdb")
     with pytest.raises(ValueError, match="packing_format"):
         polyrsa.pack(world=10, backend="cpu", packing_format="npy")
+
+
+def test_series_until_se_stops_where_the_cli_does(tmp_path):
+    out = tmp_path / "cli"
+    run_cli("run", "--backend", "cpu", "--world", "10", "--until-se", "0.006", "--collectors",
+            "60", "--quiet", "--out", str(out))
+    series = json.loads((out / "results.json").read_text())["series"]
+    made = list(polyrsa.series(world=10, until_se=0.006, collectors=60, backend="cpu"))
+    assert len(made) == series["collectors"] == series["packings"]
+    assert series["until_se"]["reached"] is True
+    assert [p.seed for p in made] == list(range(len(made)))
+    for p in made:
+        row = np.loadtxt(out / f"packing_{p.seed}.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert np.array_equal(p.x, row[:, 0])
+    with pytest.raises(ValueError, match="until_se"):
+        next(polyrsa.series(world=10, until_se=0, backend="cpu"))
+    with pytest.raises(ValueError, match="upper bound"):
+        next(polyrsa.series(world=10, until_se=0.01, collectors=5, backend="cpu"))
