@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
@@ -245,22 +246,28 @@ def resume(dir: PathLike, backend: Optional[str] = None) -> Union[Packing, List[
 
 
 def analyze(
-    dirs: Union[PathLike, Sequence[PathLike]],
+    dirs_or_packings: Union[PathLike, Packing, Sequence[Union[PathLike, Packing]]],
     *,
     r_max: float = 5.0,
     bins_per_diameter: int = 50,
     points_per_decade: int = 20,
 ) -> Dict[str, Any]:
     """The numbers of ``polyrsa analyze DIRS`` (analysis.json) as a dict, pooled over the
-    saturated packings of the run folders: theta with its standard error, the kinetics fit,
-    and the curves as numpy arrays: ``g_r`` (``r``, ``r_over_diameter``, ``g``, and
-    ``orientation`` for shapes with one) and ``theta_t`` (``t``, ``theta_mean``,
-    ``theta_se``)."""
-    if isinstance(dirs, (str, os.PathLike)):
-        dirs = [dirs]
-    text = _polyrsa.analyze(
-        [os.fspath(d) for d in dirs], float(r_max), int(bins_per_diameter), int(points_per_decade)
-    )
+    saturated packings of run folders and/or :class:`Packing` objects (saved for it into a
+    temporary folder each): theta with its standard error, the kinetics fit, and the curves as
+    numpy arrays: ``g_r`` (``r``, ``r_over_diameter``, ``g``, and ``orientation`` for shapes
+    with one) and ``theta_t`` (``t``, ``theta_mean``, ``theta_se``)."""
+    items = dirs_or_packings
+    if isinstance(items, (str, os.PathLike, Packing)):
+        items = [items]
+    with tempfile.TemporaryDirectory(prefix="polyrsa-analyze-") as scratch:
+        dirs = []
+        for i, item in enumerate(items):
+            if isinstance(item, Packing):
+                dirs.append(item.save(os.path.join(scratch, f"packing-{i}")))
+            else:
+                dirs.append(os.fspath(item))
+        text = _polyrsa.analyze(dirs, float(r_max), int(bins_per_diameter), int(points_per_decade))
     result = json.loads(text)
     for curve in ("g_r", "theta_t"):
         result[curve] = {

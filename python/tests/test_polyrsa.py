@@ -134,6 +134,11 @@ def test_analyze_gives_the_numbers_of_the_cli(tmp_path):
     assert np.allclose(mine["g_r"]["r"], table[:, 0], rtol=1e-12, atol=0)
     assert np.allclose(mine["g_r"]["g"], table[:, 2], rtol=1e-12, atol=0)
     assert len(mine["theta_t"]["t"]) == len(mine["theta_t"]["theta_mean"]) > 10
+    # packings in memory analyse as their folders do
+    packings = polyrsa.read(many)
+    pooled = polyrsa.analyze(packings)
+    assert pooled["theta"] == mine["theta"]
+    assert np.array_equal(pooled["g_r"]["g"], mine["g_r"]["g"])
 
 
 def test_the_gil_is_released_while_packing():
