@@ -805,12 +805,7 @@ fn series_command(
         for &asked in at_once {
             for trial in 0..bench.trials {
                 let memory = backend.free_memory().unwrap_or(1 << 30);
-                let side_by_side = match asked {
-                    AtOnce::Count(n) => n.max(1),
-                    AtOnce::Auto => {
-                        crate::backend::auto_at_once(backend, cells, collectors, memory)
-                    }
-                };
+                let side_by_side = asked.resolve(backend, cells, collectors, memory);
                 let config =
                     config
                         .clone()

@@ -252,12 +252,7 @@ fn pack<'py>(
                 start: Start::Fresh(fresh),
                 backend: Some(kind),
                 limits,
-                options: Options {
-                    quiet: true,
-                    silent: true,
-                    checkpoint_seconds: Some(series::DEFAULT_CHECKPOINT_SECONDS),
-                    ..Options::default()
-                },
+                options: run_options(),
                 ..SeriesRequest::default()
             };
             let folder = dir.clone();
@@ -270,7 +265,7 @@ fn pack<'py>(
                     folder.display()
                 )));
             }
-            let mut packings = read_folder(py, dir)?;
+            let mut packings = read(py, dir)?;
             packings
                 .pop()
                 .map(|(_, columns, json)| (columns, json))
@@ -279,9 +274,21 @@ fn pack<'py>(
     }
 }
 
-/// Every packing of a run folder: (its seed, or None in the thesis's files; columns; its
-/// results.json record as text).
-fn read_folder(py: Python<'_>, dir: PathBuf) -> PyResult<Vec<(Option<u64>, Columns<'_>, String)>> {
+/// How a series run from Python reports: no lines on stderr (Python has the packings), the
+/// CLI's checkpoints.
+fn run_options() -> Options {
+    Options {
+        quiet: true,
+        silent: true,
+        checkpoint_seconds: Some(series::DEFAULT_CHECKPOINT_SECONDS),
+        ..Options::default()
+    }
+}
+
+/// Every packing of a folder `polyrsa run` wrote: (its seed, or None in the thesis's files;
+/// columns; its results.json record as text).
+#[pyfunction]
+fn read(py: Python<'_>, dir: PathBuf) -> PyResult<Vec<(Option<u64>, Columns<'_>, String)>> {
     let results_path = dir.join("results.json");
     let file = results::read_results(&results_path).map_err(to_python)?;
     let mut packings = Vec::new();
@@ -298,12 +305,6 @@ fn read_folder(py: Python<'_>, dir: PathBuf) -> PyResult<Vec<(Option<u64>, Colum
     Ok(packings)
 }
 
-/// The packings of a folder `polyrsa run` wrote: [(seed or None, columns, record text)].
-#[pyfunction]
-fn read(py: Python<'_>, dir: PathBuf) -> PyResult<Vec<(Option<u64>, Columns<'_>, String)>> {
-    read_folder(py, dir)
-}
-
 /// Continues the interrupted (or limit-stopped) series in `dir`, as `polyrsa run --resume DIR`.
 #[pyfunction]
 #[pyo3(signature = (dir, backend=None))]
@@ -311,12 +312,7 @@ fn resume(py: Python<'_>, dir: PathBuf, backend: Option<&str>) -> PyResult<bool>
     let request = SeriesRequest {
         start: Start::Resume(dir),
         backend: backend.map(backend_kind).transpose()?,
-        options: Options {
-            quiet: true,
-            silent: true,
-            checkpoint_seconds: Some(series::DEFAULT_CHECKPOINT_SECONDS),
-            ..Options::default()
-        },
+        options: run_options(),
         ..SeriesRequest::default()
     };
     let end = without_gil(py, move |interrupt| series::run(&request, &interrupt))?;

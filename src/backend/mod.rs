@@ -97,6 +97,18 @@ pub enum AtOnce {
     Count(usize),
 }
 
+impl AtOnce {
+    /// The packings side by side on each device for a series of `collectors` packings of
+    /// `cells` cells on `backend` with `memory` bytes free: the count asked for, or
+    /// [`auto_at_once`]'s choice.
+    pub fn resolve(self, backend: &dyn Backend, cells: u64, collectors: u64, memory: u64) -> usize {
+        match self {
+            AtOnce::Count(n) => n.max(1),
+            AtOnce::Auto => auto_at_once(backend, cells, collectors, memory),
+        }
+    }
+}
+
 /// A GPU packing of fewer cells than this leaves the card mostly idle: from about 500^2 cells up
 /// the time per shape stops falling (H100, default flags: 0.12-0.16 us per shape from 500^2 up,
 /// 0.77-0.89 us at 100^2; results/h100-device-pipeline/2026-12-14-h100-final).

@@ -346,7 +346,9 @@ impl SeriesRequest {
                 // that half of it makes)
                 let memory = backend.free_memory().unwrap_or(1 << 30);
                 let cells = u64::from(fresh.world.0) * u64::from(fresh.world.1);
-                let at_once = self.at_once(backend.as_ref(), cells, collectors, memory);
+                let at_once =
+                    self.packings_at_once
+                        .resolve(backend.as_ref(), cells, collectors, memory);
                 let share = memory / at_once as u64;
                 let config = Config {
                     seed,
@@ -375,19 +377,12 @@ impl SeriesRequest {
         };
         let cells = u64::from(plan.base.cells_x) * u64::from(plan.base.cells_y);
         let memory = backend.free_memory().unwrap_or(1 << 30);
-        let at_once = self.at_once(backend.as_ref(), cells, plan.series.collectors, memory);
+        let at_once =
+            self.packings_at_once
+                .resolve(backend.as_ref(), cells, plan.series.collectors, memory);
         let workers = backend::workers(backend, at_once, self.devices.as_ref())?;
         plan.note_csv_size();
         Ok(Some(Prepared { plan, workers }))
-    }
-
-    /// The packings side by side on each device: `--packings-at-once N`, or `auto`'s choice
-    /// for `collectors` packings of `cells` cells with `memory` bytes free.
-    fn at_once(&self, backend: &dyn Backend, cells: u64, collectors: u64, memory: u64) -> usize {
-        match self.packings_at_once {
-            AtOnce::Count(n) => n.max(1),
-            AtOnce::Auto => backend::auto_at_once(backend, cells, collectors, memory),
-        }
     }
 }
 
