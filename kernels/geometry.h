@@ -179,19 +179,36 @@ RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
 /* A figure's disks whose centre (x_j, y_j), in the figure's own frame, lies within `reach` of the
  * point (along, across) there, a pair's condition to touch, pass a window: y_j within reach (the
  * shape's [disk_y_low, disk_y_high] first, for all its disks at once) and x_j within reach, the
- * disks in x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found by
- * bisection, or disk_count when the point misses the band; the caller stops at the first
+ * disks in x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found
+ * from the bucket table's guess, or disk_count when the point misses the band; the caller stops at the first
  * x_j >= along + reach. */
 RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real across, real reach)
 {
     if (across <= p->disk_y_low - reach || across >= p->disk_y_high + reach) return p->disk_count;
-    uint32_t low = 0, high = p->disk_count;
-    while (low < high) {
-        uint32_t mid = (low + high) / 2u;
-        if (p->disk_x[p->disk_by_x[mid]] <= along - reach) low = mid + 1u;
-        else high = mid;
-    }
-    return low;
+    real start = along - reach;
+    real bucket = (start - p->disk_x_first) * p->disk_x_buckets_per_length;
+    uint32_t k = !(bucket > RSA_R(0.0))              ? p->disk_x_bucket[0]
+                 : bucket >= (real)RSA_X_BUCKETS ? p->disk_x_bucket[RSA_X_BUCKETS]
+                                                   : p->disk_x_bucket[(uint32_t)bucket];
+    /* to the exact place, whatever the table's rounding: x_(k-1) <= start < x_k */
+    while (k > 0u && p->disk_x[p->disk_by_x[k - 1u]] > start) --k;
+    while (k < p->disk_count && p->disk_x[p->disk_by_x[k]] <= start) ++k;
+    return k;
+}
+
+/* Does some disk of a figure pass the window of rsa_window_start? Without the bisection where the
+ * window is wider than the shape's widest gap in x and meets its extent in x: then it holds a
+ * disk. The shortcut is exact in exact arithmetic; rounding can only make it say yes where the
+ * bisection says no, so a caller that uses it as a cull (rsa_parent_figures) keeps every answer. */
+RSA_HOSTDEVICE int rsa_window_meets(const Params *p, real along, real across, real reach)
+{
+    if (across <= p->disk_y_low - reach || across >= p->disk_y_high + reach) return 0;
+    uint32_t last = p->disk_count - 1u;
+    if (RSA_R(2.0) * reach > p->disk_x_gap && along + reach > p->disk_x[p->disk_by_x[0]] &&
+        along - reach < p->disk_x[p->disk_by_x[last]])
+        return 1;
+    uint32_t w = rsa_window_start(p, along, across, reach);
+    return w < p->disk_count && p->disk_x[p->disk_by_x[w]] < along + reach;
 }
 
 /* Does figure b, displaced by (dx, dy) from figure a (minimum image already applied), overlap a?

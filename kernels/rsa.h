@@ -50,6 +50,8 @@ typedef double real;
 #define RSA_MAX_COVER_DEPTH 4
 /* Largest polydisk the kernels accept (Params carries the disks by value). */
 #define RSA_MAX_DISKS 64
+/* buckets of the x-order table that starts rsa_window_start's search (Params.disk_x_bucket) */
+#define RSA_X_BUCKETS 32
 /* The disks the per-thread arrays of stage E hold (at least the shape's): the GPU build is
  * compiled for the shape's size class (-DRSA_LOCAL_DISKS=4, 16 or 64), since arrays of 64
  * entries make a 2.6 KB stack frame per thread, which the driver reserves for every resident
@@ -104,6 +106,10 @@ typedef struct Params {
      * at a figure's disks in a window of x around each disk of the other shape (geometry.h,
      * rsa_window_start) */
     uint32_t disk_by_x[RSA_MAX_DISKS];
+    /* where in x order a window's search starts: bucket b of [first x, last x] in RSA_X_BUCKETS
+     * (b = (x - first x) * disk_x_buckets_per_length), near the first disk beyond its start; the
+     * search then steps to the exact place, so the table only saves steps */
+    uint32_t disk_x_bucket[RSA_X_BUCKETS + 1];
     real disk_x[RSA_MAX_DISKS];
     real disk_y[RSA_MAX_DISKS];
     real disk_r[RSA_MAX_DISKS];
@@ -117,6 +123,11 @@ typedef struct Params {
     real disk_r_max;
     real disk_y_low;
     real disk_y_high;
+    /* the widest gap between neighbours in x order (disk_x[disk_by_x[k + 1]] - disk_x[disk_by_x[k]]):
+     * a window of x wider than it that meets [first x, last x] holds a disk (rsa_window_meets) */
+    real disk_x_gap;
+    real disk_x_first;
+    real disk_x_buckets_per_length;
     real cell_size;
     real world_x;
     real world_y;

@@ -595,9 +595,7 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
                 real along = cx * cf + cy * sf;
                 real across = cy * cf - cx * sf;
                 real reach = window[i].reach;
-                uint32_t w = rsa_window_start(p, along, across, reach);
-                if (w < p->disk_count && p->disk_x[p->disk_by_x[w]] < along + reach)
-                    meet |= (uint64_t)1 << i;
+                if (rsa_window_meets(p, along, across, reach)) meet |= (uint64_t)1 << i;
             }
             if (meet == 0) continue;
             if (count == RSA_PARENT_FIGURES) return 0;

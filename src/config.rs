@@ -5,7 +5,7 @@ use crate::error::short_number;
 use crate::error::{Error, Result};
 use crate::grid::NeighbourGrid;
 use crate::kernel::PrecisionKind;
-use crate::kernel::{Params, RSA_MAX_DISKS};
+use crate::kernel::{Params, RSA_MAX_DISKS, RSA_X_BUCKETS};
 use crate::pipeline::PipelineKind;
 use crate::shape::Shape;
 
@@ -275,6 +275,24 @@ impl Config {
         p.disk_r_max = disks.iter().map(|d| d.r).fold(0.0, f64::max);
         p.disk_y_low = disks.iter().map(|d| d.y).fold(f64::INFINITY, f64::min);
         p.disk_y_high = disks.iter().map(|d| d.y).fold(f64::NEG_INFINITY, f64::max);
+        p.disk_x_gap = by_x
+            .windows(2)
+            .map(|pair| disks[pair[1] as usize].x - disks[pair[0] as usize].x)
+            .fold(0.0, f64::max);
+        // the table that starts each window's search in x order (rsa_window_start)
+        let first = disks[by_x[0] as usize].x;
+        let length = disks[by_x[by_x.len() - 1] as usize].x - first;
+        let buckets = RSA_X_BUCKETS as usize;
+        p.disk_x_first = first;
+        p.disk_x_buckets_per_length = if length > 0.0 {
+            buckets as f64 / length
+        } else {
+            0.0
+        };
+        for (b, entry) in p.disk_x_bucket[..=buckets].iter_mut().enumerate() {
+            let start = first + length * b as f64 / buckets as f64;
+            *entry = by_x.partition_point(|&j| disks[j as usize].x <= start) as u32;
+        }
         p.cells_x = self.cells_x;
         p.cells_y = self.cells_y;
         p.cell_size = c;

@@ -7,6 +7,7 @@ pub const RSA_CELL_RELATIVE: u32 = 0;
 pub const RSA_BLOCK_SIZE: u32 = 512;
 pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
+pub const RSA_X_BUCKETS: u32 = 32;
 pub const RSA_LOCAL_DISKS: u32 = 64;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
@@ -65,6 +66,7 @@ pub struct Params {
     pub cover_depth: u32,
     pub split_angle: u32,
     pub disk_by_x: [u32; 64usize],
+    pub disk_x_bucket: [u32; 33usize],
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
@@ -74,6 +76,9 @@ pub struct Params {
     pub disk_r_max: real,
     pub disk_y_low: real,
     pub disk_y_high: real,
+    pub disk_x_gap: real,
+    pub disk_x_first: real,
+    pub disk_x_buckets_per_length: real,
     pub cell_size: real,
     pub world_x: real,
     pub world_y: real,
@@ -86,7 +91,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 2952usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 3112usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -99,32 +104,39 @@ const _: () = {
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
     ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 288usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 800usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1312usize];
+    ["Offset of field: Params::disk_x_bucket"]
+        [::std::mem::offset_of!(Params, disk_x_bucket) - 288usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 424usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 936usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1448usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1824usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1960usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 2336usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 2472usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 2848usize];
-    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 2856usize];
-    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 2864usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 2984usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 2992usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 3000usize];
     ["Offset of field: Params::disk_y_high"]
-        [::std::mem::offset_of!(Params, disk_y_high) - 2872usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2880usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2888usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2896usize];
+        [::std::mem::offset_of!(Params, disk_y_high) - 3008usize];
+    ["Offset of field: Params::disk_x_gap"][::std::mem::offset_of!(Params, disk_x_gap) - 3016usize];
+    ["Offset of field: Params::disk_x_first"]
+        [::std::mem::offset_of!(Params, disk_x_first) - 3024usize];
+    ["Offset of field: Params::disk_x_buckets_per_length"]
+        [::std::mem::offset_of!(Params, disk_x_buckets_per_length) - 3032usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 3040usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 3048usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 3056usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 2904usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2912usize];
+        [::std::mem::offset_of!(Params, angle_range) - 3064usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 3072usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 2920usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 3080usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 2928usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 3088usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 2936usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2944usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 3096usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 3104usize];
 };
 impl Default for Params {
     fn default() -> Self {

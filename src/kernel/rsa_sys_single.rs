@@ -7,6 +7,7 @@ pub const RSA_CELL_RELATIVE: u32 = 1;
 pub const RSA_BLOCK_SIZE: u32 = 512;
 pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
+pub const RSA_X_BUCKETS: u32 = 32;
 pub const RSA_LOCAL_DISKS: u32 = 64;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
@@ -69,6 +70,7 @@ pub struct Params {
     pub cover_depth: u32,
     pub split_angle: u32,
     pub disk_by_x: [u32; 64usize],
+    pub disk_x_bucket: [u32; 33usize],
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
     pub disk_r: [real; 64usize],
@@ -78,6 +80,9 @@ pub struct Params {
     pub disk_r_max: real,
     pub disk_y_low: real,
     pub disk_y_high: real,
+    pub disk_x_gap: real,
+    pub disk_x_first: real,
+    pub disk_x_buckets_per_length: real,
     pub cell_size: real,
     pub world_x: real,
     pub world_y: real,
@@ -90,7 +95,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 1624usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 1768usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -103,32 +108,39 @@ const _: () = {
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
     ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 288usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 544usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 800usize];
+    ["Offset of field: Params::disk_x_bucket"]
+        [::std::mem::offset_of!(Params, disk_x_bucket) - 288usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 420usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 676usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 932usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1056usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1188usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 1312usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 1444usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 1568usize];
-    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1572usize];
-    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1576usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 1700usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1704usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1708usize];
     ["Offset of field: Params::disk_y_high"]
-        [::std::mem::offset_of!(Params, disk_y_high) - 1580usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1584usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1588usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1592usize];
+        [::std::mem::offset_of!(Params, disk_y_high) - 1712usize];
+    ["Offset of field: Params::disk_x_gap"][::std::mem::offset_of!(Params, disk_x_gap) - 1716usize];
+    ["Offset of field: Params::disk_x_first"]
+        [::std::mem::offset_of!(Params, disk_x_first) - 1720usize];
+    ["Offset of field: Params::disk_x_buckets_per_length"]
+        [::std::mem::offset_of!(Params, disk_x_buckets_per_length) - 1724usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1728usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1732usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1736usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 1596usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1600usize];
+        [::std::mem::offset_of!(Params, angle_range) - 1740usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1744usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 1604usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 1748usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 1608usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 1752usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 1612usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1616usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 1756usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1760usize];
 };
 impl Default for Params {
     fn default() -> Self {
