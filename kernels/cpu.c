@@ -73,6 +73,21 @@ int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure 
            rsa_voxel_blocked_by(p, &disks, fx, fy, figure);
 }
 
+/* Does stage B reject the figure for the box's walls (a wall boundary; 0 for the others)? */
+int RSA_CPU(outside_wall)(const Params *p, const Figure *figure)
+{
+    return rsa_outside_wall(p, figure);
+}
+
+/* Does the wall remove the voxel (of the fine size), as stage E does? */
+int RSA_CPU(voxel_outside_wall)(const Params *p, const Voxel *voxel)
+{
+    VoxelBox box = rsa_voxel_box(p, voxel, 0);
+    box.side = p->voxel_side;
+    box.angle_width = p->voxel_angle;
+    return rsa_box_outside_wall(p, &box);
+}
+
 /* Does the certificate of stage E's union test remove the voxel (of the fine size)? */
 int RSA_CPU(voxel_union_blocked)(const Params *p, const Voxel *voxel, const Figure *figures,
                                  const uint32_t *cell_counts, const uint32_t *cell_entries)

@@ -137,32 +137,44 @@ RSA_HOSTDEVICE real rsa_radians(const Params *p, real stored)
     return rsa_unscaled(stored, p->angle_range);
 }
 
+/* Are distances minimum images (Params.boundary)? A free or walled box has no images: a figure
+ * in a cell that the 3x3 neighbourhood wraps around to lies a world away, too far to touch, so
+ * the neighbourhood itself needs no change. */
+RSA_HOSTDEVICE int rsa_periodic(const Params *p) { return p->boundary == RSA_BOUNDARY_PERIODIC; }
+
 #if RSA_CELL_RELATIVE
-/* How many cells `to` lies from `from` along one axis, minimum image: |steps| <= cells / 2. */
-RSA_HOSTDEVICE int rsa_cell_steps(uint32_t from, uint32_t to, uint32_t cells)
+/* How many cells `to` lies from `from` along one axis: the minimum image, |steps| <= cells / 2,
+ * in a periodic world; the plain difference in a free or walled one. */
+RSA_HOSTDEVICE int rsa_cell_steps(const Params *p, uint32_t from, uint32_t to, uint32_t cells)
 {
     int steps = (int)to - (int)from;
+    if (!rsa_periodic(p)) return steps;
     if (2 * steps > (int)cells) steps -= (int)cells;
     if (2 * steps < -(int)cells) steps += (int)cells;
     return steps;
 }
 #endif
 
-/* The minimum-image displacement (dx, dy), in length units, from the point (x, y) to figure f,
+/* The displacement (dx, dy), in length units, from the point (x, y) to figure f (minimum image in
+ * a periodic world),
  * where (x, y) is in the frame of cell `frame` (the double build: world coordinates, and `frame`
  * is ignored; the single build: lengths from that cell's lower corner). */
 RSA_HOSTDEVICE void rsa_delta_to(const Params *p, uint32_t frame, real x, real y, const Figure *f,
                                  real *dx, real *dy)
 {
 #if RSA_CELL_RELATIVE
-    int steps_x = rsa_cell_steps(frame % p->cells_x, f->cell % p->cells_x, p->cells_x);
-    int steps_y = rsa_cell_steps(frame / p->cells_x, f->cell / p->cells_x, p->cells_y);
+    int steps_x = rsa_cell_steps(p, frame % p->cells_x, f->cell % p->cells_x, p->cells_x);
+    int steps_y = rsa_cell_steps(p, frame / p->cells_x, f->cell / p->cells_x, p->cells_y);
     *dx = ((real)steps_x + f->x) * p->cell_size - x;
     *dy = ((real)steps_y + f->y) * p->cell_size - y;
 #else
     (void)frame;
-    *dx = rsa_periodic_delta(f->x - x, p->world_x);
-    *dy = rsa_periodic_delta(f->y - y, p->world_y);
+    *dx = f->x - x;
+    *dy = f->y - y;
+    if (rsa_periodic(p)) {
+        *dx = rsa_periodic_delta(*dx, p->world_x);
+        *dy = rsa_periodic_delta(*dy, p->world_y);
+    }
 #endif
 }
 
@@ -240,14 +252,73 @@ RSA_HOSTDEVICE int rsa_figures_overlap(const Params *p, const Figure *a, const F
     real dx, dy;
 #if RSA_CELL_RELATIVE
     /* in a's cell frame, b relative to a: ((steps + b.x) - a.x) keeps the fractions' bits */
-    int steps_x = rsa_cell_steps(a->cell % p->cells_x, b->cell % p->cells_x, p->cells_x);
-    int steps_y = rsa_cell_steps(a->cell / p->cells_x, b->cell / p->cells_x, p->cells_y);
+    int steps_x = rsa_cell_steps(p, a->cell % p->cells_x, b->cell % p->cells_x, p->cells_x);
+    int steps_y = rsa_cell_steps(p, a->cell / p->cells_x, b->cell / p->cells_x, p->cells_y);
     dx = ((b->x - a->x) + (real)steps_x) * p->cell_size;
     dy = ((b->y - a->y) + (real)steps_y) * p->cell_size;
 #else
     rsa_delta_to(p, 0, a->x, a->y, b, &dx, &dy);
 #endif
     return rsa_overlap_at(p, rsa_radians(p, a->angle), dx, dy, rsa_radians(p, b->angle));
+}
+
+/* ---- the wall (Params.boundary RSA_BOUNDARY_WALL): every disk of a shape inside the box ---- */
+
+/* The distances from the point (x, y), in the frame of cell `frame` (rsa_delta_to), to the box's
+ * left, right, lower and upper edges (negative beyond them). The single build's are exact where
+ * they matter, near an edge: there the cell's index counted from that edge is small. */
+typedef struct EdgeDistances {
+    real left, right, low, high;
+} EdgeDistances;
+
+RSA_HOSTDEVICE EdgeDistances rsa_edge_distances(const Params *p, uint32_t frame, real x, real y)
+{
+    EdgeDistances e;
+#if RSA_CELL_RELATIVE
+    real cx = (real)(frame % p->cells_x), cy = (real)(frame / p->cells_x);
+    e.left = cx * p->cell_size + x;
+    e.right = ((real)p->cells_x - cx) * p->cell_size - x;
+    e.low = cy * p->cell_size + y;
+    e.high = ((real)p->cells_y - cy) * p->cell_size - y;
+#else
+    (void)frame;
+    e.left = x;
+    e.right = p->world_x - x;
+    e.low = y;
+    e.high = p->world_y - y;
+#endif
+    return e;
+}
+
+/* How far from every edge a point must be for no shape centred there to reach an edge: every disk
+ * lies within R of the centre (the slack covers the rounding of R = |d_i| + r_i). */
+RSA_HOSTDEVICE real rsa_wall_reach(const Params *p, real margin)
+{
+    return p->enclosing_radius + margin + rsa_window_slack(p);
+}
+
+/* Wall: does some disk i of figure f come closer to an edge than r_i (+ overlap_margin, the
+ * single build's cover for rounding, as in the overlap test)? A disk touching an edge is inside,
+ * as two touching disks do not overlap. Stage B rejects such a candidate; 0 for the other
+ * boundaries. */
+RSA_HOSTDEVICE int rsa_outside_wall(const Params *p, const Figure *f)
+{
+    if (p->boundary != RSA_BOUNDARY_WALL) return 0;
+    EdgeDistances e =
+        rsa_edge_distances(p, rsa_figure_cell(p, f), rsa_length(p, f->x), rsa_length(p, f->y));
+    real reach = rsa_wall_reach(p, p->overlap_margin);
+    if (e.left >= reach && e.right >= reach && e.low >= reach && e.high >= reach) return 0;
+    real s, c;
+    rsa_sincos(rsa_radians(p, f->angle), &s, &c);
+    for (uint32_t i = 0; i < p->disk_count; ++i) {
+        real ox = p->disk_x[i] * c - p->disk_y[i] * s;
+        real oy = p->disk_x[i] * s + p->disk_y[i] * c;
+        real clear = p->disk_r[i] + p->overlap_margin;
+        if (e.left + ox < clear || e.right - ox < clear || e.low + oy < clear ||
+            e.high - oy < clear)
+            return 1;
+    }
+    return 0;
 }
 
 /* Is some angle t0 + 2 pi k inside [low, high]? */
@@ -430,6 +501,47 @@ RSA_HOSTDEVICE void rsa_disk_offsets(const Params *p, const VoxelBox *box, DiskR
             bounds = rsa_angle_bounds(start + p->disk_direction[i], width);
         offsets[i] = rsa_disk_offset(p, &bounds, i);
     }
+}
+
+/* Wall: does every shape in the box bring some disk i closer to an edge than r_i (+ voxel_margin,
+ * rsa.h)? True when one disk's range box (rsa_range_at) lies that close to one edge everywhere,
+ * so that the farthest the disk gets from that edge over the whole box is within its radius: no
+ * position in the box can ever be filled. (A bound reached exactly removes the box: what it loses
+ * is the edge of the allowed region, of measure zero, while keeping it would split along the edge
+ * for ever where the edge falls on voxel sides, e.g. disks of radius 1/2 in cells of 1.) The
+ * single build's finest box is its corner, decided as stage B decides it (rsa_voxel_rejected).
+ * Always 0 for the other boundaries. */
+RSA_HOSTDEVICE int rsa_box_outside_wall(const Params *p, const VoxelBox *box)
+{
+    if (p->boundary != RSA_BOUNDARY_WALL) return 0;
+#if RSA_CELL_RELATIVE
+    if (rsa_box_finest(p, box)) {
+        Figure corner;
+        corner.cell = box->cell;
+        corner.x = box->x;
+        corner.y = box->y;
+        corner.angle = box->angle;
+        return rsa_outside_wall(p, &corner);
+    }
+#endif
+    real side = rsa_length(p, box->side);
+    EdgeDistances e = rsa_edge_distances(p, rsa_box_cell(p, box), rsa_length(p, box->x),
+                                         rsa_length(p, box->y));
+    /* the box's nearest points to the far edges are its far sides */
+    real reach = rsa_wall_reach(p, p->voxel_margin);
+    if (e.left >= reach && e.right - side >= reach && e.low >= reach && e.high - side >= reach)
+        return 0;
+    AngleBounds b;
+    real width = rsa_radians(p, box->angle_width), start = rsa_radians(p, box->angle);
+    for (uint32_t i = 0; i < p->disk_count; ++i) {
+        if (rsa_direction_changes(p, i)) b = rsa_angle_bounds(start + p->disk_direction[i], width);
+        DiskRange o = rsa_disk_offset(p, &b, i);
+        real clear = p->disk_r[i] + p->voxel_margin;
+        if (e.left + side + o.x_high <= clear || e.right - o.x_low <= clear ||
+            e.low + side + o.y_high <= clear || e.high - o.y_low <= clear)
+            return 1;
+    }
+    return 0;
 }
 
 /* What stage E's single-figure test needs of the virtual shape in one voxel: every disk's range

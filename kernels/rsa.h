@@ -100,6 +100,9 @@ typedef struct Params {
     /* 1: a split halves the angle too (8 children); 0: the shape looks the same at every angle
      * (a centred disk, concentric disks), so the angle is never split (4 children) */
     uint32_t split_angle;
+    /* RSA_BOUNDARY_*: what lies beyond the box's edges (--boundary). One value for every item of
+     * a launch, so its branches cost the periodic packings nothing they could measure */
+    uint32_t boundary;
     /* the disks in the order of disk_x (ties in any order): the pair tests of stages B and E look
      * at a figure's disks in a window of x around each disk of the other shape (geometry.h,
      * rsa_window_start) */
@@ -139,6 +142,13 @@ typedef struct Params {
     real voxel_margin;
     uint64_t seed;
 } Params;
+
+/* Params.boundary. Periodic: the box tiles the plane, distances are minimum images. Free (RSA3D's
+ * boundaryConditions = free): a shape's centre lies in the box, nothing lies beyond its edges, and
+ * a shape may stick out of them. Wall: every disk of a shape lies inside the box. */
+#define RSA_BOUNDARY_PERIODIC 0u
+#define RSA_BOUNDARY_FREE 1u
+#define RSA_BOUNDARY_WALL 2u
 
 /* What became of a candidate (the status array beside the candidates). */
 #define RSA_CANDIDATE_REJECTED_EXISTING 0u /* stage B: overlaps a placed figure */

@@ -93,12 +93,14 @@ RSA_HOSTDEVICE int rsa_overlaps_placed(const Params *p, const Figure *figures,
     return 0;
 }
 
-/* Stage B: the candidate's status after testing it against the placed figures around it. */
+/* Stage B: the candidate's status after testing it against the box's walls (a wall boundary) and
+ * the placed figures around it. */
 RSA_HOSTDEVICE uint32_t rsa_reject_candidate(const Params *p, const Figure *figures,
                                              const uint32_t *cell_counts,
                                              const uint32_t *cell_entries, const Figure *candidate)
 {
-    return rsa_overlaps_placed(p, figures, cell_counts, cell_entries, candidate, 0)
+    return rsa_outside_wall(p, candidate) ||
+                   rsa_overlaps_placed(p, figures, cell_counts, cell_entries, candidate, 0)
                ? RSA_CANDIDATE_REJECTED_EXISTING
                : RSA_CANDIDATE_UNDECIDED;
 }
@@ -240,6 +242,8 @@ RSA_HOSTDEVICE uint8_t rsa_voxel_rejected(const Params *p, const VoxelBox *box,
     corner.y = box->y;
     corner.angle = box->angle;
 #endif
+    /* a wall removes a box as a figure does (never for the other boundaries: one branch) */
+    if (rsa_box_outside_wall(p, box)) return 1;
     /* the range boxes cost four sin/cos per direction of the disks from the centre: computed only
      * once a figure is near enough */
     VoxelDisks disks;
@@ -564,7 +568,8 @@ RSA_HOSTDEVICE int rsa_parent_figures(const Params *p, const VoxelBox *parent,
         real x, y, reach;
     } window[RSA_LOCAL_DISKS];
     {
-        AngleBounds b;
+        /* (set at disk 0, where a run of directions always starts; zeroed for the compiler) */
+        AngleBounds b = {RSA_R(0.0), RSA_R(0.0), RSA_R(0.0), RSA_R(0.0)};
         real width = rsa_radians(p, parent->angle_width), start = rsa_radians(p, parent->angle);
         real base = p->disk_r_max + p->voxel_margin + RSA_R(2.0) * slack + side;
         for (uint32_t i = 0; i < p->disk_count; ++i) {
@@ -684,6 +689,8 @@ RSA_HOSTDEVICE uint8_t rsa_child_gone(const Params *p, const VoxelBox *child, ui
 {
     if (!parent || rsa_box_cell(p, child) != parent->home)
         return rsa_voxel_gone(p, child, figures, cell_counts, cell_entries, 0, cover_depth);
+    /* rsa_voxel_rejected's wall test, which the parent's figures leave out */
+    if (rsa_box_outside_wall(p, child)) return 1;
     if (rsa_child_rejected(p, child, k, figures, parent, siblings)) return 1;
     return cover_depth ? rsa_voxel_covered_together(p, child, figures, cell_counts, cell_entries,
                                                     cover_depth)

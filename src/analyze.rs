@@ -119,7 +119,11 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
         }
     }
     let (_, configuration) = configuration.expect("at least one run was read");
-    let RecordedGeometry { disks, world } = geometry.expect("at least one run was read");
+    let RecordedGeometry {
+        disks,
+        world,
+        boundary: _,
+    } = geometry.expect("at least one run was read");
     if found.is_empty() {
         return Err(Error::Input(format!(
             "none of the {packings} packing(s) in {} is saturated: nothing to analyse (finish them \

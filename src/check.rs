@@ -1,6 +1,7 @@
 //! `polyrsa check`: verification of a written packing that shares no code with the engine (its
 //! own geometry with the standard library's sin/cos and its own bucket grid): every pair
-//! overlap-free under periodic boundaries, counts and density consistent with results.json, and
+//! overlap-free under the run's boundary (minimum images only for a periodic box; with walls,
+//! every disk inside the box), counts and density consistent with results.json, and
 //! a saturation probe of uniform random trial insertions, and the exact saturation test of
 //! [`exact`] (voxels over the whole configuration space: a proof, or a free position).
 
@@ -12,6 +13,7 @@ use rand::{Rng, SeedableRng};
 
 use crate::backend::Figure;
 use crate::cli::CheckArgs;
+use crate::config::Boundary;
 use crate::error::{short_number, Error, Result};
 use crate::results::{
     packing_path, read_packing, read_results, recorded_geometry, RecordedGeometry,
@@ -20,7 +22,8 @@ use crate::shape::Disk;
 
 pub use exact::{ExactCheck, Verdict};
 
-/// A periodic world holding placed polydisks, with a bucket grid for neighbour queries.
+/// A world (periodic, free or walled) holding placed polydisks, with a bucket grid for neighbour
+/// queries.
 pub struct Verifier {
     disks: Vec<Disk>,
     reach: f64,
@@ -32,6 +35,8 @@ pub struct Verifier {
     centres: Vec<[f64; 2]>,
     /// how far a trial must clear every placed disk to fit ([`Verifier::with_clearance`])
     clearance: f64,
+    /// periodic unless [`Verifier::with_boundary`] says otherwise
+    boundary: Boundary,
 }
 
 impl Verifier {
@@ -57,6 +62,7 @@ impl Verifier {
             placed: Vec::with_capacity(figures.len()),
             centres: Vec::with_capacity(figures.len()),
             clearance: 0.0,
+            boundary: Boundary::Periodic,
         };
         for f in figures {
             let index = verifier.placed.len();
@@ -74,6 +80,40 @@ impl Verifier {
     pub fn with_clearance(mut self, clearance: f64) -> Verifier {
         self.clearance = clearance;
         self
+    }
+
+    /// The box's edges: free (no images: a figure a world away is far) or walls (a trial must
+    /// also keep every disk inside, by the clearance).
+    pub fn with_boundary(mut self, boundary: Boundary) -> Verifier {
+        self.boundary = boundary;
+        self
+    }
+
+    /// How far disk centres `a` (radii the shape's) stay inside the box's walls: the smallest
+    /// over the disks of (distance to the nearest edge - r) / r, negative for a disk that pokes
+    /// out.
+    fn wall_margin(&self, a: &[[f64; 2]], extra: f64) -> f64 {
+        a.iter()
+            .zip(&self.disks)
+            .map(|(p, d)| {
+                let edge = p[0]
+                    .min(self.world[0] - p[0])
+                    .min(p[1])
+                    .min(self.world[1] - p[1]);
+                (edge - d.r - extra) / d.r
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Placed figures with a disk out of the box's walls by more than `tolerance` of its radius
+    /// (none unless the boundary is a wall).
+    pub fn figures_past_wall(&self, tolerance: f64) -> Vec<usize> {
+        if self.boundary != Boundary::Wall {
+            return Vec::new();
+        }
+        (0..self.placed.len())
+            .filter(|&i| self.wall_margin(&self.placed[i], 0.0) < -tolerance)
+            .collect()
     }
 
     fn disk_centres(&self, f: &Figure) -> Vec<[f64; 2]> {
@@ -120,7 +160,12 @@ impl Verifier {
         out
     }
 
+    /// The displacement along an axis: the minimum image in a periodic box; as it is in a free or
+    /// walled one, where a figure in a bucket the scan wraps around to is a world away.
     fn periodic(&self, d: f64, axis: usize) -> f64 {
+        if !self.boundary.is_periodic() {
+            return d;
+        }
         let w = self.world[axis];
         d - w * (d / w).round()
     }
@@ -168,9 +213,13 @@ impl Verifier {
         pairs
     }
 
-    /// Would a figure at `trial` fit (overlap no placed figure)?
+    /// Would a figure at `trial` fit (overlap no placed figure, and with walls keep every disk
+    /// inside the box)?
     pub fn fits(&self, trial: &Figure) -> bool {
         let disks = self.disk_centres(trial);
+        if self.boundary == Boundary::Wall && self.wall_margin(&disks, self.clearance) < 0.0 {
+            return false;
+        }
         self.near(trial.x, trial.y)
             .into_iter()
             .all(|j| self.overlap_depth(&disks, [trial.x, trial.y], j, self.clearance) <= 0.0)
@@ -203,6 +252,12 @@ pub struct RunCheck {
     /// many there are
     pub rows_outside: Vec<usize>,
     pub rows_outside_count: usize,
+    /// the box's edges as the run recorded them
+    pub boundary: String,
+    /// with walls: data rows (from 1) of figures with a disk out of the box, the first few, and
+    /// how many there are
+    pub rows_past_wall: Vec<usize>,
+    pub rows_past_wall_count: usize,
     /// the exact saturation test, when it ran
     pub exact: Option<ExactCheck>,
     /// whether the user asked for the exact test (`--exact`): then "undecided" fails the check
@@ -362,6 +417,9 @@ impl RunCheck {
             world: [0.0; 2],
             rows_outside: Vec::new(),
             rows_outside_count: 0,
+            boundary: String::new(),
+            rows_past_wall: Vec::new(),
+            rows_past_wall_count: 0,
             exact: None,
             exact_forced: false,
         }
@@ -382,6 +440,10 @@ impl RunCheck {
             0 => String::new(),
             n => format!(", {n} row{} OUTSIDE the world", word(n == 1, "", "s")),
         };
+        let past_wall = match self.rows_past_wall_count {
+            0 => String::new(),
+            n => format!(", {n} row{} PAST THE WALL", word(n == 1, "", "s")),
+        };
         let exact = match &self.exact {
             None => String::new(),
             Some(e) => match &e.verdict {
@@ -391,8 +453,8 @@ impl RunCheck {
             },
         };
         let mut lines = vec![format!(
-            "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}{outside}, \
-             probe {}/{} trials fit{exact}{}: {}",
+            "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}{outside}\
+             {past_wall}, probe {}/{} trials fit{exact}{}: {}",
             self.figures,
             self.overlapping_pairs,
             word(self.overlapping_pairs == 1, "", "s"),
@@ -446,6 +508,14 @@ impl RunCheck {
                 )),
             }
         }
+        for row in &self.rows_past_wall {
+            lines.push(format!(
+                "  a disk outside the walls of [0, {}] x [0, {}]: row {row} of {}",
+                short_number(self.world[0]),
+                short_number(self.world[1]),
+                self.file
+            ));
+        }
         for row in &self.rows_outside {
             lines.push(format!(
                 "  outside the world [0, {}) x [0, {}): row {row} of {}",
@@ -482,6 +552,7 @@ impl RunCheck {
         self.problem.is_none()
             && self.overlapping_pairs == 0
             && self.rows_outside_count == 0
+            && self.rows_past_wall_count == 0
             && self.count_matches
             && self.density_matches
             && self.area_matches
@@ -566,7 +637,11 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
         let path = packing_path(dir, &results, index);
         let c = &run.configuration;
         let what = format!("{}: run {index}", results_path.display());
-        let RecordedGeometry { disks, world } = recorded_geometry(run, &what)?;
+        let RecordedGeometry {
+            disks,
+            world,
+            boundary,
+        } = recorded_geometry(run, &what)?;
         let figures = match read_packing(&path) {
             Ok(figures) => figures,
             Err(e) => {
@@ -586,8 +661,15 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
             .collect();
         let precision = c.precision.clone().unwrap_or_else(|| "f64".to_string());
         let clearance = probe_clearance(&precision, c.overlap_margin);
-        let verifier = Verifier::new(&disks, world, &figures).with_clearance(clearance);
+        let verifier = Verifier::new(&disks, world, &figures)
+            .with_clearance(clearance)
+            .with_boundary(boundary);
         let overlaps = verifier.overlapping_pairs(OVERLAP_TOLERANCE);
+        let past_wall: Vec<usize> = verifier
+            .figures_past_wall(OVERLAP_TOLERANCE)
+            .into_iter()
+            .map(|index| index + 1)
+            .collect();
         // the area by check's own method; the density from the recorded area, so that it checks
         // the count and the world against the recorded density
         let (area, area_bound) = scanline_area(&disks, 200_000);
@@ -613,6 +695,7 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
                 world,
                 figures: &figures,
                 recorded_angle_range: c.angle_range,
+                boundary,
                 clearance,
                 budget: options.exact_voxels,
             })
@@ -635,6 +718,9 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
             world,
             rows_outside_count: outside.len(),
             rows_outside: outside.into_iter().take(5).collect(),
+            boundary: boundary.name().to_string(),
+            rows_past_wall_count: past_wall.len(),
+            rows_past_wall: past_wall.into_iter().take(5).collect(),
             exact,
             exact_forced: options.exact == ExactMode::On,
         });

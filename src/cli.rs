@@ -13,6 +13,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::analyze::AnalyzeRequest;
 use crate::backend::{AtOnce, BackendKind, Devices};
 use crate::bench::{BenchRequest, Experiment};
+use crate::config::Boundary;
 use crate::error::{Error, Result};
 use crate::formats::{ConvertRequest, PackingFormat};
 use crate::kernel::PrecisionKind;
@@ -120,9 +121,15 @@ pub struct RunArgs {
     /// RSA3D polydisk attribute string: "n xy|rt c1 c2 r ...", e.g. "2 xy -0.5 0 1 0.5 0 1"
     #[arg(long, value_name = "ATTRIBUTES", allow_hyphen_values = true)]
     pub polydisk: Option<String>,
-    /// World size in cells: CX or CXxCY (periodic boundaries)
+    /// World size in cells: CX or CXxCY, e.g. 400x20 (a strip); --boundary says what lies
+    /// beyond its edges
     #[arg(long, allow_negative_numbers = true, default_value = "75", value_parser = parse_world)]
     pub world: (u32, u32),
+    /// What lies beyond the box's edges: periodic (the box tiles the plane), free (RSA3D's: a
+    /// shape's centre lies in the box, which it may stick out of) or wall (every disk inside the
+    /// box). theta is N x shape area / box area in every case (whole shapes)
+    #[arg(long, value_enum, default_value_t = Boundary::Periodic)]
+    pub boundary: Boundary,
     /// Cell side (default: the shape's enclosing diameter 2R; must be at least that)
     #[arg(long, allow_negative_numbers = true)]
     pub cell_size: Option<f64>,
@@ -245,7 +252,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "OUTDIR", conflicts_with_all = [
         "shape", "shape_file", "polydisk", "world", "cell_size", "added", "threshold",
         "seed", "collectors", "out", "snapshots", "force", "shard", "pipeline",
-        "precision", "packing_format", "until_se",
+        "precision", "packing_format", "until_se", "boundary",
     ])]
     pub resume: Option<PathBuf>,
     /// One line per finished iteration on stderr instead of the progress line (for logs)
@@ -654,6 +661,22 @@ impl clap::ValueEnum for crate::kernel::PrecisionKind {
     }
 }
 
+impl clap::ValueEnum for Boundary {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Boundary::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.name()).help(match self {
+            Boundary::Periodic => "the box tiles the plane: distances are minimum images",
+            Boundary::Free => {
+                "RSA3D's free boundary: centres in the box, no images, shapes may stick out"
+            }
+            Boundary::Wall => "every disk of a shape inside the box",
+        }))
+    }
+}
+
 impl MergeArgs {
     pub fn request(&self) -> MergeRequest {
         MergeRequest {
@@ -686,6 +709,7 @@ impl RunArgs {
             None => Start::Fresh(FreshSeries {
                 shape: self.shape()?,
                 world: self.world,
+                boundary: self.boundary,
                 cell_size: self.cell_size,
                 added: self.added,
                 threshold: self.threshold,

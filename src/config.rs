@@ -51,6 +51,56 @@ pub fn auto_voxel_cap(cells: u64, memory: u64) -> u64 {
     (memory / 2 / BYTES_PER_VOXEL).clamp(cells.min(MAX_VOXEL_CAP), MAX_VOXEL_CAP)
 }
 
+/// `--boundary`: what lies beyond the box's edges (kernels/rsa.h, RSA_BOUNDARY_*; src/cli.rs
+/// gives clap its names and help). theta is N x shape area / box area in every case (whole
+/// shapes, as RSA3D counts them, also those that stick out of a free box).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Boundary {
+    /// the box tiles the plane: distances are minimum images (the thesis's)
+    #[default]
+    Periodic,
+    /// RSA3D's `boundaryConditions = free`: a shape's centre lies in the box, nothing lies
+    /// beyond it, and a shape may stick out of its edges
+    Free,
+    /// every disk of a shape lies inside the box
+    Wall,
+}
+
+impl Boundary {
+    pub const ALL: [Boundary; 3] = [Boundary::Periodic, Boundary::Free, Boundary::Wall];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Boundary::Periodic => "periodic",
+            Boundary::Free => "free",
+            Boundary::Wall => "wall",
+        }
+    }
+
+    /// The boundary a results.json or state file names (absent: periodic, every file written
+    /// before boundaries existed); None for a name polyrsa does not write.
+    pub fn from_name(name: Option<&str>) -> Option<Boundary> {
+        match name {
+            None => Some(Boundary::Periodic),
+            Some(name) => Boundary::ALL.into_iter().find(|b| b.name() == name),
+        }
+    }
+
+    pub fn is_periodic(self) -> bool {
+        self == Boundary::Periodic
+    }
+
+    /// Params.boundary
+    pub fn kernel_value(self) -> u32 {
+        match self {
+            Boundary::Periodic => crate::kernel::RSA_BOUNDARY_PERIODIC,
+            Boundary::Free => crate::kernel::RSA_BOUNDARY_FREE,
+            Boundary::Wall => crate::kernel::RSA_BOUNDARY_WALL,
+        }
+    }
+}
+
 /// One packing's inputs. `Config::default()` is the thesis's benchmark case.
 #[derive(Clone, Debug)]
 pub struct Config {
@@ -71,6 +121,8 @@ pub struct Config {
     pub pipeline: PipelineKind,
     /// the kernels' arithmetic (kernels/rsa.h)
     pub precision: PrecisionKind,
+    /// what lies beyond the box's edges
+    pub boundary: Boundary,
     /// which of added, threshold, voxel_cap were chosen by polyrsa (`auto`), for results.json
     pub auto: Vec<String>,
     pub max_iterations: Option<u64>,
@@ -90,6 +142,7 @@ impl Default for Config {
             seed: 0,
             pipeline: PipelineKind::Device,
             precision: PrecisionKind::F64,
+            boundary: Boundary::Periodic,
             auto: Vec::new(),
             max_iterations: None,
             max_seconds: None,
@@ -287,6 +340,7 @@ impl Config {
         p.fine_voxels = self.cells_x * self.cells_y;
         // a shape that looks the same at every angle gains nothing from splitting the angle
         p.split_angle = (self.shape.rotational_symmetry() != 0) as u32;
+        p.boundary = self.boundary.kernel_value();
         p.seed = self.seed;
         p
     }

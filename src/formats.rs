@@ -495,6 +495,9 @@ fn read_xyz(path: &Path) -> Result<PackingRows> {
 
 /// The exact rows in a polyrsa GSD file: float64 (N, 4) x, y, angle, time (or (N, 3)).
 pub const GSD_EXACT_ROWS: &str = "log/particles/polyrsa/packing";
+/// The boundary of a free or walled packing (`run --boundary`), one text row ("free", "wall"):
+/// HOOMD-blue's box is periodic, so the file says what the box's edges were. Absent: periodic.
+pub const GSD_BOUNDARY: &str = "log/polyrsa/boundary";
 
 /// A `SphereUnion` of `geometry`'s disks: the GSD shape visualisation specification's
 /// `type_shapes` entry (centers [x, y, 0], diameters 2r).
@@ -587,6 +590,16 @@ fn write_gsd(
         ) {
             Some(written) => written?,
             None => shape_left_out = true,
+        }
+        // HOOMD-blue's box is always periodic, so a free or walled packing says so beside it
+        // (a periodic one's file stays as it was)
+        if !geometry.boundary.is_periodic() {
+            write_text_rows(
+                &mut file,
+                GSD_BOUNDARY,
+                &[geometry.boundary.name().to_string()],
+            )
+            .expect("a boundary's name fits")?;
         }
         if n > 0 {
             file.write_scalars("particles/typeid", figures.iter().map(|_| 0u32))
@@ -872,6 +885,7 @@ pub fn convert(request: &ConvertRequest) -> Result<Converted> {
         false => RecordedGeometry {
             disks: Vec::new(),
             world: [0.0, 0.0],
+            boundary: Default::default(),
         },
     };
     let rows = read(input)?;

@@ -88,6 +88,7 @@ pub mod shape;
 pub mod state;
 
 pub use backend::{Backend, BackendKind, Figure, Voxel};
+pub use config::Boundary;
 pub use engine::{resume, run, Config, Outcome, StopReason};
 pub use error::{Error, Result};
 pub use shape::{Disk, Shape};

@@ -335,12 +335,29 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: bool) -> Result<SeriesSummar
             match &key {
                 None => key = Some((folder, this)),
                 Some((first, known)) if *known != this => {
+                    let boundary = |key: &serde_json::Value| {
+                        key.get("boundary")
+                            .and_then(|b| b.as_str())
+                            .unwrap_or("periodic")
+                            .to_string()
+                    };
+                    if boundary(known) != boundary(&this) {
+                        return Err(Error::Input(format!(
+                            "{} holds packings of --boundary {} and {} of --boundary {}: \
+                             packings of different boundaries are different systems, and only \
+                             shards of one series merge",
+                            dirs[*first].display(),
+                            boundary(known),
+                            dir.display(),
+                            boundary(&this)
+                        )));
+                    }
                     return Err(Error::Input(format!(
                         "{} and {} hold runs of different configurations: only shards of one \
                          series merge",
                         dirs[*first].display(),
                         dir.display()
-                    )))
+                    )));
                 }
                 Some(_) => {}
             }

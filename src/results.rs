@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::config::Boundary;
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{short_number, Error, Result};
 use crate::formats::PackingFormat;
@@ -212,6 +213,11 @@ pub struct Configuration {
     pub overlap_margin: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_range: Option<f64>,
+    /// "free" or "wall" (`--boundary`); absent for a periodic box, so that a periodic run's
+    /// record is the one polyrsa wrote before boundaries existed (and the thesis code's files
+    /// read as periodic)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary: Option<String>,
     /// which of K (`added`), T (`threshold`), the cap (`voxel_cap`) and `precision` polyrsa
     /// chose (`auto`)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -271,6 +277,8 @@ impl RunRecord {
                 precision: Some(config.precision.name().to_string()),
                 overlap_margin: config.overlap_margin(),
                 angle_range: Some(p.angle_range),
+                boundary: (!config.boundary.is_periodic())
+                    .then(|| config.boundary.name().to_string()),
                 auto: config.auto.clone(),
                 voxel_cap_changed_from: None,
             },
@@ -380,6 +388,8 @@ pub struct RecordedGeometry {
     pub disks: Vec<Disk>,
     /// the world's sides, x and y
     pub world: [f64; 2],
+    /// what lies beyond the box's edges (`configuration.boundary`)
+    pub boundary: Boundary,
 }
 
 impl RecordedGeometry {
@@ -391,6 +401,7 @@ impl RecordedGeometry {
         RecordedGeometry {
             disks: c.disks(),
             world: [cells_x as f64 * c.cell_size, cells_y as f64 * c.cell_size],
+            boundary: Boundary::from_name(c.boundary.as_deref()).unwrap_or_default(),
         }
     }
 }
@@ -435,6 +446,12 @@ pub fn recorded_geometry(run: &RunRecord, what: &str) -> Result<RecordedGeometry
             short_number(diameter)
         ));
     }
+    let Some(boundary) = Boundary::from_name(c.boundary.as_deref()) else {
+        return bad(format!(
+            "boundary {:?} is not one polyrsa writes (periodic, free or wall)",
+            c.boundary.as_deref().unwrap_or_default()
+        ));
+    };
     let [cells_x, cells_y] = c.cell_num_world_size;
     if cells_x == 0 || cells_y == 0 {
         return bad(format!(
@@ -472,7 +489,11 @@ pub fn recorded_geometry(run: &RunRecord, what: &str) -> Result<RecordedGeometry
             short_number(recorded)
         ));
     }
-    Ok(RecordedGeometry { disks, world })
+    Ok(RecordedGeometry {
+        disks,
+        world,
+        boundary,
+    })
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.

@@ -31,6 +31,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::ptx_cache::Fnv;
+use crate::config::Boundary;
 use crate::engine::{Config, IterationRecord, Outcome, StopReason};
 use crate::error::{Error, Result};
 use crate::formats::PackingFormat;
@@ -97,6 +98,9 @@ struct SavedConfig {
     /// absent from files written before f32 existed: those are f64
     #[serde(default = "f64_precision")]
     precision: PrecisionKind,
+    /// absent from files written before boundaries existed: those are periodic
+    #[serde(default)]
+    boundary: Boundary,
     #[serde(default)]
     auto: Vec<String>,
     max_iterations: Option<u64>,
@@ -587,6 +591,7 @@ fn saved_config(config: &Config) -> SavedConfig {
         max_seconds: config.max_seconds,
         pipeline: config.pipeline,
         precision: config.precision,
+        boundary: config.boundary,
         auto: config.auto.clone(),
     }
 }
@@ -619,6 +624,7 @@ fn config_of(c: &SavedConfig) -> std::result::Result<Config, String> {
         max_seconds: c.max_seconds,
         pipeline: c.pipeline,
         precision: c.precision,
+        boundary: c.boundary,
         auto: c.auto.clone(),
     };
     config.validate().map_err(|e| e.to_string())?;

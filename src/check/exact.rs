@@ -14,6 +14,12 @@
 //! k of a placed figure than r_i + r_k + clearance by more than that movement and the rounding
 //! tolerance, every position in the voxel overlaps that figure and the voxel holds no free point.
 //!
+//! Boundaries: a free or walled box has no periodic images (only the figures themselves are
+//! near a voxel). With walls a voxel also goes when one virtual disk i lies beyond an edge
+//! everywhere in it: at the centre its distance to that edge, plus its movement and the
+//! tolerance, is below r_i + clearance; and a centre is free only when every disk there clears
+//! every edge by r_i + clearance + tolerance.
+//!
 //! Why single-figure removal ends: in a saturated packing each position is covered; where the
 //! boundaries of two figures' excluded regions cross, the positions just outside both must be
 //! covered by a third figure, which then covers the crossing point with room to spare (four
@@ -30,6 +36,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::backend::Figure;
+use crate::config::Boundary;
 use crate::shape::Disk;
 
 /// Rounding tolerance, relative to the length scale (world side + 2 shape diameters): every
@@ -147,6 +154,8 @@ struct Space<'a> {
     /// |d_i|: how far each disk's centre lies from the figure's centre
     offsets: Vec<f64>,
     largest_offset: f64,
+    /// with walls, the box's sides (every disk must lie inside); None for the other boundaries
+    walls: Option<[f64; 2]>,
     clearance: f64,
     tolerance: f64,
     min_extent: f64,
@@ -192,10 +201,28 @@ impl Space<'_> {
         let (s, c) = centre[2].sin_cos();
         let (near_end, ranges_end) = (scratch.near.len(), scratch.ranges.len());
         let mut free = true;
-        for (i, d) in self.disks.iter().enumerate() {
+        // Does what lies `distance` from virtual disk i at the voxel's centre exclude the disk
+        // (`contact`: the least distance that does not) at every position of the voxel? Near it
+        // at the centre, it keeps the centre from being free.
+        let mut excludes = |distance: f64, contact: f64, movement: f64| {
+            if distance < contact + self.tolerance {
+                free = false;
+            }
+            distance + movement < contact
+        };
+        let mut covered = false;
+        'disks: for (i, d) in self.disks.iter().enumerate() {
             // virtual disk i at the voxel's centre, and how far it can move within the voxel
             let p = [centre[0] + d.x * c - d.y * s, centre[1] + d.x * s + d.y * c];
             let movement = spread + self.offsets[i] * turn + self.tolerance;
+            if let Some(world) = self.walls {
+                // disk i out of the box at every position of the voxel
+                let edge = p[0].min(world[0] - p[0]).min(p[1]).min(world[1] - p[1]);
+                if excludes(edge, d.r + self.clearance, movement) {
+                    covered = true;
+                    break 'disks;
+                }
+            }
             let (from, to) = scratch.ranges[level + i];
             let start = scratch.near.len();
             for k in from..to {
@@ -203,14 +230,10 @@ impl Space<'_> {
                 let (ex, ey) = (q.x - p[0], q.y - p[1]);
                 let distance = (ex * ex + ey * ey).sqrt();
                 let contact = d.r + q.r + self.clearance;
-                if distance + movement < contact {
-                    // this placed disk overlaps disk i at every position of the voxel
-                    scratch.near.truncate(near_end);
-                    scratch.ranges.truncate(ranges_end);
-                    return true;
-                }
-                if distance < contact + self.tolerance {
-                    free = false;
+                // this placed disk overlaps disk i at every position of the voxel
+                if excludes(distance, contact, movement) {
+                    covered = true;
+                    break 'disks;
                 }
                 // a disk that stays clear of disk i everywhere in this voxel stays clear in
                 // its children (each child's centre lies within the difference of the two
@@ -220,6 +243,11 @@ impl Space<'_> {
                 }
             }
             scratch.ranges.push((start, scratch.near.len()));
+        }
+        if covered {
+            scratch.near.truncate(near_end);
+            scratch.ranges.truncate(ranges_end);
+            return true;
         }
         let mut keep_going = true;
         let angle_term = self.largest_offset * turn;
@@ -277,6 +305,8 @@ pub struct ExactInput<'a> {
     pub world: [f64; 2],
     pub figures: &'a [Figure],
     pub recorded_angle_range: Option<f64>,
+    /// the box's edges: images only for periodic, disks kept inside for wall
+    pub boundary: Boundary,
     pub clearance: f64,
     /// at most this many voxels tested
     pub budget: u64,
@@ -353,6 +383,7 @@ pub fn exact_saturation(input: &ExactInput) -> ExactCheck {
         disks,
         offsets,
         largest_offset,
+        walls: (input.boundary == Boundary::Wall).then_some(world),
         clearance: input.clearance,
         tolerance,
         min_extent: min_extent.max(1e3 * tolerance),
@@ -408,6 +439,10 @@ pub fn exact_saturation(input: &ExactInput) -> ExactCheck {
                     };
                     let (cx, wraps_x, wx) = at(bx, ox, buckets[0], world[0]);
                     let (cy, wraps_y, wy) = at(by, oy, buckets[1], world[1]);
+                    if !input.boundary.is_periodic() && (wraps_x != 0 || wraps_y != 0) {
+                        // no images beyond a free or walled box's edges
+                        continue;
+                    }
                     let shift = [wraps_x as f64 * wx, wraps_y as f64 * wy];
                     for &figure in &bucket_of[cy * buckets[0] + cx] {
                         let j = figure as usize;

@@ -17,7 +17,8 @@ pub use precision::{
 };
 /// The double build's types: world coordinates, what the host keeps and shows.
 pub use rsa_sys::{
-    Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
+    Figure, Params, Voxel, RSA_BLOCK_SIZE, RSA_BOUNDARY_FREE, RSA_BOUNDARY_PERIODIC,
+    RSA_BOUNDARY_WALL, RSA_CANDIDATE_ACCEPTED, RSA_CANDIDATE_REJECTED_EXISTING,
     RSA_CANDIDATE_REJECTED_NEW, RSA_CANDIDATE_UNDECIDED, RSA_COUNTERS, RSA_COUNTER_ACCEPTED,
     RSA_COUNTER_COVER_DEPTH, RSA_COUNTER_ERROR, RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE,
     RSA_COUNTER_SPLIT_BEGIN, RSA_COUNTER_SPLIT_END, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
@@ -111,6 +112,19 @@ pub fn voxel_union_blocked<P: Precision>(
             grid.entries.as_ptr(),
         ) != 0
     }
+}
+
+/// Does stage B reject `figure` for the box's walls (the kernels' rsa_outside_wall; false unless
+/// the boundary is a wall)? (for tests)
+pub fn outside_wall<P: Precision>(params: &P::Params, figure: &P::Figure) -> bool {
+    // SAFETY: plain reads of two valid structs.
+    unsafe { (P::HOST.outside_wall)(params, figure) != 0 }
+}
+
+/// Does stage E's wall test remove the voxel (of the fine size)? (rsa_box_outside_wall, for tests)
+pub fn voxel_outside_wall<P: Precision>(params: &P::Params, voxel: &P::Voxel) -> bool {
+    // SAFETY: plain reads of two valid structs.
+    unsafe { (P::HOST.voxel_outside_wall)(params, voxel) != 0 }
 }
 
 /// The kernels' own sine and cosine, in the build's precision (for tests).

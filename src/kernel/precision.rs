@@ -79,6 +79,9 @@ pub struct HostKernels<P: Precision> {
         *const u32,
     ) -> i32,
     pub sincos: unsafe extern "C" fn(P::Real, *mut P::Real, *mut P::Real),
+    /// stage B's wall test (rsa_outside_wall) and stage E's (rsa_box_outside_wall, a fine voxel)
+    pub outside_wall: unsafe extern "C" fn(*const P::Params, *const P::Figure) -> i32,
+    pub voxel_outside_wall: unsafe extern "C" fn(*const P::Params, *const P::Voxel) -> i32,
 }
 
 /// A build's own figures and voxels.
@@ -177,6 +180,10 @@ macro_rules! host_kernels {
                 ) -> i32;
                 #[link_name = concat!($prefix, "sincos")]
                 fn sincos(angle: real, sine: *mut real, cosine: *mut real);
+                #[link_name = concat!($prefix, "outside_wall")]
+                fn outside_wall(p: *const Params, figure: *const Figure) -> i32;
+                #[link_name = concat!($prefix, "voxel_outside_wall")]
+                fn voxel_outside_wall(p: *const Params, voxel: *const Voxel) -> i32;
             }
             pub const HOST: HostKernels<$marker> = HostKernels {
                 children,
@@ -186,6 +193,8 @@ macro_rules! host_kernels {
                 voxel_blocked_by,
                 voxel_union_blocked,
                 sincos,
+                outside_wall,
+                voxel_outside_wall,
             };
         }
     };
@@ -254,6 +263,7 @@ impl Precision for Single {
             fine_voxels: host.fine_voxels,
             cover_depth: host.cover_depth,
             split_angle: host.split_angle,
+            boundary: host.boundary,
             disk_by_x: host.disk_by_x,
             disk_x: disks(&host.disk_x),
             disk_y: disks(&host.disk_y),

@@ -8,6 +8,9 @@ pub const RSA_BLOCK_SIZE: u32 = 512;
 pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
 pub const RSA_LOCAL_DISKS: u32 = 64;
+pub const RSA_BOUNDARY_PERIODIC: u32 = 0;
+pub const RSA_BOUNDARY_FREE: u32 = 1;
+pub const RSA_BOUNDARY_WALL: u32 = 2;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
 pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
@@ -64,6 +67,7 @@ pub struct Params {
     pub fine_voxels: u32,
     pub cover_depth: u32,
     pub split_angle: u32,
+    pub boundary: u32,
     pub disk_by_x: [u32; 64usize],
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
@@ -86,7 +90,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 2952usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 2960usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -98,33 +102,34 @@ const _: () = {
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
-    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 288usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 800usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1312usize];
+    ["Offset of field: Params::boundary"][::std::mem::offset_of!(Params, boundary) - 32usize];
+    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 36usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 296usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 808usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1320usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1824usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1832usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 2336usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 2344usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 2848usize];
-    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 2856usize];
-    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 2864usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 2856usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 2864usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 2872usize];
     ["Offset of field: Params::disk_y_high"]
-        [::std::mem::offset_of!(Params, disk_y_high) - 2872usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2880usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2888usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2896usize];
+        [::std::mem::offset_of!(Params, disk_y_high) - 2880usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 2888usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 2896usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 2904usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 2904usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2912usize];
+        [::std::mem::offset_of!(Params, angle_range) - 2912usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 2920usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 2920usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 2928usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 2928usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 2936usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 2936usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2944usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 2944usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 2952usize];
 };
 impl Default for Params {
     fn default() -> Self {

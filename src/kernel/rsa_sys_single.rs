@@ -8,6 +8,9 @@ pub const RSA_BLOCK_SIZE: u32 = 512;
 pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
 pub const RSA_LOCAL_DISKS: u32 = 64;
+pub const RSA_BOUNDARY_PERIODIC: u32 = 0;
+pub const RSA_BOUNDARY_FREE: u32 = 1;
+pub const RSA_BOUNDARY_WALL: u32 = 2;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
 pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
@@ -68,6 +71,7 @@ pub struct Params {
     pub fine_voxels: u32,
     pub cover_depth: u32,
     pub split_angle: u32,
+    pub boundary: u32,
     pub disk_by_x: [u32; 64usize],
     pub disk_x: [real; 64usize],
     pub disk_y: [real; 64usize],
@@ -90,7 +94,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 1624usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 1632usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -102,33 +106,34 @@ const _: () = {
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
-    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 288usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 544usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 800usize];
+    ["Offset of field: Params::boundary"][::std::mem::offset_of!(Params, boundary) - 32usize];
+    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 36usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 292usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 548usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 804usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1056usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1060usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 1312usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 1316usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 1568usize];
-    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1572usize];
-    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1576usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 1572usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1576usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1580usize];
     ["Offset of field: Params::disk_y_high"]
-        [::std::mem::offset_of!(Params, disk_y_high) - 1580usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1584usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1588usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1592usize];
+        [::std::mem::offset_of!(Params, disk_y_high) - 1584usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1588usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1592usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1596usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 1596usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1600usize];
+        [::std::mem::offset_of!(Params, angle_range) - 1600usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1604usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 1604usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 1608usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 1608usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 1612usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 1612usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1616usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 1616usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1624usize];
 };
 impl Default for Params {
     fn default() -> Self {

@@ -16,6 +16,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use crate::backend::{self, AtOnce, Backend, BackendKind, Devices};
+use crate::config::Boundary;
 use crate::engine::Config;
 use crate::error::{short_number, Error, Result};
 use crate::formats::PackingFormat;
@@ -160,8 +161,10 @@ pub enum Start {
 #[derive(Clone, Debug)]
 pub struct FreshSeries {
     pub shape: Shape,
-    /// world size in cells (periodic boundaries)
+    /// world size in cells (a box of CX x CY cells; `boundary` says what lies beyond it)
     pub world: (u32, u32),
+    /// periodic (the default), free or wall (crate::config::Boundary)
+    pub boundary: Boundary,
     /// cell side; None: the shape's enclosing diameter 2R (it must be at least that)
     pub cell_size: Option<f64>,
     /// K, candidates per iteration; None: auto (about one per cell, see Config::with_choices)
@@ -204,6 +207,7 @@ impl Default for FreshSeries {
         FreshSeries {
             shape: config.shape,
             world: (config.cells_x, config.cells_y),
+            boundary: config.boundary,
             cell_size: None,
             added: None,
             threshold: None,
@@ -273,6 +277,7 @@ impl FreshSeries {
             seed: self.seed,
             pipeline: self.pipeline,
             precision: self.precision.unwrap_or(backend.auto_precision()),
+            boundary: self.boundary,
             max_iterations: limits.max_iterations,
             max_seconds: limits.max_seconds,
             ..Config::default()

@@ -239,6 +239,17 @@ impl Plan {
                     voxel_cap: config.voxel_cap,
                     ..packing.config.clone()
                 };
+                if packing.config.boundary != config.boundary {
+                    return Err(Error::Input(format!(
+                        "--resume {}: {} is a packing of --boundary {} and {} of --boundary {}: \
+                         one series has one boundary",
+                        dir.display(),
+                        first_file.display(),
+                        config.boundary.name(),
+                        file.display(),
+                        packing.config.boundary.name()
+                    )));
+                }
                 if packing.series != *series || !same_config(&same, config) {
                     return Err(Error::Input(format!(
                         "--resume {}: {} and {} belong to different runs",
@@ -440,6 +451,7 @@ impl Plan {
 /// Do two state files' configurations describe the same packings (the limits aside)?
 fn same_config(a: &Config, b: &Config) -> bool {
     a.shape == b.shape
+        && a.boundary == b.boundary
         && (a.cells_x, a.cells_y, a.added, a.voxel_cap, a.seed)
             == (b.cells_x, b.cells_y, b.added, b.voxel_cap, b.seed)
         && a.cell_size.map(f64::to_bits) == b.cell_size.map(f64::to_bits)
