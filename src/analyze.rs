@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::Figure;
 use crate::check::OVERLAP_TOLERANCE;
+use crate::config::Boundary;
 use crate::error::{Error, Result};
 use crate::pictures::Format;
 use crate::results::{self, Configuration, RecordedGeometry, Statistics};
@@ -37,6 +38,8 @@ pub struct Pool {
     pub folders: Vec<PathBuf>,
     pub configuration: Configuration,
     pub world: [f64; 2],
+    /// what lies beyond the box's edges (every folder's the same)
+    pub boundary: Boundary,
     /// packings found, saturated or not
     pub packings: u64,
     pub samples: Vec<Sample>,
@@ -52,6 +55,8 @@ fn same_system(a: &Configuration, b: &Configuration) -> Option<&'static str> {
         Some("world")
     } else if a.angle_range != b.angle_range {
         Some("angle range")
+    } else if a.boundary != b.boundary {
+        Some("boundary")
     } else {
         None
     }
@@ -122,7 +127,7 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
     let RecordedGeometry {
         disks,
         world,
-        boundary: _,
+        boundary,
     } = geometry.expect("at least one run was read");
     if found.is_empty() {
         return Err(Error::Input(format!(
@@ -143,7 +148,7 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
                     f.path.display()
                 ))
             })?;
-            trusted_rows(&f.path, &rows.figures, f.fig_num, &disks, world)?;
+            trusted_rows(&f.path, &rows.figures, f.fig_num, &disks, world, boundary)?;
             times.sort_by(f64::total_cmp);
             Ok(Sample {
                 seed: f.seed,
@@ -158,6 +163,7 @@ pub fn load(dirs: &[PathBuf]) -> Result<Pool> {
         folders: dirs.to_vec(),
         configuration,
         world,
+        boundary,
         packings,
         samples,
     })
@@ -175,6 +181,7 @@ fn trusted_rows(
     fig_num: u64,
     disks: &[Disk],
     world: [f64; 2],
+    boundary: Boundary,
 ) -> Result<()> {
     if figures.len() as u64 != fig_num {
         return Err(Error::Input(format!(
@@ -184,7 +191,7 @@ fn trusted_rows(
             figures.len()
         )));
     }
-    let pairs = overlapping_rows(figures, disks, world);
+    let pairs = overlapping_rows(figures, disks, world, boundary);
     if let Some(&(a, b)) = pairs.first() {
         return Err(Error::Input(format!(
             "{}: rows {} and {} overlap{}: no packing polyrsa writes has overlapping figures \
@@ -204,10 +211,15 @@ fn trusted_rows(
 /// The pairs of figures (indices, first < second, in index order) that overlap by more than
 /// check's [`OVERLAP_TOLERANCE`]: a bucket grid of the centres, buckets at least the contact
 /// distance of the enclosing circles wide, keeps only the pairs closer than that, and those get
-/// the exact disk-pair test under periodic boundaries. (check's [`crate::check::Verifier`]
+/// the exact disk-pair test (minimum images in a periodic box only). (check's [`crate::check::Verifier`]
 /// answers the same but allocates per query: 0.4 s per 100,000 figures, against a few
 /// hundredths here, and analyze reads many packings.)
-fn overlapping_rows(figures: &[Figure], disks: &[Disk], world: [f64; 2]) -> Vec<(usize, usize)> {
+fn overlapping_rows(
+    figures: &[Figure],
+    disks: &[Disk],
+    world: [f64; 2],
+    boundary: Boundary,
+) -> Vec<(usize, usize)> {
     let radius = disks
         .iter()
         .map(|d| d.x.hypot(d.y) + d.r)
@@ -224,7 +236,11 @@ fn overlapping_rows(figures: &[Figure], disks: &[Disk], world: [f64; 2]) -> Vec<
         })
         .collect();
     let k = disks.len();
-    let minimum_image = |d: f64, w: f64| d - w * (d / w).round();
+    // (a free or walled box has no images: a figure in a bucket across the edge is far)
+    let minimum_image = |d: f64, w: f64| match boundary.is_periodic() {
+        true => d - w * (d / w).round(),
+        false => d,
+    };
     let overlap = |i: usize, j: usize| {
         let dx = minimum_image(figures[j].x - figures[i].x, world[0]);
         let dy = minimum_image(figures[j].y - figures[i].y, world[1]);
@@ -602,14 +618,25 @@ impl PairCorrelation {
     }
 }
 
-/// Counts of ordered pairs per distance bin of one packing, with the sum of cos(n dphi).
+/// Counts of ordered pairs per distance bin of one packing, with the sum of cos(n dphi). In a
+/// periodic box every figure is a pair's first member, distances are minimum images; in a free
+/// or walled one (`inner`: Some(margin)) there are no images, and the first member is a figure
+/// whose centre lies at least `margin` from every edge, so that its whole window of distances
+/// lies inside the box (minus sampling: no edge correction is needed).
 fn pair_histogram(
     figures: &[Figure],
     world: [f64; 2],
     r_max: f64,
     bins: usize,
     order: u32,
+    inner: Option<f64>,
 ) -> (Vec<u64>, Vec<f64>) {
+    // how many of a pair's two orders are counted: both in a periodic box, else one for each
+    // member whose window lies inside
+    let first = |a: &[f64; 3]| match inner {
+        None => 1,
+        Some(margin) => u64::from(inside_by(a[0], a[1], world, margin)),
+    };
     // buckets at least r_max wide, so that a bucket and its 8 neighbours hold every partner;
     // with fewer than 3 per side a neighbour would be met twice, so one bucket holds everything
     // and no more than about four per figure: a huge world with few figures (a results.json
@@ -674,6 +701,10 @@ fn pair_histogram(
                 };
                 let (bx, shift_x) = wrap(hx, dx, per_side[0], world[0]);
                 let (by, shift_y) = wrap(hy, dy, per_side[1], world[1]);
+                if inner.is_some() && (shift_x != 0.0 || shift_y != 0.0) {
+                    // no images beyond a free or walled box's edges
+                    continue;
+                }
                 let other = by * per_side[0] + bx;
                 let theirs = &sorted[start[other]..start[other + 1]];
                 let same = other == home;
@@ -681,17 +712,18 @@ fn pair_histogram(
                     let partners = if same { &theirs[i + 1..] } else { theirs };
                     for b in partners {
                         let (mut ddx, mut ddy) = (b[0] + shift_x - a[0], b[1] + shift_y - a[1]);
-                        if same && per_side == [1, 1] {
+                        if same && per_side == [1, 1] && inner.is_none() {
                             // one bucket: the minimum image directly
                             ddx -= world[0] * (ddx / world[0]).round();
                             ddy -= world[1] * (ddy / world[1]).round();
                         }
                         let r2 = ddx * ddx + ddy * ddy;
-                        if r2 < r2_max {
+                        let weight = first(a) + first(b);
+                        if r2 < r2_max && weight > 0 {
                             let bin = ((r2.sqrt() * scale) as usize).min(bins - 1);
-                            count[bin] += 2;
+                            count[bin] += weight;
                             if order > 0 {
-                                cos[bin] += 2.0 * (n * (b[2] - a[2])).cos();
+                                cos[bin] += weight as f64 * (n * (b[2] - a[2])).cos();
                             }
                         }
                     }
@@ -707,23 +739,46 @@ fn pair_histogram(
     (count, cos)
 }
 
+/// Is the point (x, y) at least `margin` from every edge of the box?
+fn inside_by(x: f64, y: f64, world: [f64; 2], margin: f64) -> bool {
+    x >= margin && x <= world[0] - margin && y >= margin && y <= world[1] - margin
+}
+
 /// g(r) pooled over the packings: the pairs counted in each annulus over the pairs an ideal gas
-/// of the same number density would put there, so g -> 1 at large r.
+/// of the same number density would put there, so g -> 1 at large r. A free or walled box has
+/// no images, and its density near the edges is not the bulk's: there the first member of a
+/// pair is a figure at least r_max from every edge (its window lies inside the box, so nothing
+/// is missing from it and no edge correction is needed; [`pair_histogram`]), and the ideal gas
+/// has the density of those figures' region, N_inner / ((W - 2 r_max)(H - 2 r_max)). (Its
+/// windows still reach the edge layer at the largest r, whose density differs: g there carries
+/// a trace of it.)
 pub fn pair_correlation(
     samples: &[Sample],
     world: [f64; 2],
+    boundary: Boundary,
     r_max: f64,
     bins: usize,
     order: u32,
 ) -> PairCorrelation {
-    let area = world[0] * world[1];
+    let inner = (!boundary.is_periodic()).then_some(r_max);
+    let area = match inner {
+        None => world[0] * world[1],
+        Some(margin) => (world[0] - 2.0 * margin) * (world[1] - 2.0 * margin),
+    };
     let width = r_max / bins as f64;
     let mut counts = vec![0u64; bins];
     let mut cos = vec![0f64; bins];
     let mut ideal = vec![0f64; bins];
     for s in samples {
-        let (c, k) = pair_histogram(&s.figures, world, r_max, bins, order);
-        let n = s.figures.len() as f64;
+        let (c, k) = pair_histogram(&s.figures, world, r_max, bins, order, inner);
+        let n = match inner {
+            None => s.figures.len(),
+            Some(margin) => s
+                .figures
+                .iter()
+                .filter(|f| inside_by(f.x, f.y, world, margin))
+                .count(),
+        } as f64;
         for b in 0..bins {
             counts[b] += c[b];
             cos[b] += k[b];
@@ -746,6 +801,63 @@ pub fn pair_correlation(
                 .collect()
         }),
     }
+}
+
+/// Bins of the density profile per enclosing diameter, and how far from the edge it goes: RSA's
+/// edge layer (the ordering a wall or a free edge starts) fades within a few diameters.
+pub const PROFILE_BINS_PER_DIAMETER: u32 = 10;
+pub const PROFILE_DIAMETERS: f64 = 10.0;
+
+/// One bin of the density profile of a free or walled box: centres whose distance to the box's
+/// nearest edge lies in [from, to), per unit area of the band of the box at those distances,
+/// times the shape's area (the packing fraction a packing that dense would have: the bulk's
+/// tends to theta_inf), its mean and standard error over the packings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProfileBin {
+    pub from: f64,
+    pub to: f64,
+    pub theta: Statistics,
+}
+
+/// The density against the distance from the box's nearest edge (the number people study with
+/// finite surfaces), from the edge to [`PROFILE_DIAMETERS`] enclosing diameters or half the
+/// shorter side. The band of the box at distances [d0, d1) from the nearest edge has the area
+/// A(d0) - A(d1), A(d) = (W - 2d)(H - 2d).
+pub fn density_profile(
+    samples: &[Sample],
+    world: [f64; 2],
+    fig_area: f64,
+    diameter: f64,
+) -> Vec<ProfileBin> {
+    let width = diameter / PROFILE_BINS_PER_DIAMETER as f64;
+    let reach = (PROFILE_DIAMETERS * diameter).min(0.5 * world[0].min(world[1]));
+    let bins = ((reach / width).floor() as usize).max(1);
+    let inner = |d: f64| (world[0] - 2.0 * d).max(0.0) * (world[1] - 2.0 * d).max(0.0);
+    let counts: Vec<Vec<u64>> = samples
+        .par_iter()
+        .map(|s| {
+            let mut count = vec![0u64; bins];
+            for f in &s.figures {
+                let edge = f.x.min(world[0] - f.x).min(f.y).min(world[1] - f.y);
+                let bin = (edge / width).floor();
+                if bin >= 0.0 && (bin as usize) < bins {
+                    count[bin as usize] += 1;
+                }
+            }
+            count
+        })
+        .collect();
+    (0..bins)
+        .filter_map(|b| {
+            let (from, to) = (b as f64 * width, (b + 1) as f64 * width);
+            let band = inner(from) - inner(to);
+            let theta: Vec<f64> = counts
+                .iter()
+                .map(|c| c[b] as f64 / band * fig_area)
+                .collect();
+            Statistics::of(&theta).map(|theta| ProfileBin { from, to, theta })
+        })
+        .collect()
 }
 
 /// The distribution of orientations modulo the shape's symmetry, against the uniform one.
@@ -817,6 +929,13 @@ pub struct AnalysisFile {
     pub g_r_note: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angles: Option<AngleCheck>,
+    /// the box's edges (absent: periodic)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary: Option<String>,
+    /// a free or walled box's density against the distance to the nearest edge:
+    /// distance_from, distance_to, theta_mean, theta_se ([`density_profile`])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_profile: Option<String>,
     #[serde(default)]
     pub pictures: Vec<String>,
 }
@@ -826,6 +945,8 @@ pub struct Analysis {
     pub file: AnalysisFile,
     pub curve: Vec<CurvePoint>,
     pub pairs: PairCorrelation,
+    /// free and walled boxes only
+    pub profile: Vec<ProfileBin>,
     pub diameter: f64,
 }
 
@@ -869,13 +990,27 @@ pub fn analyze(
         Err(note) => (None, Some(note)),
     };
 
-    // distances beyond half the world's side would meet a figure's own periodic images
-    let half_world = pool.world[0].min(pool.world[1]) / 2.0;
-    let r_max = (r_max_diameters * diameter).min(half_world);
-    let g_r_note = (r_max_diameters * diameter > half_world).then(|| {
+    // distances beyond half the world's side would meet a figure's own periodic images; in a
+    // free or walled box, the figures at least r_max from every edge (g's first members) need
+    // r_max at most a quarter of the shorter side, which leaves them half of each side
+    let periodic = pool.boundary.is_periodic();
+    let (fraction, because) = match periodic {
+        true => (
+            0.5,
+            "half the world's shorter side: a longer distance would meet a figure's own \
+             periodic image",
+        ),
+        false => (
+            0.25,
+            "a quarter of the box's shorter side: g's pairs start from figures at least r_max \
+             from every edge, and those need room",
+        ),
+    };
+    let limit = pool.world[0].min(pool.world[1]) * fraction;
+    let r_max = (r_max_diameters * diameter).min(limit);
+    let g_r_note = (r_max_diameters * diameter > limit).then(|| {
         format!(
-            "--r-max {} enclosing diameters is cut to {:.4} ({:.2} diameters), half the world's \
-             shorter side: a longer distance would meet a figure's own periodic image",
+            "--r-max {} enclosing diameters is cut to {:.4} ({:.2} diameters), {because}",
             crate::error::short_number(r_max_diameters),
             r_max,
             r_max / diameter
@@ -884,7 +1019,11 @@ pub fn analyze(
     let bins = ((r_max / diameter * bins_per_diameter as f64).round() as usize).max(1);
     // the orientation matters for g only for shapes with one (disks and concentric disks: order 0)
     let order = shape.rotational_symmetry();
-    let pairs = pair_correlation(samples, pool.world, r_max, bins, order);
+    let pairs = pair_correlation(samples, pool.world, pool.boundary, r_max, bins, order);
+    let profile = match periodic {
+        true => Vec::new(),
+        false => density_profile(samples, pool.world, c.fig_area, diameter),
+    };
     let angles = (order > 0).then(|| angle_check(samples, order));
     Ok(Analysis {
         file: AnalysisFile {
@@ -906,10 +1045,13 @@ pub fn analyze(
             g_r_max: r_max,
             g_r_note,
             angles,
+            boundary: (!periodic).then(|| pool.boundary.name().to_string()),
+            density_profile: (!periodic).then(|| "density_profile.csv".into()),
             pictures: Vec::new(),
         },
         curve,
         pairs,
+        profile,
         diameter,
     })
 }
@@ -943,6 +1085,17 @@ pub fn write(analysis: &Analysis, out: &Path) -> Result<()> {
         g_r.push('\n');
     }
     results::write_atomic(&out.join(&analysis.file.g_r), g_r.as_bytes())?;
+    if let Some(name) = &analysis.file.density_profile {
+        let mut text = String::from("distance_from,distance_to,theta_mean,theta_se\n");
+        for bin in &analysis.profile {
+            let se = bin.theta.se.map_or(String::new(), |se| se.to_string());
+            text.push_str(&format!(
+                "{},{},{},{se}\n",
+                bin.from, bin.to, bin.theta.mean
+            ));
+        }
+        results::write_atomic(&out.join(name), text.as_bytes())?;
+    }
     if let Some(angles) = &analysis.file.angles {
         let period = TAU / angles.order as f64;
         let mut text = String::from("angle_from,angle_to,count\n");

@@ -770,8 +770,13 @@ pub fn is_own_file(folder: &str, name: &str) -> bool {
         "analysis" => {
             matches!(
                 name,
-                "analysis.json" | "theta_t.csv" | "g_r.csv" | "angles.csv"
-            ) || picture(&|stem| matches!(stem, "theta_t" | "approach" | "g_r" | "angles"))
+                "analysis.json" | "theta_t.csv" | "g_r.csv" | "angles.csv" | "density_profile.csv"
+            ) || picture(&|stem| {
+                matches!(
+                    stem,
+                    "theta_t" | "approach" | "g_r" | "angles" | "density_profile"
+                )
+            })
         }
         _ if is_per_packing(folder, "snapshots", "") => name
             .strip_prefix("iteration_")

@@ -2,7 +2,7 @@
 //! and the refusals.
 
 mod common;
-use common::{polyrsa, run_into, scratch};
+use common::{polyrsa, read_csv, run_into, scratch};
 
 use std::path::Path;
 
@@ -23,19 +23,6 @@ fn analyze(dirs: &[&Path], extra: &[&str]) -> serde_json::Value {
 fn number(v: &serde_json::Value, what: &str) -> f64 {
     v.as_f64()
         .unwrap_or_else(|| panic!("{what} is not a number: {v}"))
-}
-
-fn read_csv(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|x| x.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect()
 }
 
 /// 20 packings of about 62,000 disks: theta_sat and Feder's exponent d = 2 within 2 standard

@@ -6,7 +6,7 @@
 //! checkpoints and f32 with every boundary.
 
 mod common;
-use common::{names, polyrsa, run_in, run_into, run_into_on, scratch, test_device};
+use common::{names, polyrsa, read_csv, run_in, run_into, run_into_on, scratch, test_device};
 
 use std::path::Path;
 
@@ -221,16 +221,6 @@ fn opposite_edges_meet_only_in_a_periodic_box() {
     }
 }
 
-/// The rows of a packing file (after its header).
-fn rows(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|line| line.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect()
-}
-
 /// `polyrsa check` of `dir`, with the exact test: (passed, stdout).
 fn check(dir: &Path) -> (bool, String) {
     let output = polyrsa(&["check", dir.to_str().unwrap(), "--exact"]);
@@ -351,7 +341,7 @@ fn check_fails_a_packing_read_under_another_boundary() {
     // the row nearest the left wall, moved to touch x = 0 with its centre
     record_boundary(&wall, Some("wall"));
     let csv = wall.join("packing.csv");
-    let mut table = rows(&csv);
+    let mut table = read_csv(&csv);
     let nearest = (0..table.len())
         .min_by(|&a, &b| table[a][0].total_cmp(&table[b][0]))
         .unwrap();
@@ -549,4 +539,69 @@ fn gsd_files_record_a_free_or_walled_box() {
             assert!(has(boundary.as_bytes()), "{boundary}");
         }
     }
+}
+
+/// `analyze` of free and walled packings: they are read without minimum images (a free packing
+/// has shapes near both edges that a periodic reading would call overlapping), g(r) is 0 below
+/// contact and near 1 at large r, and density_profile.csv shows the wall: no centre nearer than
+/// a radius, a contact peak above the bulk. A periodic analysis writes no profile, and folders
+/// of two boundaries do not pool.
+#[test]
+fn analyze_reads_free_and_walled_boxes_and_writes_the_density_profile() {
+    let mut dirs = Vec::new();
+    for boundary in ["free", "wall", "periodic"] {
+        let dir = scratch(&format!("analyze-{boundary}"));
+        run_into(
+            &dir,
+            &[
+                "--shape",
+                "disk",
+                "--world",
+                "24x20",
+                "--collectors",
+                "12",
+                "--boundary",
+                boundary,
+            ],
+        );
+        let out = dir.join("analysis");
+        let output = polyrsa(&["analyze", dir.to_str().unwrap(), "--no-pictures"]);
+        assert!(output.status.success(), "{boundary}: {output:?}");
+        let g = read_csv(&out.join("g_r.csv"));
+        // disks of diameter 1: no centre pair closer than 1
+        assert!(
+            g.iter().filter(|r| r[1] < 0.98).all(|r| r[2] == 0.0),
+            "{boundary}"
+        );
+        let far: Vec<f64> = g.iter().filter(|r| r[1] > 4.0).map(|r| r[2]).collect();
+        let mean = far.iter().sum::<f64>() / far.len() as f64;
+        assert!(
+            (mean - 1.0).abs() < 0.05,
+            "{boundary}: g at 4-5 diameters {mean}"
+        );
+        let profile = out.join("density_profile.csv");
+        assert_eq!(profile.exists(), boundary != "periodic", "{boundary}");
+        if boundary == "wall" {
+            let bins = read_csv(&profile);
+            assert!(bins.iter().filter(|b| b[1] <= 0.5).all(|b| b[2] == 0.0));
+            let contact = bins.iter().find(|b| b[0] >= 0.5).unwrap()[2];
+            assert!(contact > 1.0, "the contact layer: {contact}");
+        }
+        if boundary == "free" {
+            // a free box's centres reach its edge
+            assert!(read_csv(&profile)[0][2] > 0.0);
+        }
+        dirs.push(dir);
+    }
+    let pooled = scratch("analyze-pooled");
+    let output = polyrsa(&[
+        "analyze",
+        dirs[0].to_str().unwrap(),
+        dirs[1].to_str().unwrap(),
+        "--out",
+        pooled.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("the boundary differs"), "{stderr}");
 }

@@ -359,6 +359,43 @@ pub fn draw(
         formats,
     )?);
 
+    if !analysis.profile.is_empty() {
+        let bulk = file.theta.map(|t| t.mean);
+        let mut series = vec![Series {
+            label: "θ of the centres at that distance".into(),
+            points: analysis
+                .profile
+                .iter()
+                .map(|b| (0.5 * (b.from + b.to) / d, b.theta.mean))
+                .collect(),
+            mark: Mark::Line,
+        }];
+        if let Some(theta) = bulk {
+            let end = analysis.profile.last().map_or(1.0, |b| b.to / d);
+            series.push(Series {
+                label: format!("θ of the whole box, {theta:.5}"),
+                points: vec![(0.0, theta), (end, theta)],
+                mark: Mark::Line,
+            });
+        }
+        written.extend(save_all(
+            &Chart {
+                title: format!(
+                    "Density against the distance to the nearest edge ({} box)",
+                    file.boundary.as_deref().unwrap_or("periodic")
+                ),
+                x_desc: "distance of the centre to the nearest edge / enclosing diameter".into(),
+                y_desc: "centres per area x shape area".into(),
+                log_x: false,
+                log_y: false,
+                series,
+                width,
+            },
+            &out.join("density_profile"),
+            formats,
+        )?);
+    }
+
     if let Some(angles) = &file.angles {
         let total: u64 = angles.counts.iter().sum();
         let expected = total as f64 / angles.counts.len() as f64;

@@ -386,6 +386,20 @@ pub fn both_pipelines(config: &Config, backend: &mut dyn polyrsa::Backend) -> (O
     (run(PipelineKind::Device), run(PipelineKind::Thesis))
 }
 
+/// The rows of a CSV file after its header, as numbers (an empty field reads as NaN).
+pub fn read_csv(path: &std::path::Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect()
+}
+
 /// The names in `dir`, sorted.
 pub fn names(dir: &std::path::Path) -> Vec<String> {
     let mut names: Vec<String> = std::fs::read_dir(dir)
