@@ -169,6 +169,53 @@ fn a_drawn_packing_covers_its_density_in_the_shape_colours() {
     assert!(svg.contains("length units"), "the SVG has its axis titles");
 }
 
+/// A free or walled box is drawn with its edge and without periodic images: a free box's
+/// shapes reach past its edge (the window is wider by the enclosing radius), a walled box's
+/// stay inside, and neither has a green image pixel.
+#[test]
+fn a_free_or_walled_box_shows_its_edge_and_wraps_nothing() {
+    for (boundary, reaches_out) in [("free", true), ("wall", false)] {
+        let dir = scratch(&format!("box-{boundary}"));
+        run_into(&dir, &["--world", "12x8", "--boundary", boundary]);
+        let mut args = draw_args(&dir);
+        args.format = vec![Format::Png];
+        let png = png_of(&draw::draw(&args).unwrap(), "packing.png");
+        let image = Image::read(&png.path);
+        let area = png.data_area.unwrap();
+        assert_eq!(
+            image.count(Some(area), |p| is_any(p, &IMAGE)),
+            0,
+            "{boundary}"
+        );
+        // the window is [-R, 12 + R] wide, R = 1/2 for the dimer
+        let scale = (area.right - area.left) as f64 / 13.0;
+        let edge = area.left + (0.5 * scale).round() as i32;
+        let margin = PixelBox {
+            left: area.left,
+            top: area.top,
+            right: edge - 2,
+            bottom: area.bottom,
+        };
+        let outside = image.count(Some(margin), |p| is_any(p, &PLACED));
+        assert_eq!(
+            outside > 0,
+            reaches_out,
+            "{boundary}: {outside} shape pixels past x = 0"
+        );
+        let line = PixelBox {
+            left: edge - 1,
+            top: area.top,
+            right: edge + 2,
+            bottom: area.bottom,
+        };
+        let black = image.count(Some(line), |p| near(p, (0, 0, 0), 30));
+        assert!(
+            black as i32 > (area.bottom - area.top) / 2,
+            "{boundary}: the box's edge"
+        );
+    }
+}
+
 #[test]
 fn a_window_of_a_larger_packing_scales_up() {
     let dir = scratch("window");

@@ -14,6 +14,7 @@ use super::colour;
 use super::snapshot::{self, Fate, Snapshot};
 use super::{pixel_box, save_all, DrawResult, Format, Picture, Written};
 use crate::backend::{Figure, Voxel};
+use crate::config::Boundary;
 use crate::error::{Error, Result};
 use crate::results::{self, ResultsFile};
 use crate::shape::Disk;
@@ -25,6 +26,9 @@ pub struct Scene {
     pub disks: Vec<Disk>,
     pub enclosing_radius: f64,
     pub world: [f64; 2],
+    /// a periodic world shows its figures' images across the edges; a free or walled box shows
+    /// its edge instead, and nothing wraps around it
+    pub periodic: bool,
     pub cell_size: f64,
     /// the part of the world drawn: x0, y0, x1, y1
     pub window: [f64; 4],
@@ -76,10 +80,12 @@ impl Scene {
                 LegendMark::Disk(colour::PLACED),
                 "placed figures".to_string(),
             ));
-            lines.push((
-                LegendMark::Disk(colour::IMAGE),
-                "periodic images".to_string(),
-            ));
+            if self.periodic {
+                lines.push((
+                    LegendMark::Disk(colour::IMAGE),
+                    "periodic images".to_string(),
+                ));
+            }
         }
         if !self.new.is_empty() {
             lines.push((
@@ -308,12 +314,19 @@ fn draw_scene<DB: DrawingBackend>(
     let plot = chart.plotting_area();
     let [wx, wy] = scene.world;
     let outside = RGBColor(235, 235, 235);
-    // the world's edge, where it ends inside the window
+    // the world's edge, where it ends inside the window (a free or walled box's window starts
+    // before 0 too: its shapes may reach past the edge)
     if x1 > wx {
         plot.draw(&Rectangle::new([(wx, y0), (x1, y1)], outside.filled()))?;
     }
     if y1 > wy {
         plot.draw(&Rectangle::new([(x0, wy), (x1, y1)], outside.filled()))?;
+    }
+    if x0 < 0.0 {
+        plot.draw(&Rectangle::new([(x0, y0), (0.0, y1)], outside.filled()))?;
+    }
+    if y0 < 0.0 {
+        plot.draw(&Rectangle::new([(x0, y0), (x1, 0.0)], outside.filled()))?;
     }
 
     if !scene.voxels.is_empty() {
@@ -368,8 +381,13 @@ fn draw_scene<DB: DrawingBackend>(
                     fill: Option<(RGBColor, RGBColor)>,
                     edge: RGBColor,
                     image: Option<(RGBColor, RGBColor)>| {
+        // a free or walled box has no images: each figure once, where it is
+        let shifts = match scene.periodic {
+            true => &SHIFTS[..],
+            false => &SHIFTS[..1],
+        };
         for f in figures {
-            for (sx, sy) in SHIFTS {
+            for &(sx, sy) in shifts {
                 let (cx, cy) = (f.x + sx * wx, f.y + sy * wy);
                 let r = scene.enclosing_radius;
                 if cx + r < window[0]
@@ -451,6 +469,13 @@ fn draw_scene<DB: DrawingBackend>(
         colour::NEW_EDGE,
         None,
     )?;
+    if !scene.periodic {
+        // the box's edge over the shapes, which a free box's may cross
+        plot.draw(&PathElement::new(
+            vec![(0.0, 0.0), (wx, 0.0), (wx, wy), (0.0, wy), (0.0, 0.0)],
+            BLACK.stroke_width(2),
+        ))?;
+    }
     // plotters does not clip circles to the plot: cover what spilled over, then draw the axes
     let inside = pixel_box(plot);
     let (outer_x, outer_y) = body.get_pixel_range();
@@ -664,13 +689,19 @@ impl Packing {
             .iter()
             .map(|d| d.x.hypot(d.y) + d.r)
             .fold(0.0, f64::max);
+        let periodic = Boundary::from_name(c.boundary.as_deref()).is_none_or(Boundary::is_periodic);
+        // a free box's shapes stick out of it by up to their enclosing radius
+        let reach = if periodic { 0.0 } else { enclosing_radius };
         Scene {
             title: String::new(),
             disks,
             enclosing_radius,
             world,
+            periodic,
             cell_size: c.cell_size,
-            window: args.window.unwrap_or([0.0, 0.0, world[0], world[1]]),
+            window: args
+                .window
+                .unwrap_or([-reach, -reach, world[0] + reach, world[1] + reach]),
             show_cells: args.cells,
             bounding_circles: args.bounding_circles,
             placed: Vec::new(),
@@ -779,8 +810,12 @@ fn draw_final(packing: &Packing, args: &DrawRequest, out: &Path) -> Result<Vec<W
         Some(false) => "not saturated",
         None => "",
     };
+    let boundary = match &run.configuration.boundary {
+        Some(name) => format!(" ({name} box)"),
+        None => String::new(),
+    };
     scene.title = format!(
-        "{cx}x{cy} cells: {} figures, density θ = {:.4}, {state}",
+        "{cx}x{cy} cells{boundary}: {} figures, density θ = {:.4}, {state}",
         figures.len(),
         s.density
     );
