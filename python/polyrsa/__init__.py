@@ -44,7 +44,8 @@ class Packing:
     ``x``, ``y`` (world units, the cell side is the shape's enclosing diameter unless chosen),
     ``angle`` (radians) and ``time`` (dimensionless time of placement) are float64 arrays of one
     entry per shape, in the order of placement. ``shape`` is the polydisk's disks as
-    ``(x, y, r)`` rows, ``box`` the periodic world's sides ``(Lx, Ly)``, ``theta`` the packing
+    ``(x, y, r)`` rows, ``box`` the box's sides ``(Lx, Ly)``, ``boundary`` what lies beyond its
+    edges (``"periodic"``, ``"free"`` or ``"wall"``), ``theta`` the packing
     fraction (results.json's ``density``), ``results`` the run's results.json record.
     """
 
@@ -85,8 +86,14 @@ class Packing:
         return np.hstack([positions, radii])
 
     @property
+    def boundary(self) -> str:
+        """What lies beyond the box's edges: "periodic", "free" or "wall" (results.json records
+        the latter two; a record without the key is periodic)."""
+        return str(self.configuration.get("boundary", "periodic"))
+
+    @property
     def box(self) -> Tuple[float, float]:
-        """The periodic world's sides (Lx, Ly) in world units."""
+        """The box's sides (Lx, Ly) in world units."""
         c = self.configuration
         cells = c.get("cell_num_world_size", [0, 0])
         side = float(c.get("cell_size", 0.0))
@@ -100,7 +107,7 @@ class Packing:
         lx, ly = self.box
         return (
             f"<polyrsa.Packing {len(self)} shapes of {len(self.shape)} disk(s) in a "
-            f"{lx:g} x {ly:g} box, theta {self.theta:.6f}, {state}, seed {self.seed}>"
+            f"{lx:g} x {ly:g} {self.boundary} box, theta {self.theta:.6f}, {state}, seed {self.seed}>"
         )
 
     def save(self, dir: PathLike, format: Union[str, Sequence[str]] = "csv") -> str:
@@ -155,12 +162,16 @@ def pack(
     out: Optional[PathLike] = None,
     force: bool = False,
     packing_format: Union[str, Sequence[str]] = "csv",
+    boundary: str = "periodic",
 ) -> Packing:
     """Makes one saturated packing and returns it.
 
     ``shape`` is a builtin name (:data:`BUILTIN_SHAPES`, default ``"dimer_x05"``) or ``polydisk``
     the disks: the CLI's RSA3D string (``"2 xy -0.5 0 1 0.5 0 1"``) or a list of ``(x, y, r)``.
-    ``world`` is the periodic world in cells (``100`` or ``(100, 50)``). ``backend`` is
+    ``world`` is the box in cells (``100`` or ``(100, 50)``), and ``boundary`` what lies beyond
+    its edges: ``"periodic"`` (the default), ``"free"`` (RSA3D's: centres in the box, shapes may
+    stick out) or ``"wall"`` (every disk inside); theta is N x shape area / box area in each
+    case. ``backend`` is
     ``"auto"`` (the GPU if one works, else the CPU emulation), ``"cpu"`` or ``"cuda"``;
     ``pipeline``, ``precision``, ``added`` (K), ``threshold`` (T) and ``voxel_cap`` are the CLI's
     flags of the same names (None: polyrsa chooses). ``max_seconds`` / ``max_iterations`` stop
@@ -186,6 +197,7 @@ def pack(
         None if out is None else os.fspath(out),
         bool(force),
         formats,
+        boundary,
     )
     return _packing(columns, record)
 
@@ -256,7 +268,9 @@ def analyze(
     saturated packings of run folders and/or :class:`Packing` objects (saved for it into a
     temporary folder each): theta with its standard error, the kinetics fit, and the curves as
     numpy arrays: ``g_r`` (``r``, ``r_over_diameter``, ``g``, and ``orientation`` for shapes
-    with one) and ``theta_t`` (``t``, ``theta_mean``, ``theta_se``)."""
+    with one) and ``theta_t`` (``t``, ``theta_mean``, ``theta_se``), and for a free or walled
+    box ``density_profile`` (``distance_from``, ``distance_to``, ``theta_mean``, ``theta_se``:
+    theta against the distance to the nearest edge)."""
     items = dirs_or_packings
     if isinstance(items, (str, os.PathLike, Packing)):
         items = [items]
@@ -269,9 +283,11 @@ def analyze(
                 dirs.append(os.fspath(item))
         text = _polyrsa.analyze(dirs, float(r_max), int(bins_per_diameter), int(points_per_decade))
     result = json.loads(text)
-    for curve in ("g_r", "theta_t"):
-        result[curve] = {
-            k: (np.asarray(v, dtype=np.float64) if v is not None else None)
-            for k, v in result[curve].items()
-        }
+    # (density_profile: free and walled boxes only)
+    for curve in ("g_r", "theta_t", "density_profile"):
+        if isinstance(result.get(curve), dict):
+            result[curve] = {
+                k: (np.asarray(v, dtype=np.float64) if v is not None else None)
+                for k, v in result[curve].items()
+            }
     return result

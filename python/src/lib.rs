@@ -22,7 +22,7 @@ use polyrsa::pipeline::PipelineKind;
 use polyrsa::results::{self, RunRecord};
 use polyrsa::series::{self, End, FreshSeries, Limits, Options, SeriesRequest, Start};
 use polyrsa::shape::{Disk, Shape};
-use polyrsa::Figure;
+use polyrsa::{Boundary, Figure};
 
 /// polyrsa's error as the Python exception a user of the CLI would expect.
 fn to_python(error: polyrsa::Error) -> PyErr {
@@ -109,6 +109,17 @@ fn precision_kind(name: Option<&str>) -> PyResult<Option<PrecisionKind>> {
     }
 }
 
+fn boundary_kind(name: &str) -> PyResult<Boundary> {
+    Boundary::ALL
+        .into_iter()
+        .find(|b| b.name() == name)
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "boundary: {name:?} is not one of periodic, free, wall"
+            ))
+        })
+}
+
 /// Packing formats by name ("csv", "npy", "xyz", "gsd"), as `--packing-format` takes them.
 fn formats_of(names: Vec<String>, what: &str) -> PyResult<Vec<PackingFormat>> {
     let formats = names
@@ -181,7 +192,7 @@ fn json_of(record: &RunRecord) -> PyResult<String> {
 /// flags); with `out` it runs as `polyrsa run --out OUT` does (files, a state file while it
 /// runs, `--resume` after an interruption) and the packing is read back from its files.
 #[pyfunction]
-#[pyo3(signature = (shape, polydisk, world, seed, backend, pipeline, precision, added, threshold, voxel_cap, max_seconds, max_iterations, out, force, packing_formats))]
+#[pyo3(signature = (shape, polydisk, world, seed, backend, pipeline, precision, added, threshold, voxel_cap, max_seconds, max_iterations, out, force, packing_formats, boundary))]
 #[allow(clippy::too_many_arguments)]
 fn pack<'py>(
     py: Python<'py>,
@@ -200,6 +211,7 @@ fn pack<'py>(
     out: Option<PathBuf>,
     force: bool,
     packing_formats: Vec<String>,
+    boundary: &str,
 ) -> PyResult<(Columns<'py>, String)> {
     let packing_formats = formats_of(packing_formats, "packing_format")?;
     if out.is_none() && packing_formats != polyrsa::formats::csv_only() {
@@ -211,6 +223,7 @@ fn pack<'py>(
         packing_formats,
         shape: shape_of(shape, polydisk)?,
         world,
+        boundary: boundary_kind(boundary)?,
         added,
         threshold,
         voxel_cap,
@@ -351,6 +364,15 @@ fn analyze(
             "g": pairs.g,
             "orientation": pairs.orientation,
         });
+        if file["density_profile"].is_string() {
+            let profile = &analysis.profile;
+            file["density_profile"] = serde_json::json!({
+                "distance_from": profile.iter().map(|b| b.from).collect::<Vec<_>>(),
+                "distance_to": profile.iter().map(|b| b.to).collect::<Vec<_>>(),
+                "theta_mean": profile.iter().map(|b| b.theta.mean).collect::<Vec<_>>(),
+                "theta_se": profile.iter().map(|b| b.theta.se).collect::<Vec<_>>(),
+            });
+        }
         let curve = &analysis.curve;
         file["theta_t"] = serde_json::json!({
             "t": curve.iter().map(|p| p.t).collect::<Vec<_>>(),

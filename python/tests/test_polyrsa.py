@@ -226,3 +226,27 @@ def test_series_until_se_stops_where_the_cli_does(tmp_path):
         next(polyrsa.series(world=10, until_se=0, backend="cpu"))
     with pytest.raises(ValueError, match="upper bound"):
         next(polyrsa.series(world=10, until_se=0.01, collectors=5, backend="cpu"))
+
+
+def test_boundary_free_and_wall_as_the_cli_and_their_density_profile(tmp_path):
+    for boundary in ("free", "wall"):
+        out = tmp_path / boundary
+        run_cli("run", "--backend", "cpu", "--world", "16x10", "--boundary", boundary,
+                "--collectors", "3", "--quiet", "--out", str(out))
+        made = list(polyrsa.series(world=(16, 10), boundary=boundary, collectors=3,
+                                   backend="cpu"))
+        for seed, p in enumerate(made):
+            x, y, angle, _ = csv_columns(out / f"packing_{seed}.csv")
+            assert np.array_equal(p.x, x) and np.array_equal(p.angle, angle)
+            assert p.boundary == boundary and boundary in repr(p)
+        mine = polyrsa.analyze(out)
+        theirs = json.loads(run_cli("analyze", str(out), "--json", "--no-pictures").stdout)
+        assert mine["boundary"] == theirs["boundary"] == boundary
+        table = np.loadtxt(out / "analysis" / theirs["density_profile"], delimiter=",",
+                           skiprows=1, ndmin=2)
+        assert np.allclose(mine["density_profile"]["theta_mean"], table[:, 2], rtol=1e-12)
+    periodic = polyrsa.pack(world=10, backend="cpu")
+    assert periodic.boundary == "periodic"
+    assert "density_profile" not in polyrsa.analyze(periodic)
+    with pytest.raises(ValueError, match="boundary"):
+        polyrsa.pack(world=10, backend="cpu", boundary="torus")
