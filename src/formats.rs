@@ -177,7 +177,7 @@ pub fn write(
     match format {
         PackingFormat::Csv => results::write_csv(path, figures, times),
         PackingFormat::Npy => write_npy(path, figures, times),
-        PackingFormat::Xyz => write_xyz(path, figures, times, geometry.world),
+        PackingFormat::Xyz => write_xyz(path, figures, times, geometry),
         PackingFormat::Gsd => write_gsd(path, figures, times, geometry),
     }
 }
@@ -331,14 +331,20 @@ fn write_xyz(
     path: &Path,
     figures: &[Figure],
     times: Option<&[f64]>,
-    world: [f64; 2],
+    geometry: &RecordedGeometry,
 ) -> Result<()> {
+    let world = geometry.world;
+    // OVITO and ASE wrap nothing across a free or walled box's edges
+    let pbc = match geometry.boundary.is_periodic() {
+        true => "T T F",
+        false => "F F F",
+    };
     let properties = match times {
         Some(_) => "species:S:1:pos:R:3:orientation:R:4:angle:R:1:time:R:1",
         None => "species:S:1:pos:R:3:orientation:R:4:angle:R:1",
     };
     let header = format!(
-        "{}\nLattice=\"{} 0 0 0 {} 0 0 0 0\" Properties={properties} pbc=\"T T F\"\n",
+        "{}\nLattice=\"{} 0 0 0 {} 0 0 0 0\" Properties={properties} pbc=\"{pbc}\"\n",
         figures.len(),
         world[0],
         world[1]

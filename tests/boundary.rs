@@ -516,9 +516,10 @@ fn shards_merge_resume_and_checkpoints_work_with_every_boundary() {
 }
 
 /// A free or walled packing's GSD file says so (log/polyrsa/boundary); a periodic one's has no
-/// such chunk (HOOMD-blue's box is periodic, so the file is as before).
+/// such chunk (HOOMD-blue's box is periodic, so the file is as before). Its XYZ file's pbc is
+/// "F F F" (periodic: "T T F").
 #[test]
-fn gsd_files_record_a_free_or_walled_box() {
+fn gsd_and_xyz_files_record_a_free_or_walled_box() {
     for (boundary, recorded) in [("periodic", false), ("free", true), ("wall", true)] {
         let dir = scratch(&format!("gsd-{boundary}"));
         run_into(
@@ -529,9 +530,16 @@ fn gsd_files_record_a_free_or_walled_box() {
                 "--boundary",
                 boundary,
                 "--packing-format",
-                "csv,gsd",
+                "csv,gsd,xyz",
             ],
         );
+        let xyz = std::fs::read_to_string(dir.join("packing.xyz")).unwrap();
+        let pbc = if recorded {
+            "pbc=\"F F F\""
+        } else {
+            "pbc=\"T T F\""
+        };
+        assert!(xyz.lines().nth(1).unwrap().contains(pbc), "{boundary}");
         let bytes = std::fs::read(dir.join("packing.gsd")).unwrap();
         let has = |needle: &[u8]| bytes.windows(needle.len()).any(|w| w == needle);
         assert_eq!(has(b"log/polyrsa/boundary"), recorded, "{boundary}");
