@@ -221,6 +221,17 @@ fn opposite_edges_meet_only_in_a_periodic_box() {
     }
 }
 
+/// `polyrsa COMMAND A B --out OUT` (merge, analyze: two folders into a third).
+fn pair_into(command: &str, a: &Path, b: &Path, out: &Path) -> std::process::Output {
+    polyrsa(&[
+        command,
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// `polyrsa check` of `dir`, with the exact test: (passed, stdout).
 fn check(dir: &Path) -> (bool, String) {
     let output = polyrsa(&["check", dir.to_str().unwrap(), "--exact"]);
@@ -425,13 +436,7 @@ fn mixing_boundaries_or_naming_an_unknown_one_is_refused() {
         &[&shard[..], &["--shard", "2/2", "--boundary", "wall"]].concat(),
     );
     let merged = scratch("mix-merged");
-    let output = polyrsa(&[
-        "merge",
-        first.to_str().unwrap(),
-        second.to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
+    let output = pair_into("merge", &first, &second, &merged);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("--boundary wall"), "{stderr}");
@@ -483,13 +488,7 @@ fn shards_merge_resume_and_checkpoints_work_with_every_boundary() {
                 run_into(dir, &[&series[..], &["--shard", &shard]].concat());
             }
             let merged = scratch(&format!("every-merged-{boundary}-{precision}"));
-            let output = polyrsa(&[
-                "merge",
-                shards[0].to_str().unwrap(),
-                shards[1].to_str().unwrap(),
-                "--out",
-                merged.to_str().unwrap(),
-            ]);
+            let output = pair_into("merge", &shards[0], &shards[1], &merged);
             assert!(output.status.success(), "{what}: {output:?}");
             assert_eq!(packings(&merged), expected, "{what}: merged shards");
 
@@ -602,13 +601,7 @@ fn analyze_reads_free_and_walled_boxes_and_writes_the_density_profile() {
         dirs.push(dir);
     }
     let pooled = scratch("analyze-pooled");
-    let output = polyrsa(&[
-        "analyze",
-        dirs[0].to_str().unwrap(),
-        dirs[1].to_str().unwrap(),
-        "--out",
-        pooled.to_str().unwrap(),
-    ]);
+    let output = pair_into("analyze", &dirs[0], &dirs[1], &pooled);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("the boundary differs"), "{stderr}");
