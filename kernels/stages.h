@@ -304,6 +304,17 @@ typedef struct UnionTerm {
     real rest;   /* the second-order bound over the box */
 } UnionTerm;
 
+/* Keeps the RSA_UNION_TERMS terms of smallest value at the box centre, in order (n of them so far). */
+RSA_HOSTDEVICE void rsa_union_keep(UnionTerm *terms, uint32_t *n, const UnionTerm *t)
+{
+    uint32_t at = *n < RSA_UNION_TERMS ? (*n)++ : RSA_UNION_TERMS;
+    while (at > 0 && terms[at - 1].value > t->value) {
+        if (at < RSA_UNION_TERMS) terms[at] = terms[at - 1];
+        --at;
+    }
+    if (at < RSA_UNION_TERMS) terms[at] = *t;
+}
+
 /* The bound of the weighted mean of up to three terms over the box. */
 RSA_HOSTDEVICE real rsa_union_bound(const UnionTerm *a, const UnionTerm *b, const UnionTerm *c,
                                     real wa, real wb, real wc, real half_side, real half_angle)
@@ -365,7 +376,7 @@ RSA_HOSTDEVICE int rsa_union_certified(const UnionTerm *terms, uint32_t n, real 
 }
 
 /* Stage E's certificate for the union of the figures near the box (all of them: old and new
- * figures cover together). Keeps the RSA_UNION_TERMS disk pairs of smallest psi at the centre
+ * figures cover together) and, in a walled box, the walls. Keeps the RSA_UNION_TERMS disk pairs of smallest psi at the centre
  * among those that can be negative somewhere in the box (psi(p) >= psi(p0) minus its linear
  * part's reach), then asks rsa_union_certified. */
 RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
@@ -425,14 +436,36 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
                         continue; /* positive over the whole box: no help */
                     t.rest = radial * half * half_angle * half_angle +
                              spread * spread / (RSA_R(2.0) * contact);
-                    /* keep the n smallest values, in order */
-                    uint32_t at = n < RSA_UNION_TERMS ? n++ : RSA_UNION_TERMS;
-                    while (at > 0 && terms[at - 1].value > t.value) {
-                        if (at < RSA_UNION_TERMS) terms[at] = terms[at - 1];
-                        --at;
-                    }
-                    if (at < RSA_UNION_TERMS) terms[at] = t;
+                    rsa_union_keep(terms, &n, &t);
                 }
+            }
+        }
+    }
+    if (p->boundary == RSA_BOUNDARY_WALL) {
+        /* A wall gives each disk a term per edge: psi = the disk centre's distance to the edge
+         * - (r_i + margin), negative exactly past it, and linear in the disk's displacement D
+         * (the expansion above): its value at the box centre, -+1 along the edge's normal, the
+         * normal's part of J m for the turn, and |m_normal| a^2 / 2 for cos t - 1 (no |D|^2). */
+        EdgeDistances e = rsa_edge_distances(p, home, x0, y0);
+        for (uint32_t i = 0; i < p->disk_count; ++i) {
+            real mx = p->disk_x[i] * c0 - p->disk_y[i] * s0;
+            real my = p->disk_x[i] * s0 + p->disk_y[i] * c0;
+            real clear = p->disk_r[i] + p->voxel_margin;
+            const real one = RSA_R(1.0), zero = RSA_R(0.0);
+            const real edge[4] = {e.left + mx, e.right - mx, e.low + my, e.high - my};
+            const real gx[4] = {one, -one, zero, zero}, gy[4] = {zero, zero, one, -one};
+            const real turn[4] = {-my, my, mx, -mx};
+            const real normal[4] = {rsa_abs(mx), rsa_abs(mx), rsa_abs(my), rsa_abs(my)};
+            for (int k = 0; k < 4; ++k) {
+                UnionTerm t;
+                t.value = edge[k] - clear;
+                t.gx = gx[k];
+                t.gy = gy[k];
+                t.turn = turn[k];
+                t.rest = normal[k] * half * half_angle * half_angle;
+                if (t.value - half_side - rsa_abs(t.turn) * half_angle - t.rest >= RSA_R(0.0))
+                    continue; /* positive over the whole box: no help */
+                rsa_union_keep(terms, &n, &t);
             }
         }
     }

@@ -40,6 +40,17 @@ fn single_figure(host: &polyrsa::kernel::Params, x: f64, y: f64, angle: f64) -> 
     }
 }
 
+/// The single build's voxel with its corner at world position (x, y) and angle (radians).
+fn single_voxel(host: &polyrsa::kernel::Params, x: f64, y: f64, angle: f64) -> single::Voxel {
+    let f = single_figure(host, x, y, angle);
+    single::Voxel {
+        cell: f.cell,
+        x: f.x,
+        y: f.y,
+        angle: f.angle,
+    }
+}
+
 /// Does stage B's wall test reject a figure at (x, y, angle), in the build P?
 fn outside<P: Precision>(config: &Config, x: f64, y: f64, angle: f64) -> bool {
     let host = config.params();
@@ -130,15 +141,9 @@ fn voxel_goes(config: &Config, corner: [f64; 3], side: f64, angle_width: f64) ->
             angle: corner[2],
         },
     );
-    let f = single_figure(&host, corner[0], corner[1], corner[2]);
     let single = kernel::voxel_outside_wall::<Single>(
         &Single::kernel_params(&host),
-        &single::Voxel {
-            cell: f.cell,
-            x: f.x,
-            y: f.y,
-            angle: f.angle,
-        },
+        &single_voxel(&host, corner[0], corner[1], corner[2]),
     );
     [double, single]
 }
@@ -605,4 +610,41 @@ fn analyze_reads_free_and_walled_boxes_and_writes_the_density_profile() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("the boundary differs"), "{stderr}");
+}
+
+/// Stage E's union certificate knows the walls: a dimer box next to the left wall, angles
+/// around upright, where each disk alone fits at some angle (so the per-disk wall test keeps
+/// it) but at every position one of the two pokes out, is removed; the box beside it, which
+/// holds positions that fit, is not. In both builds; a free box removes neither.
+#[test]
+fn the_union_certificate_removes_a_box_that_the_two_disks_of_a_dimer_cover_at_a_wall() {
+    let quarter = std::f64::consts::FRAC_PI_4;
+    for (boundary, removes) in [(Boundary::Wall, true), (Boundary::Free, false)] {
+        let config = boxed("dimer_x05", (10, 6), boundary);
+        let mut host = config.params();
+        host.voxel_side = 0.25;
+        host.voxel_angle = 2.0 * quarter;
+        let grid =
+            polyrsa::grid::NeighbourGrid::new(host.cells_x, host.cells_y, host.cell_capacity);
+        for (x, fits) in [(0.0, false), (0.25, true)] {
+            let corner = Voxel {
+                x,
+                y: 3.0,
+                angle: quarter,
+            };
+            assert!(
+                !kernel::voxel_outside_wall::<Double>(&host, &corner),
+                "{boundary:?} x = {x}: the per-disk test keeps it"
+            );
+            let double = kernel::voxel_union_blocked::<Double>(&host, &corner, &[], &grid);
+            let single = kernel::voxel_union_blocked::<Single>(
+                &Single::kernel_params(&host),
+                &single_voxel(&host, x, 3.0, quarter),
+                &[],
+                &grid,
+            );
+            let expected = removes && !fits;
+            assert_eq!([double, single], [expected; 2], "{boundary:?} x = {x}");
+        }
+    }
 }
