@@ -246,14 +246,19 @@ fn check(dir: &Path) -> (bool, String) {
     )
 }
 
-/// Packings of a free and of a walled box (a rectangle and a strip; disks, the thesis's dimer
-/// and config6) are saturated and pass `check --exact` with check's own geometry; both
-/// pipelines and, on this backend, both precisions write the same file as the CPU emulation.
+/// Packings of a free and of a walled box (rectangles and strips, `--world 400x20` among them;
+/// disks, the thesis's dimer and config6) are saturated and pass `check --exact` with check's
+/// own geometry; both pipelines and, on this backend, both precisions write the same file as
+/// the CPU emulation.
 fn free_and_walled_packings_are_saturated_by_checks_own_geometry(
     backend: &mut dyn polyrsa::Backend,
 ) {
     let name = backend.name();
-    for (shape, world) in [("disk", "16x5"), ("dimer_x05", "12x9"), ("config6", "40x3")] {
+    for (shape, world) in [
+        ("disk", "400x20"),
+        ("dimer_x05", "12x9"),
+        ("config6", "40x3"),
+    ] {
         for boundary in ["free", "wall"] {
             for precision in ["f64", "f32"] {
                 let mut files = Vec::new();
