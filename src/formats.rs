@@ -177,7 +177,7 @@ pub fn write(
     match format {
         PackingFormat::Csv => results::write_csv(path, figures, times),
         PackingFormat::Npy => write_npy(path, figures, times),
-        PackingFormat::Xyz => write_xyz(path, figures, times, geometry.world),
+        PackingFormat::Xyz => write_xyz(path, figures, times, geometry),
         PackingFormat::Gsd => write_gsd(path, figures, times, geometry),
     }
 }
@@ -331,14 +331,20 @@ fn write_xyz(
     path: &Path,
     figures: &[Figure],
     times: Option<&[f64]>,
-    world: [f64; 2],
+    geometry: &RecordedGeometry,
 ) -> Result<()> {
+    let world = geometry.world;
+    // OVITO and ASE wrap nothing across a free or walled box's edges
+    let pbc = match geometry.boundary.is_periodic() {
+        true => "T T F",
+        false => "F F F",
+    };
     let properties = match times {
         Some(_) => "species:S:1:pos:R:3:orientation:R:4:angle:R:1:time:R:1",
         None => "species:S:1:pos:R:3:orientation:R:4:angle:R:1",
     };
     let header = format!(
-        "{}\nLattice=\"{} 0 0 0 {} 0 0 0 0\" Properties={properties} pbc=\"T T F\"\n",
+        "{}\nLattice=\"{} 0 0 0 {} 0 0 0 0\" Properties={properties} pbc=\"{pbc}\"\n",
         figures.len(),
         world[0],
         world[1]
@@ -495,6 +501,9 @@ fn read_xyz(path: &Path) -> Result<PackingRows> {
 
 /// The exact rows in a polyrsa GSD file: float64 (N, 4) x, y, angle, time (or (N, 3)).
 pub const GSD_EXACT_ROWS: &str = "log/particles/polyrsa/packing";
+/// The boundary of a free or walled packing (`run --boundary`), one text row ("free", "wall"):
+/// HOOMD-blue's box is periodic, so the file says what the box's edges were. Absent: periodic.
+pub const GSD_BOUNDARY: &str = "log/polyrsa/boundary";
 
 /// A `SphereUnion` of `geometry`'s disks: the GSD shape visualisation specification's
 /// `type_shapes` entry (centers [x, y, 0], diameters 2r).
@@ -587,6 +596,16 @@ fn write_gsd(
         ) {
             Some(written) => written?,
             None => shape_left_out = true,
+        }
+        // HOOMD-blue's box is always periodic, so a free or walled packing says so beside it
+        // (a periodic one's file stays as it was)
+        if !geometry.boundary.is_periodic() {
+            write_text_rows(
+                &mut file,
+                GSD_BOUNDARY,
+                &[geometry.boundary.name().to_string()],
+            )
+            .expect("a boundary's name fits")?;
         }
         if n > 0 {
             file.write_scalars("particles/typeid", figures.iter().map(|_| 0u32))
@@ -872,6 +891,7 @@ pub fn convert(request: &ConvertRequest) -> Result<Converted> {
         false => RecordedGeometry {
             disks: Vec::new(),
             world: [0.0, 0.0],
+            boundary: Default::default(),
         },
     };
     let rows = read(input)?;

@@ -9,6 +9,9 @@ pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
 pub const RSA_X_BUCKETS: u32 = 32;
 pub const RSA_LOCAL_DISKS: u32 = 64;
+pub const RSA_BOUNDARY_PERIODIC: u32 = 0;
+pub const RSA_BOUNDARY_FREE: u32 = 1;
+pub const RSA_BOUNDARY_WALL: u32 = 2;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
 pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
@@ -65,6 +68,7 @@ pub struct Params {
     pub fine_voxels: u32,
     pub cover_depth: u32,
     pub split_angle: u32,
+    pub boundary: u32,
     pub disk_by_x: [u32; 64usize],
     pub disk_x_bucket: [u32; 33usize],
     pub disk_x: [real; 64usize],
@@ -103,9 +107,10 @@ const _: () = {
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
-    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
+    ["Offset of field: Params::boundary"][::std::mem::offset_of!(Params, boundary) - 32usize];
+    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 36usize];
     ["Offset of field: Params::disk_x_bucket"]
-        [::std::mem::offset_of!(Params, disk_x_bucket) - 288usize];
+        [::std::mem::offset_of!(Params, disk_x_bucket) - 292usize];
     ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 424usize];
     ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 936usize];
     ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 1448usize];

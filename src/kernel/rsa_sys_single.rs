@@ -9,6 +9,9 @@ pub const RSA_MAX_COVER_DEPTH: u32 = 4;
 pub const RSA_MAX_DISKS: u32 = 64;
 pub const RSA_X_BUCKETS: u32 = 32;
 pub const RSA_LOCAL_DISKS: u32 = 64;
+pub const RSA_BOUNDARY_PERIODIC: u32 = 0;
+pub const RSA_BOUNDARY_FREE: u32 = 1;
+pub const RSA_BOUNDARY_WALL: u32 = 2;
 pub const RSA_CANDIDATE_REJECTED_EXISTING: u32 = 0;
 pub const RSA_CANDIDATE_UNDECIDED: u32 = 1;
 pub const RSA_CANDIDATE_ACCEPTED: u32 = 2;
@@ -69,6 +72,7 @@ pub struct Params {
     pub fine_voxels: u32,
     pub cover_depth: u32,
     pub split_angle: u32,
+    pub boundary: u32,
     pub disk_by_x: [u32; 64usize],
     pub disk_x_bucket: [u32; 33usize],
     pub disk_x: [real; 64usize],
@@ -95,7 +99,7 @@ pub struct Params {
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of Params"][::std::mem::size_of::<Params>() - 1768usize];
+    ["Size of Params"][::std::mem::size_of::<Params>() - 1776usize];
     ["Alignment of Params"][::std::mem::align_of::<Params>() - 8usize];
     ["Offset of field: Params::disk_count"][::std::mem::offset_of!(Params, disk_count) - 0usize];
     ["Offset of field: Params::cells_x"][::std::mem::offset_of!(Params, cells_x) - 4usize];
@@ -107,40 +111,41 @@ const _: () = {
     ["Offset of field: Params::fine_voxels"][::std::mem::offset_of!(Params, fine_voxels) - 20usize];
     ["Offset of field: Params::cover_depth"][::std::mem::offset_of!(Params, cover_depth) - 24usize];
     ["Offset of field: Params::split_angle"][::std::mem::offset_of!(Params, split_angle) - 28usize];
-    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 32usize];
+    ["Offset of field: Params::boundary"][::std::mem::offset_of!(Params, boundary) - 32usize];
+    ["Offset of field: Params::disk_by_x"][::std::mem::offset_of!(Params, disk_by_x) - 36usize];
     ["Offset of field: Params::disk_x_bucket"]
-        [::std::mem::offset_of!(Params, disk_x_bucket) - 288usize];
-    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 420usize];
-    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 676usize];
-    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 932usize];
+        [::std::mem::offset_of!(Params, disk_x_bucket) - 292usize];
+    ["Offset of field: Params::disk_x"][::std::mem::offset_of!(Params, disk_x) - 424usize];
+    ["Offset of field: Params::disk_y"][::std::mem::offset_of!(Params, disk_y) - 680usize];
+    ["Offset of field: Params::disk_r"][::std::mem::offset_of!(Params, disk_r) - 936usize];
     ["Offset of field: Params::disk_distance"]
-        [::std::mem::offset_of!(Params, disk_distance) - 1188usize];
+        [::std::mem::offset_of!(Params, disk_distance) - 1192usize];
     ["Offset of field: Params::disk_direction"]
-        [::std::mem::offset_of!(Params, disk_direction) - 1444usize];
+        [::std::mem::offset_of!(Params, disk_direction) - 1448usize];
     ["Offset of field: Params::enclosing_radius"]
-        [::std::mem::offset_of!(Params, enclosing_radius) - 1700usize];
-    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1704usize];
-    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1708usize];
+        [::std::mem::offset_of!(Params, enclosing_radius) - 1704usize];
+    ["Offset of field: Params::disk_r_max"][::std::mem::offset_of!(Params, disk_r_max) - 1708usize];
+    ["Offset of field: Params::disk_y_low"][::std::mem::offset_of!(Params, disk_y_low) - 1712usize];
     ["Offset of field: Params::disk_y_high"]
-        [::std::mem::offset_of!(Params, disk_y_high) - 1712usize];
-    ["Offset of field: Params::disk_x_gap"][::std::mem::offset_of!(Params, disk_x_gap) - 1716usize];
+        [::std::mem::offset_of!(Params, disk_y_high) - 1716usize];
+    ["Offset of field: Params::disk_x_gap"][::std::mem::offset_of!(Params, disk_x_gap) - 1720usize];
     ["Offset of field: Params::disk_x_first"]
-        [::std::mem::offset_of!(Params, disk_x_first) - 1720usize];
+        [::std::mem::offset_of!(Params, disk_x_first) - 1724usize];
     ["Offset of field: Params::disk_x_buckets_per_length"]
-        [::std::mem::offset_of!(Params, disk_x_buckets_per_length) - 1724usize];
-    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1728usize];
-    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1732usize];
-    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1736usize];
+        [::std::mem::offset_of!(Params, disk_x_buckets_per_length) - 1728usize];
+    ["Offset of field: Params::cell_size"][::std::mem::offset_of!(Params, cell_size) - 1732usize];
+    ["Offset of field: Params::world_x"][::std::mem::offset_of!(Params, world_x) - 1736usize];
+    ["Offset of field: Params::world_y"][::std::mem::offset_of!(Params, world_y) - 1740usize];
     ["Offset of field: Params::angle_range"]
-        [::std::mem::offset_of!(Params, angle_range) - 1740usize];
-    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1744usize];
+        [::std::mem::offset_of!(Params, angle_range) - 1744usize];
+    ["Offset of field: Params::voxel_side"][::std::mem::offset_of!(Params, voxel_side) - 1748usize];
     ["Offset of field: Params::voxel_angle"]
-        [::std::mem::offset_of!(Params, voxel_angle) - 1748usize];
+        [::std::mem::offset_of!(Params, voxel_angle) - 1752usize];
     ["Offset of field: Params::overlap_margin"]
-        [::std::mem::offset_of!(Params, overlap_margin) - 1752usize];
+        [::std::mem::offset_of!(Params, overlap_margin) - 1756usize];
     ["Offset of field: Params::voxel_margin"]
-        [::std::mem::offset_of!(Params, voxel_margin) - 1756usize];
-    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1760usize];
+        [::std::mem::offset_of!(Params, voxel_margin) - 1760usize];
+    ["Offset of field: Params::seed"][::std::mem::offset_of!(Params, seed) - 1768usize];
 };
 impl Default for Params {
     fn default() -> Self {
