@@ -478,7 +478,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: bool) -> Result<SeriesSummar
         if present.is_empty() {
             let csv = results::packing_name(dir, file, found.index, PackingFormat::Csv);
             return Err(Error::Input(format!(
-                "{}: no packing file (nor one of its other formats, .npy, .xyz, .gsd) for seed                  {seed}: not merged",
+                "{}: no packing file (nor one of its other formats, .npy, .xyz, .gsd) for seed \
+                 {seed}: not merged",
                 csv.display()
             )));
         }

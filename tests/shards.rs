@@ -234,6 +234,14 @@ fn merge_refuses_an_incomplete_set_and_damaged_files() {
     let message = refused(&all, &[]);
     assert!(message.contains("packing_9.csv"), "{message}");
     assert!(message.contains("rows"), "{message}");
+    // a packing file gone, in every format: the message names it and the seed
+    std::fs::remove_file(&damaged).unwrap();
+    let message = refused(&all, &[]);
+    assert!(
+        message.contains("packing_9.csv: no packing file")
+            && message.contains("for seed 9: not merged"),
+        "{message}"
+    );
     std::fs::write(&damaged, &whole).unwrap();
     let output = merge(&all, &merged);
     assert!(
