@@ -60,13 +60,21 @@ uint32_t RSA_CPU(figure_cell)(const Params *p, const Figure *f) { return rsa_fig
 /* Voxels one split makes of one (8, or 4 when the angle is never split). */
 uint32_t RSA_CPU(children)(const Params *p) { return rsa_children(p); }
 
+/* The voxel as a box of the fine size, whatever Params.fine_voxels says (the single-voxel entry
+ * points below are given one voxel, not the array whose first fine_voxels are fine). */
+static VoxelBox fine_box(const Params *p, const Voxel *voxel)
+{
+    VoxelBox box = rsa_voxel_box(p, voxel, 0);
+    box.side = p->voxel_side;
+    box.angle_width = p->voxel_angle;
+    return box;
+}
+
 /* Is the voxel (of the fine size) blocked by this one figure? (the E test without the grid) */
 int RSA_CPU(voxel_blocked_by)(const Params *p, const Voxel *voxel, const Figure *figure)
 {
     VoxelDisks disks;
-    VoxelBox box = rsa_voxel_box(p, voxel, 0);
-    box.side = p->voxel_side;
-    box.angle_width = p->voxel_angle;
+    VoxelBox box = fine_box(p, voxel);
     rsa_voxel_disks(p, &box, &disks);
     real fx, fy;
     return rsa_figure_near_voxel(p, &box, figure, &fx, &fy) &&
@@ -82,9 +90,7 @@ int RSA_CPU(outside_wall)(const Params *p, const Figure *figure)
 /* Does the wall remove the voxel (of the fine size), as stage E does? */
 int RSA_CPU(voxel_outside_wall)(const Params *p, const Voxel *voxel)
 {
-    VoxelBox box = rsa_voxel_box(p, voxel, 0);
-    box.side = p->voxel_side;
-    box.angle_width = p->voxel_angle;
+    VoxelBox box = fine_box(p, voxel);
     return rsa_box_outside_wall(p, &box);
 }
 
@@ -92,9 +98,7 @@ int RSA_CPU(voxel_outside_wall)(const Params *p, const Voxel *voxel)
 int RSA_CPU(voxel_union_blocked)(const Params *p, const Voxel *voxel, const Figure *figures,
                                  const uint32_t *cell_counts, const uint32_t *cell_entries)
 {
-    VoxelBox box = rsa_voxel_box(p, voxel, 0);
-    box.side = p->voxel_side;
-    box.angle_width = p->voxel_angle;
+    VoxelBox box = fine_box(p, voxel);
     return rsa_voxel_union_blocked(p, &box, figures, cell_counts, cell_entries);
 }
 
