@@ -188,6 +188,9 @@ RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
 /* Shapes of more disks than this look at pairs in windows in the overlap test. */
 #define RSA_WINDOW_DISKS 8u
 
+/* ... and in the voxel test (rsa_disk_blocked_at). */
+#define RSA_VOXEL_WINDOW_DISKS 2u
+
 /* A figure's disks whose centre (x_j, y_j), in the figure's own frame, lies within `reach` of the
  * point (along, across) there, a pair's condition to touch, pass a window: y_j within reach (the
  * shape's [disk_y_low, disk_y_high] first, for all its disks at once) and x_j within reach, the
@@ -636,6 +639,14 @@ RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range,
 RSA_HOSTDEVICE int rsa_disk_blocked_at(const Params *p, const DiskRange *range, uint32_t i,
                                        real reach, real fx, real fy, real sf, real cf)
 {
+    /* one or two disks' pairs cost less than their window (callgrind, CPU emulation: the
+     * dimers and the disk 7-8% less; from three disks on the window's band culls more than it
+     * costs: config3 +12%, config6 +30% without it) */
+    if (p->disk_count <= RSA_VOXEL_WINDOW_DISKS) {
+        for (uint32_t j = 0; j < p->disk_count; ++j)
+            if (rsa_disk_pair_blocks(p, range, i, j, fx, fy, sf, cf)) return 1;
+        return 0;
+    }
     real cx = RSA_R(0.5) * (range->x_low + range->x_high) - fx;
     real cy = RSA_R(0.5) * (range->y_low + range->y_high) - fy;
     real along = cx * cf + cy * sf; /* c_i in the figure's frame */
