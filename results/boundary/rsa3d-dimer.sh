@@ -10,6 +10,9 @@
 # dimer's attributes.
 cd /tmp
 R=/tmp/rsa3d-out/run_boundary_dc.sh
+# made from run_boundary.sh (see rsa3d-runs.sh) by
+sed 's|ATTR="2 xy -0.5 0 1 0.5 0 1 $AREA" ;;|ATTR="2 xy -0.5 0 1 0.5 0 1 $AREA${THESIS_TAIL:+ $THESIS_TAIL}" ;;|' \
+    /tmp/rsa3d-out/run_boundary.sh > $R && chmod +x $R
 BOUNDARY=free THESIS_TAIL="dontcenter 0.8660254037844386" WORKDIR=/tmp/r3-dimer-free-mid SEED=2000 nice $R thesis 22500 2 1000 > /tmp/r3-dimer-free-mid.txt 2>&1
 BOUNDARY=free WORKDIR=/tmp/r3-dimer-free-disk SEED=3000 nice $R thesis 22500 2 500 > /tmp/r3-dimer-free-disk.txt 2>&1
 nice /tmp/polyrsa-head run --backend cpu --world 50 --boundary free --collectors 1000 --seed 1000 --packing-format npy --quiet --out /tmp/p-dimer-free50 --force > /tmp/p-dimer-free50.txt 2>&1
