@@ -191,16 +191,9 @@ RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
 /* ... and in the voxel test (rsa_disk_blocked_at). */
 #define RSA_VOXEL_WINDOW_DISKS 2u
 
-/* A figure's disks whose centre (x_j, y_j), in the figure's own frame, lies within `reach` of the
- * point (along, across) there, a pair's condition to touch, pass a window: y_j within reach (the
- * shape's [disk_y_low, disk_y_high] first, for all its disks at once) and x_j within reach, the
- * disks in x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found
- * from the bucket table's guess, or disk_count when the point misses the band; the caller stops at the first
- * x_j >= along + reach. */
-RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real across, real reach)
+/* The first place in x order with x_j > start: the bucket table's guess, then steps. */
+RSA_HOSTDEVICE uint32_t rsa_x_order_after(const Params *p, real start)
 {
-    if (across <= p->disk_y_low - reach || across >= p->disk_y_high + reach) return p->disk_count;
-    real start = along - reach;
     real bucket = (start - p->disk_x_first) * p->disk_x_buckets_per_length;
     uint32_t k = !(bucket > RSA_R(0.0))              ? p->disk_x_bucket[0]
                  : bucket >= (real)RSA_X_BUCKETS ? p->disk_x_bucket[RSA_X_BUCKETS]
@@ -211,10 +204,22 @@ RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real acros
     return k;
 }
 
-/* Does some disk of a figure pass the window of rsa_window_start? Without the bisection where the
+/* A figure's disks whose centre (x_j, y_j), in the figure's own frame, lies within `reach` of the
+ * point (along, across) there, a pair's condition to touch, pass a window: y_j within reach (the
+ * shape's [disk_y_low, disk_y_high] first, for all its disks at once) and x_j within reach, the
+ * disks in x order (disk_by_x). Returns the first place in x order with x_j > along - reach, found
+ * from the bucket table's guess, or disk_count when the point misses the band; the caller stops at the first
+ * x_j >= along + reach. */
+RSA_HOSTDEVICE uint32_t rsa_window_start(const Params *p, real along, real across, real reach)
+{
+    if (across <= p->disk_y_low - reach || across >= p->disk_y_high + reach) return p->disk_count;
+    return rsa_x_order_after(p, along - reach);
+}
+
+/* Does some disk of a figure pass the window of rsa_window_start? Without the search where the
  * window is wider than the shape's widest gap in x and meets its extent in x: then it holds a
  * disk. The shortcut is exact in exact arithmetic; rounding can only make it say yes where the
- * bisection says no, so a caller that uses it as a cull (rsa_parent_figures) keeps every answer. */
+ * search says no, so a caller that uses it as a cull (rsa_parent_figures) keeps every answer. */
 RSA_HOSTDEVICE int rsa_window_meets(const Params *p, real along, real across, real reach)
 {
     if (across <= p->disk_y_low - reach || across >= p->disk_y_high + reach) return 0;
@@ -222,7 +227,8 @@ RSA_HOSTDEVICE int rsa_window_meets(const Params *p, real along, real across, re
     if (RSA_R(2.0) * reach > p->disk_x_gap && along + reach > p->disk_x[p->disk_by_x[0]] &&
         along - reach < p->disk_x[p->disk_by_x[last]])
         return 1;
-    uint32_t w = rsa_window_start(p, along, across, reach);
+    /* the band is passed: the search alone */
+    uint32_t w = rsa_x_order_after(p, along - reach);
     return w < p->disk_count && p->disk_x[p->disk_by_x[w]] < along + reach;
 }
 
@@ -640,7 +646,7 @@ RSA_HOSTDEVICE int rsa_disk_blocked_at(const Params *p, const DiskRange *range, 
                                        real reach, real fx, real fy, real sf, real cf)
 {
     /* one or two disks' pairs cost less than their window (callgrind, CPU emulation: the
-     * dimers and the disk 7-8% less; from three disks on the window's band culls more than it
+     * dimers and the disk 6-8% less; from three disks on the window's band culls more than it
      * costs: config3 +12%, config6 +30% without it) */
     if (p->disk_count <= RSA_VOXEL_WINDOW_DISKS) {
         for (uint32_t j = 0; j < p->disk_count; ++j)
@@ -675,7 +681,7 @@ RSA_HOSTDEVICE int rsa_disk_blocked_at(const Params *p, const DiskRange *range, 
  * either coordinate in the figure's own frame, (u, v) for c_i and (x_j, y_j) for f_j. So a pair
  * blocks only if |u - x_j| and |v - y_j| are both below r_i + r_max + margin: a virtual disk whose
  * v is that far outside the figure's [disk_y_low, disk_y_high] meets none of its disks, and the others only
- * the disks in a window of x (disk_by_x), found by bisection. A thin shape's figure is a band
+ * the disks in a window of x (disk_by_x, rsa_window_start). A thin shape's figure is a band
  * that most virtual disks miss, and each disk of a chain meets two or three of another's. The
  * windows only skip pairs that cannot block, so the answer is the one every pair would give. */
 RSA_HOSTDEVICE uint32_t rsa_voxel_blocked_at(const Params *p, const VoxelDisks *disks, real fx,
