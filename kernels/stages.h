@@ -315,6 +315,16 @@ RSA_HOSTDEVICE void rsa_union_keep(UnionTerm *terms, uint32_t *n, const UnionTer
     if (at < RSA_UNION_TERMS) terms[at] = *t;
 }
 
+/* Is a term positive over the whole box, so no help to the certificate? Its value at the centre
+ * less its linear part's reach over the box and `curved`, a bound of the rest of it. */
+RSA_HOSTDEVICE int rsa_union_term_positive(const UnionTerm *t, real curved, real half_side,
+                                           real half_angle)
+{
+    return t->value - (rsa_abs(t->gx) + rsa_abs(t->gy)) * half_side -
+               rsa_abs(t->turn) * half_angle - curved >=
+           RSA_R(0.0);
+}
+
 /* The bound of the weighted mean of up to three terms over the box. */
 RSA_HOSTDEVICE real rsa_union_bound(const UnionTerm *a, const UnionTerm *b, const UnionTerm *c,
                                     real wa, real wb, real wc, real half_side, real half_angle)
@@ -430,12 +440,9 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
                     t.gy = qy / contact;
                     t.turn = (qy * mx - qx * my) / contact;
                     real radial = rsa_abs(qx * mx + qy * my) / contact;
-                    if (t.value - (rsa_abs(t.gx) + rsa_abs(t.gy)) * half_side -
-                            rsa_abs(t.turn) * half_angle - radial * half * half_angle * half_angle >=
-                        RSA_R(0.0))
-                        continue; /* positive over the whole box: no help */
-                    t.rest = radial * half * half_angle * half_angle +
-                             spread * spread / (RSA_R(2.0) * contact);
+                    real curved = radial * half * half_angle * half_angle;
+                    if (rsa_union_term_positive(&t, curved, half_side, half_angle)) continue;
+                    t.rest = curved + spread * spread / (RSA_R(2.0) * contact);
                     rsa_union_keep(terms, &n, &t);
                 }
             }
@@ -463,8 +470,7 @@ RSA_HOSTDEVICE int rsa_voxel_union_blocked(const Params *p, const VoxelBox *box,
                 t.gy = gy[k];
                 t.turn = turn[k];
                 t.rest = normal[k] * half * half_angle * half_angle;
-                if (t.value - half_side - rsa_abs(t.turn) * half_angle - t.rest >= RSA_R(0.0))
-                    continue; /* positive over the whole box: no help */
+                if (rsa_union_term_positive(&t, t.rest, half_side, half_angle)) continue;
                 rsa_union_keep(terms, &n, &t);
             }
         }
