@@ -20,6 +20,26 @@ use crate::pipeline::{self, Pipeline, PipelineRequest};
 /// Items per rayon task: large enough to amortise scheduling, small enough to balance load.
 const CHUNK: usize = 256;
 
+/// `len` elements of zero bytes from the allocator's zeroed memory, or None when the memory is
+/// not there (a failed allocation is an error, not an abort). Large blocks come from the
+/// operating system already zero and are not written twice (`vec![T::default(); len]` wrote
+/// every byte of the voxel arrays once before the kernels wrote them again: 1% of the thesis
+/// case's instructions).
+fn zeroed<T: Element>(len: usize) -> Option<Vec<T>> {
+    let layout = std::alloc::Layout::array::<T>(len).ok()?;
+    if layout.size() == 0 {
+        return Some(Vec::new());
+    }
+    // SAFETY: the layout's size is not zero.
+    let pointer = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<T>();
+    if pointer.is_null() {
+        return None;
+    }
+    // SAFETY: the global allocator gave `pointer` for an array of `len` T (the layout a Vec of
+    // capacity `len` has), and its zero bytes are `len` valid values (Element's contract).
+    Some(unsafe { Vec::from_raw_parts(pointer, len, len) })
+}
+
 /// Exclusive prefix sum in place; returns the total. (Integer sums: the result does not depend
 /// on how the work is split, so it equals the GPU's scan.)
 pub fn exclusive_scan(data: &mut [u32]) -> u32 {
@@ -92,7 +112,13 @@ impl Device for CpuDevice {
     }
 
     fn alloc<T: Element>(&mut self, len: usize) -> Result<Vec<T>> {
-        Ok(vec![T::default(); len])
+        zeroed(len).ok_or_else(|| {
+            Error::Failed(format!(
+                "the CPU emulation could not allocate {len} elements of {} bytes (out of memory; \
+                 a smaller --world or --voxel-cap needs less)",
+                std::mem::size_of::<T>()
+            ))
+        })
     }
 
     fn capacity<T: Element>(buffer: &Vec<T>) -> usize {
@@ -234,5 +260,29 @@ impl Backend for CpuBackend {
 
     fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
         pipeline::on_device(CpuDevice::default(), request)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::Voxel;
+
+    #[test]
+    fn buffers_start_zero_and_memory_that_is_not_there_is_an_error() {
+        let mut device = CpuDevice::default();
+        let voxels: Vec<Voxel> = device.alloc(100_000).unwrap();
+        assert_eq!(voxels.len(), 100_000);
+        assert!(voxels
+            .iter()
+            .all(|v| v.x == 0.0 && v.y == 0.0 && v.angle == 0.0));
+        let none: Vec<u32> = device.alloc(0).unwrap();
+        assert!(none.is_empty());
+        // more bytes than an array may have, and more than the allocator gives (about 7e18):
+        // refused with a message, not an abort
+        for len in [usize::MAX / 4, usize::MAX / 64] {
+            let error = device.alloc::<Voxel>(len).unwrap_err();
+            assert!(error.to_string().contains("could not allocate"), "{error}");
+        }
     }
 }
