@@ -219,13 +219,26 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
             write_sweep_csvs,
         ),
         Experiment::Sizes { max_world, step } => {
-            if *step == 0 {
-                return Err(Error::Input("--step: must be at least 1".into()));
+            // the largest square world Config::validate lets a build index (2^31 - 1 cells)
+            const LARGEST_SIDE: u32 = 46_340;
+            if *step < 3 {
+                return Err(Error::Input(format!(
+                    "--step: {step} must be at least 3 (the worlds are --step, 2 x --step, ... \
+                     cells a side, and a world needs at least 3x3 cells)"
+                )));
             }
-            let worlds: Vec<u32> = (1..)
-                .map(|k| k * step)
-                .take_while(|s| s <= max_world)
-                .collect();
+            if *max_world > LARGEST_SIDE {
+                return Err(Error::Input(format!(
+                    "--max-world: {max_world} is more than this build can index (at most \
+                     {LARGEST_SIDE}, a world of {LARGEST_SIDE}x{LARGEST_SIDE} cells)"
+                )));
+            }
+            if step > max_world {
+                return Err(Error::Input(format!(
+                    "--max-world: {max_world} is below --step {step}: no world to run"
+                )));
+            }
+            let worlds: Vec<u32> = (1..=max_world / step).map(|k| k * step).collect();
             (sizes_configs(base, &worlds), "sizes", write_sizes_csvs)
         }
         Experiment::Scale {
@@ -331,8 +344,9 @@ fn verify(config: &Config, outcome: &engine::Outcome, probes: u64) -> bool {
     let verifier =
         Verifier::new(config.shape.disks(), world, &outcome.figures).with_clearance(clearance);
     verifier
-        .overlapping_pairs(crate::check::OVERLAP_TOLERANCE)
-        .is_empty()
+        .overlapping_pairs(crate::check::OVERLAP_TOLERANCE, 0)
+        .0
+        == 0
         && crate::check::probe(&verifier, world, probes, config.seed ^ 0x5eed) == 0
 }
 

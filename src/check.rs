@@ -197,20 +197,25 @@ impl Verifier {
         depth
     }
 
-    /// Pairs of placed figures that overlap by more than `tolerance` (relative to the contact
-    /// distance; the check's own sin/cos differ from the kernels' in the last bits).
-    pub fn overlapping_pairs(&self, tolerance: f64) -> Vec<(usize, usize)> {
-        let mut pairs = Vec::new();
+    /// How many pairs of placed figures overlap by more than `tolerance` (relative to the
+    /// contact distance; the check's own sin/cos differ from the kernels' in the last bits), and
+    /// the first `keep` of them. Only those are kept: a damaged file of n rows in one place has
+    /// n^2 / 2 pairs (30,000 rows held 7 GB of them).
+    pub fn overlapping_pairs(&self, tolerance: f64, keep: usize) -> (usize, Vec<(usize, usize)>) {
+        let (mut count, mut first) = (0, Vec::new());
         for i in 0..self.placed.len() {
             let [x, y] = self.centres[i];
             for j in self.near(x, y) {
                 if j > i && self.overlap_depth(&self.placed[i], self.centres[i], j, 0.0) > tolerance
                 {
-                    pairs.push((i, j));
+                    count += 1;
+                    if first.len() < keep {
+                        first.push((i, j));
+                    }
                 }
             }
         }
-        pairs
+        (count, first)
     }
 
     /// Would a figure at `trial` fit (overlap no placed figure, and with walls keep every disk
@@ -300,6 +305,9 @@ impl CheckOptions {
         }
     }
 }
+
+/// How many overlapping pairs `check` names (it counts them all).
+const FIRST_OVERLAPS: usize = 5;
 
 /// The relative overlap depth below which two figures count as touching, not overlapping: the
 /// check's own sin and cos differ from the kernels' in the last bits (both precisions: an f32
@@ -664,7 +672,8 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
         let verifier = Verifier::new(&disks, world, &figures)
             .with_clearance(clearance)
             .with_boundary(boundary);
-        let overlaps = verifier.overlapping_pairs(OVERLAP_TOLERANCE);
+        let (overlapping_pairs, first_overlaps) =
+            verifier.overlapping_pairs(OVERLAP_TOLERANCE, FIRST_OVERLAPS);
         let past_wall: Vec<usize> = verifier
             .figures_past_wall(OVERLAP_TOLERANCE)
             .into_iter()
@@ -705,8 +714,8 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
             file: path.display().to_string(),
             problem: None,
             figures: figures.len(),
-            overlapping_pairs: overlaps.len(),
-            first_overlaps: overlaps.into_iter().take(5).collect(),
+            overlapping_pairs,
+            first_overlaps,
             count_matches: run.summary.fig_num == figures.len() as u64,
             density_matches: (run.summary.density - density).abs() <= 1e-9 * density.max(1e-300),
             area_matches: (c.fig_area - area).abs() <= area_bound,

@@ -159,3 +159,91 @@ fn analyze_says_what_it_could_not_do() {
     assert!(analysis["g_r_note"].is_string(), "{analysis}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Found by a bad-input hunt (2026-12-18): `bench sizes` built its list of worlds before any
+/// check, so a huge --max-world aborted on memory or, with a --step that wrapped the counter,
+/// never ended; a list with no world said "wrote" and wrote nothing; a --checkpoint-seconds past
+/// what a Duration holds panicked in the packing's thread. Each is now exit 2 naming the flag.
+#[test]
+fn bench_sizes_worlds_and_checkpoint_seconds_out_of_range_are_refused_naming_the_flag() {
+    let dir = scratch("messages-ranges");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    let sizes = |extra: &[&str]| {
+        let mut args = vec!["bench", "sizes", "--backend", "cpu", "--trials", "1"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", out]);
+        polyrsa(&args)
+    };
+    for (extra, expected) in [
+        (
+            &["--max-world", "4294967290", "--step", "10"][..],
+            "--max-world",
+        ),
+        (
+            &["--max-world", "4294967295", "--step", "4294967295"][..],
+            "--max-world",
+        ),
+        (
+            &["--max-world", "46341", "--step", "1000"][..],
+            "--max-world",
+        ),
+        (&["--max-world", "10", "--step", "100"][..], "--max-world"),
+        (&["--max-world", "0"][..], "--max-world"),
+        (&["--max-world", "2", "--step", "1"][..], "--step"),
+    ] {
+        let output = sizes(extra);
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert!(
+            stderr.starts_with(&format!("error: {expected}")),
+            "{extra:?}: {stderr}"
+        );
+        assert!(!dir.join("out").exists(), "{extra:?}: nothing is written");
+    }
+    for seconds in ["1e20", "1e300", "18446744073709551615"] {
+        let output = polyrsa(&[
+            "run",
+            "--backend",
+            "cpu",
+            "--world",
+            "5",
+            "--checkpoint-seconds",
+            seconds,
+            "--out",
+            out,
+        ]);
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{seconds}: {stderr}");
+        assert!(stderr.contains("--checkpoint-seconds"), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+/// `plot` of a results.json whose cell_size is 0 drew the kinetics chart over an infinite range
+/// of densities and never ended (found by the same hunt); it is now exit 2 naming the fields.
+#[test]
+fn plot_refuses_a_cell_size_that_gives_no_density() {
+    let dir = scratch("messages-plot-cell-size");
+    let out = dir.to_str().unwrap();
+    let made = polyrsa(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--world",
+        "5",
+        "--quiet",
+        "--out",
+        out,
+    ]);
+    assert_eq!(made.status.code(), Some(0), "{}", text(&made.stderr));
+    let results = dir.join("results.json");
+    let json = std::fs::read_to_string(&results).unwrap();
+    let start = json.find("\"cell_size\": ").unwrap() + "\"cell_size\": ".len();
+    let end = start + json[start..].find([',', '\n']).unwrap();
+    std::fs::write(&results, format!("{}0{}", &json[..start], &json[end..])).unwrap();
+    let output = polyrsa(&["plot", out, "--format", "svg"]);
+    let stderr = text(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("cell_size 0"), "{stderr}");
+}

@@ -523,3 +523,30 @@ fn a_resume_may_change_the_voxel_cap_and_results_record_it() {
     }
     assert_eq!(results["series"]["saturated"], 2);
 }
+
+/// A state file renamed (state_2.bin moved to state_7.bin) was resumed as seed 2 under its new
+/// name, left behind, and the resume ended with exit 3 removing a state_2.bin that was not
+/// there (found by a bad-input hunt, 2026-12-18). It is refused before any work, naming both.
+#[test]
+fn a_renamed_state_file_is_refused_before_any_work() {
+    let dir = scratch("renamed-state");
+    let made = run_in(
+        &dir,
+        &["--world", "6", "--collectors", "3", "--max-iterations", "1"],
+    );
+    assert_eq!(made.status.code(), Some(0), "{}", stderr(&made));
+    std::fs::rename(dir.join("state_2.bin"), dir.join("state_7.bin")).unwrap();
+    let before = json(&dir.join("results.json"));
+    let output = resume(&dir, &[]);
+    let message = stderr(&output);
+    assert_eq!(output.status.code(), Some(2), "{message}");
+    assert!(message.contains("state_7.bin"), "{message}");
+    assert!(message.contains("state_2.bin"), "{message}");
+    assert!(dir.join("state_7.bin").exists(), "the user's file stays");
+    assert_eq!(json(&dir.join("results.json")), before, "nothing was made");
+    // renamed back, the series resumes and finishes
+    std::fs::rename(dir.join("state_7.bin"), dir.join("state_2.bin")).unwrap();
+    let output = resume(&dir, &[]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    assert!(!dir.join("state_2.bin").exists());
+}

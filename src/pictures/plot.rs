@@ -273,6 +273,16 @@ fn packing_kinetics(path: &Path, run: &RunData) -> Result<Option<Vec<(f64, f64)>
     let [cells_x, cells_y] = run.cells();
     let per_figure =
         c.fig_area / (f64::from(cells_x) * f64::from(cells_y)) / (c.cell_size * c.cell_size);
+    // an infinite or empty range of densities would leave the chart's axes without an end
+    if !(per_figure.is_finite() && per_figure > 0.0) {
+        return Err(Error::Input(format!(
+            "the kinetics chart of {}: results.json's fig_area {} and cell_size {} give no \
+             density (both must be positive and finite)",
+            path.display(),
+            crate::error::short_number(c.fig_area),
+            crate::error::short_number(c.cell_size)
+        )));
+    }
     let step = (times.len() / 2000).max(1);
     let mut points: Vec<(f64, f64)> = times
         .iter()

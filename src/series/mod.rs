@@ -304,9 +304,10 @@ impl SeriesRequest {
     /// stderr) when a resume finds every packing saturated.
     pub fn prepare(&self) -> Result<Option<Prepared>> {
         if let Some(seconds) = self.options.checkpoint_seconds {
-            if !(seconds.is_finite() && seconds >= 0.0) {
+            // a Duration holds at most 2^64 s (about 1.8e19): a longer one would panic later
+            if std::time::Duration::try_from_secs_f64(seconds).is_err() {
                 return Err(Error::Input(format!(
-                    "--checkpoint-seconds: {} must be a finite number of seconds, at least 0",
+                    "--checkpoint-seconds: {} must be a number of seconds from 0 to 1.8e19",
                     short_number(seconds)
                 )));
             }

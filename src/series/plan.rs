@@ -232,6 +232,20 @@ impl Plan {
             .map(|s| (series_path.clone(), s.config.clone(), s.series));
         for file in files {
             let packing = state::read_state(&file)?;
+            // a state file renamed or copied in from elsewhere would be resumed under the seed
+            // it holds and its own name left behind (the end of the resume then removes a file
+            // that is not there)
+            let own = state::state_path(dir, &packing.series, packing.config.seed);
+            if own.file_name() != file.file_name() {
+                return Err(Error::Input(format!(
+                    "--resume {}: {} holds the state of seed {}, whose file is named {}; \
+                     rename it back or move it away, and resume again",
+                    dir.display(),
+                    file.display(),
+                    packing.config.seed,
+                    own.file_name().unwrap_or_default().to_string_lossy()
+                )));
+            }
             if let Some((first_file, config, series)) = &first {
                 // a --resume --voxel-cap changes the cap of the packings from then on
                 let same = Config {
