@@ -645,10 +645,9 @@ pub fn read_packing_rows(path: &Path) -> Result<PackingRows> {
 pub fn read_csv(path: &Path) -> Result<PackingRows> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
-    let time_column = text
-        .lines()
-        .next()
-        .and_then(|header| header.split(',').position(|h| h.trim() == "time"));
+    let header = text.lines().next().unwrap_or("");
+    let time_column = header.split(',').position(|h| h.trim() == "time");
+    let columns = header.split(',').count();
     let mut figures = Vec::new();
     let mut times = time_column.map(|_| Vec::new());
     for (number, line) in text.lines().enumerate().skip(1) {
@@ -656,6 +655,15 @@ pub fn read_csv(path: &Path) -> Result<PackingRows> {
             continue;
         }
         let fields: Vec<&str> = line.split(',').collect();
+        // a number the header does not name is not read: a row that has one is damaged
+        if fields.len() > columns {
+            return Err(Error::Input(format!(
+                "{}: line {}: {} fields where the header ({header:?}) names {columns}",
+                path.display(),
+                number + 1,
+                fields.len()
+            )));
+        }
         let value = |k: usize| -> Result<f64> {
             fields
                 .get(k)

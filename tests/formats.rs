@@ -518,6 +518,11 @@ fn convert_refuses_bad_input_naming_the_file_and_never_overwrites() {
         ),
         ("word.xyz", b"two\n\n".to_vec()),
         ("bad.csv", b"x,y,angle,time\n1,2,three,4\n".to_vec()),
+        // a number the header does not name (accepted and dropped before 2026-12-18)
+        (
+            "extra.csv",
+            b"x,y,angle,time\n1,2,3,4\n1,2,3,4,5\n".to_vec(),
+        ),
     ];
     for (name, bytes) in cases {
         std::fs::write(lone.join(name), &bytes).unwrap();
