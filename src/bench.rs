@@ -272,7 +272,9 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
         _ => vec![bench.shape_name.clone(); configs.len()],
     };
     for config in &configs {
-        config.validate()?;
+        config
+            .validate()
+            .map_err(|e| in_bench_flags(e, &bench.experiment))?;
     }
     if bench.trials == 0 {
         return Err(Error::Input("--trials: must be at least 1".into()));
@@ -287,6 +289,33 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
     let rows = run_series(&runs, backend, &out, writer)?;
     crate::tell!("wrote {}", out.display());
     check_all_verified(&rows)
+}
+
+/// A configuration's refusal ([`Config::validate`], which speaks of `run`'s flags) in the
+/// words of the bench's own flags: `--worlds 0` is named as `--worlds`, not `--world`.
+fn in_bench_flags(error: Error, experiment: &Experiment) -> Error {
+    let Error::Input(message) = error else {
+        return error;
+    };
+    let renames: &[(&str, &str)] = match experiment {
+        Experiment::Sweep { .. } => &[("--world:", "--worlds:"), ("--threshold:", "--thresholds:")],
+        Experiment::Scale { .. } => &[
+            ("--world:", "--worlds:"),
+            ("--max-seconds:", "--thesis-seconds:"),
+        ],
+        Experiment::Series { .. } => &[("--world:", "--worlds:")],
+        Experiment::Sizes { .. } => &[("--world:", "--max-world / --step:")],
+        Experiment::Shapes { .. } => &[("--world:", "--target (the world it makes):")],
+    };
+    let message = renames
+        .iter()
+        .find_map(|(run, bench)| {
+            message
+                .strip_prefix(run)
+                .map(|rest| format!("{bench}{rest}"))
+        })
+        .unwrap_or(message);
+    Error::Input(message)
 }
 
 /// The bench's output folder (default results/bench-NAME-BACKEND), checked ([`check_out`]) and
@@ -785,7 +814,8 @@ fn series_command(
         config
             .clone()
             .with_choices(None, None, None, 1 << 30)
-            .validate()?;
+            .validate()
+            .map_err(|e| in_bench_flags(e, &bench.experiment))?;
     }
     let out = open_out(bench, backend, "series")?;
     crate::say!(

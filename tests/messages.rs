@@ -247,3 +247,33 @@ fn plot_refuses_a_cell_size_that_gives_no_density() {
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("cell_size 0"), "{stderr}");
 }
+
+/// A bench's refusal names the bench's flag, not `run`'s that its configurations were checked
+/// by (`bench sweep --worlds 0` said `--world`, found by the bad-input hunt).
+#[test]
+fn a_bench_refusal_names_the_benchs_own_flag() {
+    let dir = scratch("messages-bench-flags");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    for (args, expected) in [
+        (&["sweep", "--worlds", "0"][..], "error: --worlds:"),
+        (&["sweep", "--thresholds", "1"][..], "error: --thresholds:"),
+        (
+            &["scale", "--thesis-seconds", "0"][..],
+            "error: --thesis-seconds:",
+        ),
+        (&["series", "--worlds", "2"][..], "error: --worlds:"),
+        (
+            &["shapes", "--target", "18446744073709551615"][..],
+            "error: --target",
+        ),
+    ] {
+        let mut all = vec!["bench"];
+        all.extend_from_slice(args);
+        all.extend_from_slice(&["--backend", "cpu", "--out", out]);
+        let output = polyrsa(&all);
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.starts_with(expected), "{args:?}: {stderr}");
+    }
+}
