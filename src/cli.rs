@@ -391,10 +391,13 @@ pub enum BenchExperiment {
 
 pub fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
     let parse = |s: &str| {
-        s.trim().parse::<u32>().map_err(|_| {
-            format!(
+        s.trim().parse::<u32>().map_err(|e| match e.kind() {
+            std::num::IntErrorKind::PosOverflow => {
+                format!("{s:?} cells is more than this build can index (at most 46340x46340 cells)")
+            }
+            _ => format!(
                 "{s:?} is not a whole number of cells (expected CX or CXxCY, e.g. 100 or 100x50)"
-            )
+            ),
         })
     };
     match text.split_once(['x', 'X']) {

@@ -120,6 +120,9 @@ fn every_bad_input_exits_2_naming_where_and_why_without_a_panic() {
         (vec!["--world", "ten"], vec!["--world", "\"ten\"", "whole number"]),
         (vec!["--world", "-5"], vec!["--world"]),
         (vec!["--world", "100000"], vec!["--world", "more than this build can index"]),
+        // past u32: the same words, not "not a whole number" (the bad-input hunt, 2026-12-18)
+        (vec!["--world", "4294967296"], vec!["--world", "more than this build can index"]),
+        (vec!["--world", "10x99999999999"], vec!["--world", "more than this build can index"]),
         (vec!["--cell-size", "0.5"], vec!["--cell-size", "0.5", "enclosing diameter"]),
         (vec!["--cell-size", "-1"], vec!["--cell-size", "-1", "enclosing diameter"]),
         (vec!["--cell-size", "nan"], vec!["--cell-size", "NaN"]),
