@@ -219,18 +219,18 @@ pub fn command(bench: &Bench, backend: &mut dyn Backend) -> Result<()> {
             write_sweep_csvs,
         ),
         Experiment::Sizes { max_world, step } => {
-            // the largest square world Config::validate lets a build index (2^31 - 1 cells)
-            const LARGEST_SIDE: u32 = 46_340;
+            use crate::config::LARGEST_SQUARE_SIDE;
             if *step < 3 {
                 return Err(Error::Input(format!(
                     "--step: {step} must be at least 3 (the worlds are --step, 2 x --step, ... \
                      cells a side, and a world needs at least 3x3 cells)"
                 )));
             }
-            if *max_world > LARGEST_SIDE {
+            // checked before the list of worlds is made (Config::validate checks each world)
+            if *max_world > LARGEST_SQUARE_SIDE {
                 return Err(Error::Input(format!(
                     "--max-world: {max_world} is more than this build can index (at most \
-                     {LARGEST_SIDE}, a world of {LARGEST_SIDE}x{LARGEST_SIDE} cells)"
+                     {LARGEST_SQUARE_SIDE}, a world of {LARGEST_SQUARE_SIDE}x{LARGEST_SQUARE_SIDE} cells)"
                 )));
             }
             if step > max_world {

@@ -393,7 +393,10 @@ pub fn parse_world(text: &str) -> std::result::Result<(u32, u32), String> {
     let parse = |s: &str| {
         s.trim().parse::<u32>().map_err(|e| match e.kind() {
             std::num::IntErrorKind::PosOverflow => {
-                format!("{s:?} cells is more than this build can index (at most 46340x46340 cells)")
+                let side = crate::config::LARGEST_SQUARE_SIDE;
+                format!(
+                    "{s:?} cells is more than this build can index (at most {side}x{side} cells)"
+                )
             }
             _ => format!(
                 "{s:?} is not a whole number of cells (expected CX or CXxCY, e.g. 100 or 100x50)"

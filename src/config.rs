@@ -12,6 +12,16 @@ use crate::shape::Shape;
 /// The largest voxel cap: voxel indices and the scans over them are 32-bit.
 pub const MAX_VOXEL_CAP: u64 = (u32::MAX / 2) as u64;
 
+/// The most cells a world may have: cell indices are 32-bit in the kernels, with a bit to spare.
+pub const MAX_CELLS: u64 = (u32::MAX / 2) as u64;
+
+/// The side of the largest square world of at most [`MAX_CELLS`] cells.
+pub const LARGEST_SQUARE_SIDE: u32 = 46_340;
+const _: () = assert!(
+    (LARGEST_SQUARE_SIDE as u64).pow(2) <= MAX_CELLS
+        && (LARGEST_SQUARE_SIDE as u64 + 1).pow(2) > MAX_CELLS
+);
+
 /// Bytes one voxel can take at the cap in either pipeline: the voxel array and the next one
 /// (split output or compaction target), its keep mask and its scanned count. (A double-build
 /// voxel; the single build's is smaller, so this bounds both.)
@@ -233,13 +243,11 @@ impl Config {
             ));
         }
         let cells = self.cells_x as u64 * self.cells_y as u64;
-        if cells > u32::MAX as u64 / 2 {
+        if cells > MAX_CELLS {
             return bad(format!(
-                "--world: {}x{} cells is more than this build can index (at most {} cells, \
-                 e.g. 46340x46340)",
-                self.cells_x,
-                self.cells_y,
-                u32::MAX / 2
+                "--world: {}x{} cells is more than this build can index (at most {MAX_CELLS} \
+                 cells, e.g. {LARGEST_SQUARE_SIDE}x{LARGEST_SQUARE_SIDE})",
+                self.cells_x, self.cells_y
             ));
         }
         let diameter = 2.0 * self.shape.enclosing_radius();
