@@ -7,7 +7,7 @@
 
 pub mod exact;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 
@@ -16,7 +16,8 @@ use crate::cli::CheckArgs;
 use crate::config::Boundary;
 use crate::error::{short_number, Error, Result};
 use crate::results::{
-    packing_path, read_packing, read_results, recorded_geometry, RecordedGeometry,
+    packing_files, packing_path, read_packing_rows, read_results, recorded_geometry,
+    RecordedGeometry,
 };
 use crate::shape::Disk;
 
@@ -234,8 +235,12 @@ impl Verifier {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct RunCheck {
     pub seed: Option<u64>,
-    /// the packing file checked
+    /// the run's index in results.json (a run with several packing files has a check for each)
+    pub run: usize,
+    /// the packing file checked ...
     pub file: String,
+    /// ... one of several of its run (then named in the verdict line)
+    pub one_of_several: bool,
     /// why the packing could not be checked at all (a missing or unreadable file)
     pub problem: Option<String>,
     pub figures: usize,
@@ -263,6 +268,10 @@ pub struct RunCheck {
     /// how many there are
     pub rows_past_wall: Vec<usize>,
     pub rows_past_wall_count: usize,
+    /// data rows (from 1) whose time of placement cannot be: not finite, negative, or before the
+    /// row above's (the rows are in placement order), the first few, and how many there are
+    pub rows_bad_time: Vec<usize>,
+    pub rows_bad_time_count: usize,
     /// the exact saturation test, when it ran
     pub exact: Option<ExactCheck>,
     /// whether the user asked for the exact test (`--exact`): then "undecided" fails the check
@@ -406,9 +415,11 @@ pub fn probe(verifier: &Verifier, world: [f64; 2], trials: u64, seed: u64) -> u6
 }
 
 impl RunCheck {
-    fn unreadable(seed: Option<u64>, path: &Path, problem: String) -> RunCheck {
+    fn unreadable(run: usize, seed: Option<u64>, path: &Path, problem: String) -> RunCheck {
         RunCheck {
+            run,
             seed,
+            one_of_several: false,
             file: path.display().to_string(),
             problem: Some(problem),
             figures: 0,
@@ -428,6 +439,8 @@ impl RunCheck {
             boundary: String::new(),
             rows_past_wall: Vec::new(),
             rows_past_wall_count: 0,
+            rows_bad_time: Vec::new(),
+            rows_bad_time_count: 0,
             exact: None,
             exact_forced: false,
         }
@@ -436,7 +449,10 @@ impl RunCheck {
     /// What `polyrsa check` prints for this packing: its verdict line, then one line per
     /// overlapping pair it names (data rows numbered from 1; the header is row 0).
     pub fn report(&self) -> Vec<String> {
-        let seed = self.seed.map_or(String::new(), |s| format!("seed {s}: "));
+        let mut seed = self.seed.map_or(String::new(), |s| format!("seed {s}: "));
+        if self.one_of_several && self.problem.is_none() {
+            seed = format!("{seed}{}: ", self.file);
+        }
         if let Some(problem) = &self.problem {
             return vec![format!(
                 "{seed}{}: cannot be checked: {problem}: FAILED",
@@ -452,6 +468,10 @@ impl RunCheck {
             0 => String::new(),
             n => format!(", {n} row{} PAST THE WALL", word(n == 1, "", "s")),
         };
+        let bad_time = match self.rows_bad_time_count {
+            0 => String::new(),
+            n => format!(", {n} row{} with a BAD TIME", word(n == 1, "", "s")),
+        };
         let exact = match &self.exact {
             None => String::new(),
             Some(e) => match &e.verdict {
@@ -462,7 +482,7 @@ impl RunCheck {
         };
         let mut lines = vec![format!(
             "{seed}{} shapes, {} overlapping pair{}, counts {}, density {}, area {}{outside}\
-             {past_wall}, probe {}/{} trials fit{exact}{}: {}",
+             {past_wall}{bad_time}, probe {}/{} trials fit{exact}{}: {}",
             self.figures,
             self.overlapping_pairs,
             word(self.overlapping_pairs == 1, "", "s"),
@@ -524,6 +544,13 @@ impl RunCheck {
                 self.file
             ));
         }
+        for row in &self.rows_bad_time {
+            lines.push(format!(
+                "  a time of placement that is not finite, negative or before the row above's: \
+                 row {row} of {}",
+                self.file
+            ));
+        }
         for row in &self.rows_outside {
             lines.push(format!(
                 "  outside the world [0, {}) x [0, {}): row {row} of {}",
@@ -561,6 +588,7 @@ impl RunCheck {
             && self.overlapping_pairs == 0
             && self.rows_outside_count == 0
             && self.rows_past_wall_count == 0
+            && self.rows_bad_time_count == 0
             && self.count_matches
             && self.density_matches
             && self.area_matches
@@ -601,11 +629,29 @@ pub fn command(args: &CheckArgs) -> Result<bool> {
 /// The last line of `polyrsa check`: how many packings passed, and which failed (their seeds,
 /// the first few), so that a series of 100 need not be read line by line.
 pub fn summary(checks: &[RunCheck]) -> String {
-    let failed: Vec<&RunCheck> = checks.iter().filter(|c| !c.passed()).collect();
-    let n = checks.len();
-    let packings = if n == 1 { "packing" } else { "packings" };
+    // a packing passes when each of its files does; it is named by its first file that failed
+    let mut packings: Vec<(usize, Option<&RunCheck>)> = Vec::new();
+    for c in checks {
+        let failed = (!c.passed()).then_some(c);
+        match packings.last_mut() {
+            Some((run, first_failed)) if *run == c.run => {
+                *first_failed = first_failed.or(failed);
+            }
+            _ => packings.push((c.run, failed)),
+        }
+    }
+    let failed: Vec<&RunCheck> = packings.iter().filter_map(|(_, f)| *f).collect();
+    let n = packings.len();
+    let what = format!(
+        "{n} packing{}{}",
+        if n == 1 { "" } else { "s" },
+        match checks.len() {
+            files if files > n => format!(" ({files} files)"),
+            _ => String::new(),
+        }
+    );
     if failed.is_empty() {
-        return format!("{n} {packings} checked: all passed");
+        return format!("{what} checked: all passed");
     }
     const NAMED: usize = 10;
     let names: Vec<String> = failed
@@ -617,12 +663,27 @@ pub fn summary(checks: &[RunCheck]) -> String {
         })
         .collect();
     format!(
-        "{n} {packings} checked: {} passed, {} FAILED ({}{})",
+        "{what} checked: {} passed, {} FAILED ({}{})",
         n - failed.len(),
         failed.len(),
         names.join(", "),
         if failed.len() > NAMED { ", ..." } else { "" }
     )
+}
+
+/// The data rows (from 1) whose time of placement cannot be: not finite, negative, or before
+/// the row above's (a packing file's rows are in placement order, so the times never fall).
+fn bad_times(times: &[f64]) -> Vec<usize> {
+    let mut latest = 0.0;
+    let mut bad = Vec::new();
+    for (row, &time) in times.iter().enumerate() {
+        if time.is_finite() && time >= latest {
+            latest = time;
+        } else {
+            bad.push(row + 1);
+        }
+    }
+    bad
 }
 
 /// Checks every run of the results.json in `dir` against its packing file (the probe only).
@@ -642,7 +703,15 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
     }
     let mut checks = Vec::new();
     for (index, run) in results.runs.iter().enumerate() {
-        let path = packing_path(dir, &results, index);
+        // every packing file of the run (a run may write several formats, and each may be
+        // damaged on its own); the name of the default one when there is none
+        let mut paths: Vec<PathBuf> = packing_files(dir, &results, index)
+            .into_iter()
+            .map(|(_, path)| path)
+            .collect();
+        if paths.is_empty() {
+            paths.push(packing_path(dir, &results, index));
+        }
         let c = &run.configuration;
         let what = format!("{}: run {index}", results_path.display());
         let RecordedGeometry {
@@ -650,89 +719,110 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
             world,
             boundary,
         } = recorded_geometry(run, &what)?;
-        let figures = match read_packing(&path) {
-            Ok(figures) => figures,
-            Err(e) => {
-                // every bad file of a series is reported, not only the first
-                checks.push(RunCheck::unreadable(c.seed, &path, e.to_string()));
+        let one_of_several = paths.len() > 1;
+        for path in paths {
+            let precision = c.precision.clone().unwrap_or_else(|| "f64".to_string());
+            if !["f64", "f32"].contains(&precision.as_str()) {
+                // the probe's clearance and the overlap tolerance depend on it
+                checks.push(RunCheck::unreadable(
+                    index,
+                    c.seed,
+                    &path,
+                    format!("{what}: precision {precision:?}: polyrsa's runs are f64 or f32"),
+                ));
                 continue;
             }
-        };
-        // a centre outside the world is a fault of the packing, like an overlap (exit 1, the
-        // row named), not of its description: the file reads, and the row can be pointed at.
-        // The world's far edge is the same place as 0, so it is accepted.
-        let outside: Vec<usize> = figures
-            .iter()
-            .enumerate()
-            .filter(|(_, f)| !(0.0..=world[0]).contains(&f.x) || !(0.0..=world[1]).contains(&f.y))
-            .map(|(row, _)| row + 1)
-            .collect();
-        let precision = c.precision.clone().unwrap_or_else(|| "f64".to_string());
-        let clearance = probe_clearance(&precision, c.overlap_margin);
-        let verifier = Verifier::new(&disks, world, &figures)
-            .with_clearance(clearance)
-            .with_boundary(boundary);
-        let (overlapping_pairs, first_overlaps) =
-            verifier.overlapping_pairs(OVERLAP_TOLERANCE, FIRST_OVERLAPS);
-        let past_wall: Vec<usize> = verifier
-            .figures_past_wall(OVERLAP_TOLERANCE)
-            .into_iter()
-            .map(|index| index + 1)
-            .collect();
-        // the area by check's own method; the density from the recorded area, so that it checks
-        // the count and the world against the recorded density
-        let (area, area_bound) = scanline_area(&disks, 200_000);
-        let density = figures.len() as f64 * c.fig_area / (world[0] * world[1]);
-        // the full circle, whatever symmetry the run assumed: a wrong symmetry order must not
-        // hide free orientations
-        let free = probe(
-            &verifier,
-            world,
-            options.probes,
-            options.seed.wrapping_add(index as u64),
-        );
-        let run_exact = match options.exact {
-            ExactMode::On => true,
-            ExactMode::Off => false,
-            ExactMode::Auto => {
-                figures.len().saturating_mul(disks.len() * disks.len()) <= EXACT_AUTO_WORK
-            }
-        };
-        let exact = run_exact.then(|| {
-            exact::exact_saturation(&exact::ExactInput {
-                disks: &disks,
+            let (figures, times) = match read_packing_rows(&path) {
+                Ok(rows) => (rows.figures, rows.times),
+                Err(e) => {
+                    // every bad file of a series is reported, not only the first
+                    checks.push(RunCheck::unreadable(index, c.seed, &path, e.to_string()));
+                    continue;
+                }
+            };
+            // a centre outside the world is a fault of the packing, like an overlap (exit 1, the
+            // row named), not of its description: the file reads, and the row can be pointed at.
+            // The world's far edge is the same place as 0, so it is accepted.
+            let outside: Vec<usize> = figures
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| {
+                    !(0.0..=world[0]).contains(&f.x) || !(0.0..=world[1]).contains(&f.y)
+                })
+                .map(|(row, _)| row + 1)
+                .collect();
+            let bad_time = bad_times(times.as_deref().unwrap_or(&[]));
+            let clearance = probe_clearance(&precision, c.overlap_margin);
+            let verifier = Verifier::new(&disks, world, &figures)
+                .with_clearance(clearance)
+                .with_boundary(boundary);
+            let (overlapping_pairs, first_overlaps) =
+                verifier.overlapping_pairs(OVERLAP_TOLERANCE, FIRST_OVERLAPS);
+            let past_wall: Vec<usize> = verifier
+                .figures_past_wall(OVERLAP_TOLERANCE)
+                .into_iter()
+                .map(|index| index + 1)
+                .collect();
+            // the area by check's own method; the density from the recorded area, so that it checks
+            // the count and the world against the recorded density
+            let (area, area_bound) = scanline_area(&disks, 200_000);
+            let density = figures.len() as f64 * c.fig_area / (world[0] * world[1]);
+            // the full circle, whatever symmetry the run assumed: a wrong symmetry order must not
+            // hide free orientations
+            let free = probe(
+                &verifier,
                 world,
-                figures: &figures,
-                recorded_angle_range: c.angle_range,
-                boundary,
-                clearance,
-                budget: options.exact_voxels,
-            })
-        });
-        checks.push(RunCheck {
-            seed: c.seed,
-            file: path.display().to_string(),
-            problem: None,
-            figures: figures.len(),
-            overlapping_pairs,
-            first_overlaps,
-            count_matches: run.summary.fig_num == figures.len() as u64,
-            density_matches: (run.summary.density - density).abs() <= 1e-9 * density.max(1e-300),
-            area_matches: (c.fig_area - area).abs() <= area_bound,
-            claimed_saturated: run.summary.saturated.unwrap_or(false),
-            probe_trials: options.probes,
-            probe_free: free,
-            precision,
-            probe_clearance: clearance,
-            world,
-            rows_outside_count: outside.len(),
-            rows_outside: outside.into_iter().take(5).collect(),
-            boundary: boundary.name().to_string(),
-            rows_past_wall_count: past_wall.len(),
-            rows_past_wall: past_wall.into_iter().take(5).collect(),
-            exact,
-            exact_forced: options.exact == ExactMode::On,
-        });
+                options.probes,
+                options.seed.wrapping_add(index as u64),
+            );
+            let run_exact = match options.exact {
+                ExactMode::On => true,
+                ExactMode::Off => false,
+                ExactMode::Auto => {
+                    figures.len().saturating_mul(disks.len() * disks.len()) <= EXACT_AUTO_WORK
+                }
+            };
+            let exact = run_exact.then(|| {
+                exact::exact_saturation(&exact::ExactInput {
+                    disks: &disks,
+                    world,
+                    figures: &figures,
+                    recorded_angle_range: c.angle_range,
+                    boundary,
+                    clearance,
+                    budget: options.exact_voxels,
+                })
+            });
+            checks.push(RunCheck {
+                seed: c.seed,
+                one_of_several,
+                file: path.display().to_string(),
+                problem: None,
+                figures: figures.len(),
+                overlapping_pairs,
+                first_overlaps,
+                count_matches: run.summary.fig_num == figures.len() as u64,
+                density_matches: (run.summary.density - density).abs()
+                    <= 1e-9 * density.max(1e-300),
+                area_matches: (c.fig_area - area).abs() <= area_bound,
+                claimed_saturated: run.summary.saturated.unwrap_or(false),
+                probe_trials: options.probes,
+                probe_free: free,
+                precision,
+                probe_clearance: clearance,
+                world,
+                rows_outside_count: outside.len(),
+                rows_outside: outside.into_iter().take(5).collect(),
+                boundary: boundary.name().to_string(),
+                rows_past_wall_count: past_wall.len(),
+                rows_past_wall: past_wall.into_iter().take(5).collect(),
+                rows_bad_time_count: bad_time.len(),
+                rows_bad_time: bad_time.into_iter().take(5).collect(),
+                exact,
+                exact_forced: options.exact == ExactMode::On,
+                run: index,
+            });
+        }
     }
     Ok(checks)
 }

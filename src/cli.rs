@@ -806,9 +806,29 @@ impl BenchArgs {
                              chain2=\"2 xy -0.25 0 0.25 0.25 0 0.25\""
                         )));
                     };
+                    let name = name.trim();
+                    // the name is results_shapes.csv's `shape` field and a row's only key
+                    if name.is_empty()
+                        || !name
+                            .chars()
+                            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+                    {
+                        return Err(Error::Input(format!(
+                            "--polydisk {entry:?}: NAME must be letters, digits, '-', '_' or \
+                             '.' (it names the shape's rows of results_shapes.csv)"
+                        )));
+                    }
                     let shape = Shape::from_rsa3d(attributes)
                         .map_err(|e| Error::Input(format!("--polydisk {name}: {e}")))?;
-                    list.push((name.trim().to_string(), shape));
+                    list.push((name.to_string(), shape));
+                }
+                for (index, (name, _)) in list.iter().enumerate() {
+                    if list[..index].iter().any(|(earlier, _)| earlier == name) {
+                        return Err(Error::Input(format!(
+                            "--shapes/--polydisk: {name} is named twice (each shape's rows of \
+                             results_shapes.csv are found by its name)"
+                        )));
+                    }
                 }
                 Experiment::Shapes {
                     shapes: list,

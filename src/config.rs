@@ -252,7 +252,14 @@ impl Config {
         }
         let diameter = 2.0 * self.shape.enclosing_radius();
         let c = self.cell_size();
-        if !(c.is_finite() && c > 0.0) || c < diameter * (1.0 - 1e-12) {
+        if !c.is_finite() {
+            return bad(format!(
+                "--cell-size: {} is not a finite length (the cell side is at least the shape's \
+                 enclosing diameter {diameter})",
+                short_number(c)
+            ));
+        }
+        if c <= 0.0 || c < diameter * (1.0 - 1e-12) {
             return bad(format!(
                 "--cell-size: {} is below the shape's enclosing diameter {diameter}; the cell \
                  side must be at least 2R so that only adjacent cells can touch",

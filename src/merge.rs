@@ -315,8 +315,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, partial: bool) -> Result<SeriesSummar
                     ) =>
                 {
                     return Err(Error::Input(format!(
-                        "{} (shard {}/{} of seeds {}) and {} (shard {}/{} of {}) are shards of \
-                         different series",
+                        "{} (shard {}/{} of {}) and {} (shard {}/{} of {}) are shards of different \
+                         series",
                         dirs[*first].display(),
                         known.index,
                         known.count,

@@ -645,7 +645,22 @@ pub fn read_packing_rows(path: &Path) -> Result<PackingRows> {
 pub fn read_csv(path: &Path) -> Result<PackingRows> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
-    let header = text.lines().next().unwrap_or("");
+    let Some(header) = text.lines().next() else {
+        return Err(Error::Input(format!(
+            "{}: empty: no header line (x,y,angle,time)",
+            path.display()
+        )));
+    };
+    // the first three columns are read as x, y and angle whatever the header says: a file whose
+    // header names others is not a packing file
+    let named: Vec<&str> = header.split(',').map(str::trim).take(3).collect();
+    if named != ["x", "y", "angle"] {
+        return Err(Error::Input(format!(
+            "{}: line 1: the header must begin x,y,angle (x,y,angle,time as polyrsa writes it), \
+             found {header:?}",
+            path.display()
+        )));
+    }
     let time_column = header.split(',').position(|h| h.trim() == "time");
     let columns = header.split(',').count();
     let mut figures = Vec::new();

@@ -126,6 +126,7 @@ fn every_bad_input_exits_2_naming_where_and_why_without_a_panic() {
         (vec!["--cell-size", "0.5"], vec!["--cell-size", "0.5", "enclosing diameter"]),
         (vec!["--cell-size", "-1"], vec!["--cell-size", "-1", "enclosing diameter"]),
         (vec!["--cell-size", "nan"], vec!["--cell-size", "NaN"]),
+        (vec!["--cell-size", "inf"], vec!["--cell-size", "inf", "not a finite length"]),
         (vec!["--cell-size", "1e300"], vec!["--cell-size", "overflow"]),
         (vec!["--cell-size", "1e6"], vec!["memory", "--cell-size"]),
         (vec!["--added", "0"], vec!["--added", "between 64 and"]),

@@ -67,6 +67,28 @@ fn bench_shapes_refuses_unknown_shapes_and_bad_polydisks_naming_the_flag() {
         (&["--shapes", "disk,nonesuch"][..], "--shapes"),
         (&["--polydisk", "2 xy 0 0 1 1 0 1"][..], "--polydisk"),
         (&["--polydisk", "bad=2 xy 0 0"][..], "--polydisk bad"),
+        // a name that is empty, would break results_shapes.csv's fields, or comes twice
+        (
+            &["--polydisk", "=2 xy -0.25 0 0.25 0.25 0 0.25"][..],
+            "NAME must be",
+        ),
+        (
+            &["--polydisk", "a,b=2 xy -0.25 0 0.25 0.25 0 0.25"][..],
+            "NAME must be",
+        ),
+        (
+            &["--shapes", "dimer_x05,dimer_x05"][..],
+            "dimer_x05 is named twice",
+        ),
+        (
+            &[
+                "--shapes",
+                "disk",
+                "--polydisk",
+                "disk=2 xy -0.25 0 0.25 0.25 0 0.25",
+            ][..],
+            "disk is named twice",
+        ),
         (&["--target", "0"][..], "--target"),
     ] {
         let mut args = vec!["bench", "shapes", "--backend", "cpu"];

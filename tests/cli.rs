@@ -173,6 +173,64 @@ fn check_passes_a_real_packing_and_catches_a_planted_overlap() {
     );
 }
 
+/// The rows of a packing file are in placement order: a time that falls, or a negative one,
+/// fails the check naming the row; a results.json whose precision is neither f64 nor f32 (on
+/// which the probe's clearance depends) cannot be checked.
+#[test]
+fn check_catches_impossible_times_and_an_unknown_precision() {
+    let dir = scratch("check-times");
+    run_into(&dir, &["--world", "10"]);
+    let path = dir.join("packing.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let check = || {
+        let output = polyrsa(&["check", dir.to_str().unwrap(), "--probes", "1000"]);
+        let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+        (output.status.code(), stdout)
+    };
+    let (code, stdout) = check();
+    assert_eq!(code, Some(0), "{stdout}");
+    assert!(!stdout.contains("BAD TIME"), "{stdout}");
+    // the times of rows 2 and 3 swapped: row 3's falls below row 2's
+    let mut lines: Vec<Vec<String>> = text
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let (second, third) = (lines[2][3].clone(), lines[3][3].clone());
+    assert!(second.parse::<f64>().unwrap() < third.parse::<f64>().unwrap());
+    lines[2][3] = third;
+    lines[3][3] = second;
+    // and row 5's negative
+    lines[5][3] = "-1".to_string();
+    let joined: Vec<String> = lines.iter().map(|l| l.join(",")).collect();
+    std::fs::write(&path, joined.join("\n") + "\n").unwrap();
+    let (code, stdout) = check();
+    assert_eq!(code, Some(1), "{stdout}");
+    assert!(stdout.contains("2 rows with a BAD TIME"), "{stdout}");
+    assert!(
+        stdout.contains("row 3 of") && stdout.contains("row 5 of"),
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("row 2 of") && !stdout.contains("row 4 of"),
+        "{stdout}"
+    );
+    std::fs::write(&path, &text).unwrap();
+    let results = dir.join("results.json");
+    let recorded = std::fs::read_to_string(&results).unwrap();
+    assert!(recorded.contains("\"precision\": \"f64\""));
+    std::fs::write(
+        &results,
+        recorded.replace("\"precision\": \"f64\"", "\"precision\": \"f16\""),
+    )
+    .unwrap();
+    let (code, stdout) = check();
+    assert_eq!(code, Some(1), "{stdout}");
+    assert!(
+        stdout.contains("cannot be checked") && stdout.contains("precision \"f16\""),
+        "{stdout}"
+    );
+}
+
 /// check reports every bad packing file of a series, not only the first, and goes on with the
 /// others.
 #[test]

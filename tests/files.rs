@@ -170,6 +170,21 @@ fn a_tiny_draw_window_finishes_and_a_smaller_one_is_refused() {
     let message = stderr_of(&refused);
     assert!(message.contains("--window"), "{message}");
     assert!(message.contains("at least"), "{message}");
+    // a window beside the world (8 x 8) would draw an empty picture: refused, saying where the
+    // packing is
+    let refused = polyrsa(
+        &args("20,20,30,30")
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert_eq!(refused.status.code(), Some(2));
+    let message = stderr_of(&refused);
+    assert!(
+        message.contains("--window 20,20,30,30: outside the packing"),
+        "{message}"
+    );
+    assert!(message.contains("[0, 8] x [0, 8]"), "{message}");
 }
 
 /// stdout redirected to a full disk (/dev/full: every write fails with ENOSPC): the files are

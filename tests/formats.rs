@@ -518,6 +518,9 @@ fn convert_refuses_bad_input_naming_the_file_and_never_overwrites() {
         ),
         ("word.xyz", b"two\n\n".to_vec()),
         ("bad.csv", b"x,y,angle,time\n1,2,three,4\n".to_vec()),
+        // no header, or another table's (read as packings of 0 and of 1 row before 2026-12-18)
+        ("empty.csv", Vec::new()),
+        ("other.csv", b"a,b,c\n1,2,3\n".to_vec()),
         // a number the header does not name (accepted and dropped before 2026-12-18)
         (
             "extra.csv",
@@ -735,4 +738,32 @@ fn an_empty_packing_round_trips_in_every_format() {
         assert!(done.status.success(), "{}", stderr_of(&done));
         assert_eq!(std::fs::read(&back).unwrap(), csv, "{format}");
     }
+}
+
+/// A run that wrote several formats is checked in each of them (each file may be damaged on
+/// its own): one packing, two files; a damaged npy beside a good csv fails, naming the npy.
+#[test]
+fn check_reads_every_format_a_run_wrote() {
+    let dir = scratch("formats-check-both");
+    run_into(&dir, &["--world", "9", "--packing-format", "csv,npy"]);
+    let check = polyrsa(&["check", dir.to_str().unwrap()]);
+    assert!(check.status.success(), "{}", stdout_of(&check));
+    let stdout = stdout_of(&check);
+    assert!(
+        stdout.contains("packing.csv")
+            && stdout.contains("packing.npy")
+            && stdout.contains("1 packing (2 files) checked: all passed"),
+        "{stdout}"
+    );
+    let npy = dir.join("packing.npy");
+    let bytes = std::fs::read(&npy).unwrap();
+    std::fs::write(&npy, &bytes[..bytes.len() - 8]).unwrap();
+    let check = polyrsa(&["check", dir.to_str().unwrap()]);
+    assert_eq!(check.status.code(), Some(1), "{}", stdout_of(&check));
+    let stdout = stdout_of(&check);
+    assert!(
+        stdout.contains("packing.npy: cannot be checked")
+            && stdout.contains("1 packing (2 files) checked: 0 passed, 1 FAILED"),
+        "{stdout}"
+    );
 }

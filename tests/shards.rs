@@ -111,6 +111,14 @@ fn shards_merged_equal_one_run_file_for_file() {
     );
     let message = stderr(merge(&[&shards[0], &other], &again));
     assert!(message.contains("different configurations"), "{message}");
+    // the same configuration, a series of other seeds: named by both shards' seeds
+    let longer = scratch("shards-longer");
+    let longer_series = [&series[..3], &["8", "--seed", "3", "--voxel-cap", "40000"]].concat();
+    run_into(&longer, &[&longer_series[..], &["--shard", "3/3"]].concat());
+    let message = stderr(merge(&[&shards[0], &longer], &again));
+    assert!(message.contains("different series"), "{message}");
+    assert!(message.contains("(shard 1/3 of seeds 3-9)"), "{message}");
+    assert!(message.contains("(shard 3/3 of seeds 3-10)"), "{message}");
     let unfinished = scratch("shards-unfinished");
     run_into(
         &unfinished,
@@ -124,7 +132,7 @@ fn shards_merged_equal_one_run_file_for_file() {
     assert!(message.contains("--collectors"), "{message}");
     for dir in shards
         .iter()
-        .chain([&whole, &merged, &other, &unfinished, &again])
+        .chain([&whole, &merged, &other, &longer, &unfinished, &again])
     {
         let _ = std::fs::remove_dir_all(dir);
     }

@@ -296,6 +296,24 @@ fn the_upper_bound_ends_the_series_with_the_target_not_reached() {
     assert_eq!(series["until_se"]["reached"], false);
 }
 
+/// A series stopped unfinished (here by --max-iterations, before any packing saturates) speaks
+/// of the packings made so far, not of the upper bound as if that many had been made.
+#[test]
+fn an_unfinished_series_speaks_of_the_packings_made() {
+    let dir = scratch("until-unfinished");
+    let output = run_in(
+        &dir,
+        &args(&["--until-se", "0.01", "--max-iterations", "2"]),
+    );
+    assert!(output.status.success(), "{}", stderr(&output));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("the packing made so far is not saturated: NOT FINAL")
+            && !stdout.contains("100000"),
+        "{stdout}"
+    );
+}
+
 #[test]
 fn a_series_without_until_se_records_none() {
     let dir = scratch("until-none");

@@ -15,7 +15,7 @@ use super::snapshot::{self, Fate, Snapshot};
 use super::{pixel_box, save_all, DrawResult, Format, Picture, Written};
 use crate::backend::{Figure, Voxel};
 use crate::config::Boundary;
-use crate::error::{Error, Result};
+use crate::error::{short_number, Error, Result};
 use crate::results::{self, ResultsFile};
 use crate::shape::Disk;
 
@@ -784,6 +784,26 @@ pub fn draw(args: &DrawRequest) -> Result<Vec<Written>> {
         }
     }
     let packing = Packing::open(&args.dir, args.seed)?;
+    if let Some([x0, y0, x1, y1]) = args.window {
+        // the whole picture's window: the world, and what a free box's shapes stick out of it
+        let whole = DrawRequest {
+            window: None,
+            ..args.clone()
+        };
+        let [left, bottom, right, top] = packing.base_scene(&whole).window;
+        // (+ 0.0: a periodic box's window starts at -0.0)
+        let (left, bottom) = (left + 0.0, bottom + 0.0);
+        if x1 <= left || x0 >= right || y1 <= bottom || y0 >= top {
+            return Err(Error::Input(format!(
+                "--window {x0},{y0},{x1},{y1}: outside the packing, which spans \
+                 [{}, {}] x [{}, {}]: the picture would be empty",
+                short_number(left),
+                short_number(right),
+                short_number(bottom),
+                short_number(top)
+            )));
+        }
+    }
     let out = args
         .out
         .clone()

@@ -442,12 +442,17 @@ pub fn verdict(series: &SeriesSummary, out: &Path) -> String {
         };
         format!("{theta}, {n} packing{}, all saturated{accuracy}", plural(n))
     } else {
-        let (saturated, all) = (series.saturated, series.collectors);
+        // --until-se: `collectors` is the upper bound, not a count of packings; speak of those
+        // made so far
+        let (saturated, all, so_far) = match series.until_se {
+            Some(_) => (series.saturated, series.packings, " made so far"),
+            None => (series.saturated, series.collectors, ""),
+        };
         let which = match (saturated, all) {
-            (0, 1) => "the packing is not saturated".to_string(),
-            (0, _) => format!("none of the {all} packings is saturated"),
-            (1, _) => format!("from the 1 saturated packing of {all}"),
-            _ => format!("from the {saturated} saturated packings of {all}"),
+            (0, 1) => format!("the packing{so_far} is not saturated"),
+            (0, _) => format!("none of the {all} packings{so_far} is saturated"),
+            (1, _) => format!("from the 1 saturated packing of {all}{so_far}"),
+            _ => format!("from the {saturated} saturated packings of {all}{so_far}"),
         };
         let missing = match saturated {
             0 => String::new(),
