@@ -39,7 +39,8 @@ pub struct Cli {
 pub enum Command {
     /// Generate saturated packings (default: the thesis case, dimer x=0.5 on 75x75 cells)
     Run(RunArgs),
-    /// Verify a written packing: no overlaps, counts and density consistent, saturation probe
+    /// Verify a written packing, each of its files: no overlaps, counts, density, times in order,
+    /// saturation probe and exact test
     Check(CheckArgs),
     /// Reproduce the thesis's timing experiments on the current backend
     Bench(BenchArgs),
