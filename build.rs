@@ -116,6 +116,10 @@ fn write_kernel_table() {
                 "    fn {prefix}{name}(p: *const std::ffi::c_void, a: *const std::ffi::c_void, \
                  first: u32, count: u32);\n"
             );
+            out += &format!(
+                "    fn {prefix}batch_{name}(entries: *const BatchEntry, p: *const std::ffi::c_void, \
+                 a: *const std::ffi::c_void, count: u32, first_block: u32, blocks: u32);\n"
+            );
         }
     }
     out += "}\n";
@@ -128,9 +132,11 @@ fn write_kernel_table() {
             "\n/// The kernel `rsa_{name}` (kernels/kernels.h).\n\
              pub const {upper}: Kernel<{ty}List> = Kernel::new(KernelInfo {{\n\
              \x20   name: \"rsa_{name}\",\n\
+             \x20   batch_name: \"rsa_batch_{name}\",\n\
              \x20   index: {index},\n\
              \x20   arguments_size: std::mem::size_of::<{ty}Raw>(),\n\
              \x20   host: [rsa_cpu_{name}, rsa_cpu32_{name}],\n\
+             \x20   batch_host: [rsa_cpu_batch_{name}, rsa_cpu32_batch_{name}],\n\
              }});\n",
             upper = name.to_uppercase(),
             ty = camel(list),

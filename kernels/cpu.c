@@ -27,6 +27,33 @@
 RSA_KERNEL_LIST(RSA_DEFINE_RANGE)
 #undef RSA_DEFINE_RANGE
 
+/* Every kernel over the blocks [first_block, first_block + blocks) of a batched launch
+ * (kernels.h, RsaBatchEntry), each block of RSA_BLOCK_SIZE items as the GPU's wrapper
+ * (stages.cu, rsa_batch_<name>) runs it: the same search for the block's packing, that
+ * packing's Params and arguments. */
+#define RSA_DEFINE_BATCH_RANGE(name, arguments, ...)                                            \
+    void RSA_CPU(batch_##name)(const RsaBatchEntry *entries, const Params *params,              \
+                               const void *arguments_, uint32_t count, uint32_t first_block,    \
+                               uint32_t blocks)                                                 \
+    {                                                                                           \
+        const rsa_##arguments##_args *all = (const rsa_##arguments##_args *)arguments_;         \
+        for (uint32_t block = first_block; block < first_block + blocks; ++block) {             \
+            uint32_t packing = rsa_batch_entry(entries, count, block);                          \
+            const Params *p = &params[packing];                                                 \
+            const rsa_##arguments##_args copy = all[packing];                                   \
+            const rsa_##arguments##_args *a = &copy;                                            \
+            (void)p;                                                                            \
+            uint32_t first = (block - entries[packing].first_block) * RSA_BLOCK_SIZE;           \
+            for (uint32_t item = first; item < first + RSA_BLOCK_SIZE &&                        \
+                                        item < entries[packing].items;                          \
+                 ++item) {                                                                      \
+                __VA_ARGS__;                                                                    \
+            }                                                                                   \
+        }                                                                                       \
+    }
+RSA_KERNEL_LIST(RSA_DEFINE_BATCH_RANGE)
+#undef RSA_DEFINE_BATCH_RANGE
+
 /* The sizes of the argument structs in kernels.h's order (at most `capacity` of them written),
  * and how many there are: for the test that the Rust mirrors build.rs makes of them have the
  * same layout. */

@@ -166,4 +166,29 @@
 RSA_ARGUMENT_LISTS(RSA_DECLARE_ARGUMENTS)
 #undef RSA_DECLARE_ARGUMENTS
 
+/* A batched launch: one kernel over the items of several packings at once (a series' packings
+ * side by side), each with its own Params and arguments. Packing k has `items` items in the
+ * blocks from `first_block` on (each packing starts a block of its own, so a block never mixes
+ * two); the entries are in the order of their first blocks. The CUDA wrappers (rsa_batch_<name>,
+ * stages.cu) and the CPU's (cpu.c) find a block's packing by this one search, then run the
+ * kernel's per-item body unchanged. */
+typedef struct RsaBatchEntry {
+    uint32_t first_block;
+    uint32_t items;
+} RsaBatchEntry;
+
+/* The entry whose blocks hold `block`: the last of the `count` entries that starts at or before
+ * it. */
+RSA_HOSTDEVICE uint32_t rsa_batch_entry(const RsaBatchEntry *entries, uint32_t count,
+                                        uint32_t block)
+{
+    uint32_t low = 0, high = count;
+    while (high - low > 1) {
+        uint32_t middle = low + (high - low) / 2;
+        if (entries[middle].first_block <= block) low = middle;
+        else high = middle;
+    }
+    return low;
+}
+
 #endif

@@ -30,6 +30,22 @@
 RSA_KERNEL_LIST(RSA_DEFINE_KERNEL)
 #undef RSA_DEFINE_KERNEL
 
+/* The same bodies over the packings of a batch (kernels.h, RsaBatchEntry): `count` entries, and
+ * each packing's Params and arguments side by side in device memory. */
+#define RSA_DEFINE_BATCH_KERNEL(name, arguments, ...)                                           \
+    RSA_KERNEL rsa_batch_##name(const RsaBatchEntry *entries, const Params *params,             \
+                                const rsa_##arguments##_args *arguments_, uint32_t count)       \
+    {                                                                                           \
+        uint32_t packing = rsa_batch_entry(entries, count, blockIdx.x);                         \
+        const Params *p = &params[packing];                                                     \
+        const rsa_##arguments##_args *a = &arguments_[packing];                                 \
+        (void)p;                                                                                \
+        uint32_t item = (blockIdx.x - entries[packing].first_block) * blockDim.x + threadIdx.x; \
+        if (item < entries[packing].items) { __VA_ARGS__; }                                     \
+    }
+RSA_KERNEL_LIST(RSA_DEFINE_BATCH_KERNEL)
+#undef RSA_DEFINE_BATCH_KERNEL
+
 /* ---- exclusive scan of 32-bit counts, in place (integer sums: any order gives the same) ----
  * rsa_scan_tiles scans each tile of RSA_SCAN_TILE words and writes the tile's total; the host
  * scans the totals the same way and rsa_scan_add adds them back. */

@@ -6,13 +6,17 @@
 
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
 
 use super::Backend;
 use crate::error::{Error, Result};
-use crate::kernel::device::{Device, Element, HostRange, RawLaunch, Stop, MARKS};
+use crate::kernel::device::{
+    BatchEntry, Device, Element, HostBatchRange, HostRange, RawBatch, RawLaunch, Stop, MARKS,
+};
+use crate::kernel::lanes::{Lane, Shared};
 use crate::kernel::PrecisionKind;
 pub use crate::kernel::{figures_overlap, philox, sincos, voxel_blocked_by};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
@@ -104,6 +108,64 @@ impl LaunchPointers {
     }
 }
 
+/// A batched launch's pointers, shared by the threads as [`LaunchPointers`] are.
+#[derive(Clone, Copy)]
+struct BatchPointers {
+    entries: *const BatchEntry,
+    count: u32,
+    params: *const c_void,
+    arguments: *const c_void,
+}
+// SAFETY: as LaunchPointers.
+unsafe impl Send for BatchPointers {}
+unsafe impl Sync for BatchPointers {}
+
+impl BatchPointers {
+    /// The blocks [first, first + count) of the batch.
+    ///
+    /// # Safety
+    /// As [`Device::launch_batch_raw`].
+    unsafe fn run(self, range: HostBatchRange, first: u32, count: u32) {
+        range(
+            self.entries,
+            self.params,
+            self.arguments,
+            self.count,
+            first,
+            count,
+        )
+    }
+}
+
+impl CpuDevice {
+    /// Runs `task(first, count)` over `0..total` in parts of `part` on all cores until a stop
+    /// is due (then the parts not yet begun are left: [`Error::Stopped`]).
+    fn parallel(
+        &self,
+        total: usize,
+        part: usize,
+        task: impl Fn(usize, usize) + Sync,
+    ) -> Result<()> {
+        // A stop that comes during the launch leaves the ranges not yet begun (one long
+        // iteration of a many-disk shape is minutes on two cores); the pipeline then abandons
+        // the iteration, so what the ranges already wrote is never used.
+        let stopped = AtomicBool::new(false);
+        let stop = &self.stop;
+        (0..total.div_ceil(part)).into_par_iter().for_each(|chunk| {
+            if stopped.load(Ordering::Relaxed) || stop.due() {
+                stopped.store(true, Ordering::Relaxed);
+                return;
+            }
+            let first = chunk * part;
+            task(first, part.min(total - first));
+        });
+        match stopped.into_inner() {
+            true => Err(Error::Stopped),
+            false => Ok(()),
+        }
+    }
+}
+
 impl Device for CpuDevice {
     type Buffer<T: Element> = Vec<T>;
 
@@ -173,27 +235,26 @@ impl Device for CpuDevice {
             params: launch.params,
             arguments: launch.arguments,
         };
-        // A stop that comes during the launch leaves the ranges not yet begun (one long
-        // iteration of a many-disk shape is minutes on two cores); the pipeline then abandons
-        // the iteration, so what the ranges already wrote is never used.
-        let stopped = AtomicBool::new(false);
-        let stop = &self.stop;
-        (0..items.div_ceil(CHUNK))
-            .into_par_iter()
-            .for_each(|chunk| {
-                if stopped.load(Ordering::Relaxed) || stop.due() {
-                    stopped.store(true, Ordering::Relaxed);
-                    return;
-                }
-                let first = chunk * CHUNK;
-                // SAFETY: the caller's contract (launch_raw): valid pointers, buffers that hold
-                // every element these items index.
-                unsafe { pointers.run(range, first, CHUNK.min(items - first)) }
-            });
-        match stopped.into_inner() {
-            true => Err(Error::Stopped),
-            false => Ok(()),
-        }
+        self.parallel(items, CHUNK, |first, count| {
+            // SAFETY: the caller's contract (launch_raw): valid pointers, buffers that hold
+            // every element these items index.
+            unsafe { pointers.run(range, first, count) }
+        })
+    }
+
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()> {
+        let range = batch.kernel.batch_host(batch.precision);
+        let pointers = BatchPointers {
+            entries: batch.entries.as_ptr(),
+            count: batch.entries.len() as u32,
+            params: batch.params,
+            arguments: batch.arguments,
+        };
+        // a block (RSA_BLOCK_SIZE items, of one packing) per task
+        self.parallel(batch.blocks as usize, 1, |first, count| {
+            // SAFETY: the caller's contract (launch_batch_raw), for every packing.
+            unsafe { pointers.run(range, first as u32, count as u32) }
+        })
     }
 
     fn scan(&mut self, data: &mut Vec<u32>, count: usize) -> Result<()> {
@@ -260,6 +321,51 @@ impl Backend for CpuBackend {
 
     fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
         pipeline::on_device(CpuDevice::default(), request)
+    }
+}
+
+/// A worker of a series whose packings run as lanes of one shared CPU emulation
+/// (crate::kernel::lanes): the launches of the packings side by side go as one batched launch.
+pub struct CpuLaneBackend {
+    shared: Arc<Shared<CpuDevice>>,
+}
+
+impl CpuLaneBackend {
+    /// `count` workers sharing one CPU emulation.
+    pub fn workers(count: usize) -> Vec<CpuLaneBackend> {
+        let shared = Shared::new(CpuDevice::default());
+        (0..count)
+            .map(|_| CpuLaneBackend {
+                shared: shared.clone(),
+            })
+            .collect()
+    }
+
+    /// Batched launches issued so far on the shared device, and the launches they held.
+    pub fn batches(&self) -> (u64, u64) {
+        self.shared.batches()
+    }
+}
+
+impl Backend for CpuLaneBackend {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn device(&self) -> String {
+        CpuBackend.device()
+    }
+
+    fn free_memory(&self) -> Option<u64> {
+        CpuBackend.free_memory()
+    }
+
+    fn auto_precision(&self) -> PrecisionKind {
+        CpuBackend.auto_precision()
+    }
+
+    fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
+        pipeline::on_device(Lane::new(self.shared.clone()), request)
     }
 }
 

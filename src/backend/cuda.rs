@@ -13,7 +13,7 @@ pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
 use super::staging::Staging;
 use super::Backend;
 use crate::error::{Error, Result};
-use crate::kernel::device::{self as table, Device, Element, RawLaunch, Stop, MARKS};
+use crate::kernel::device::{self as table, Device, Element, RawBatch, RawLaunch, Stop, MARKS};
 use crate::kernel::{PrecisionKind, RSA_BLOCK_SIZE, SCAN_KERNELS};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
 use cudarc::driver::sys::CUevent_flags;
@@ -62,10 +62,12 @@ pub struct CudaBackend {
     loaded: Vec<Kernels>,
 }
 
-/// One build's kernels: those of the kernel table (in its order) and the scan.
+/// One build's kernels: those of the kernel table (in its order), their batched forms, and the
+/// scan.
 struct Kernels {
     build: Build,
     table: Vec<CudaFunction>,
+    batch: Vec<CudaFunction>,
     scan_tiles: CudaFunction,
     scan_add: CudaFunction,
 }
@@ -160,9 +162,14 @@ impl CudaBackend {
             .iter()
             .map(|kernel| function(kernel.name))
             .collect::<Result<Vec<_>>>()?;
+        let batch = table::ALL
+            .iter()
+            .map(|kernel| function(kernel.batch_name))
+            .collect::<Result<Vec<_>>>()?;
         self.loaded.push(Kernels {
             build,
             table,
+            batch,
             scan_tiles: function(SCAN_KERNELS[0])?,
             scan_add: function(SCAN_KERNELS[1])?,
         });
@@ -244,6 +251,8 @@ pub struct CudaDevice<'a> {
     /// the GPU
     marks: Vec<CudaEvent>,
     staging: Staging,
+    /// a batched launch's entries, Params and arguments (8-byte words: C's alignment of them)
+    batch_blob: GpuBuffer<u64>,
     /// checked before each launch (a GPU's launches take milliseconds: none is cut short)
     stop: Stop,
 }
@@ -269,12 +278,21 @@ impl<'a> CudaDevice<'a> {
                     .map_err(driver_error("event"))
             })
             .collect::<Result<_>>()?;
+        let batch_blob = GpuBuffer {
+            bytes: backend
+                .stream
+                .alloc_zeros::<u8>(8)
+                .map_err(driver_error("allocation"))?,
+            len: 1,
+            element: PhantomData,
+        };
         Ok(CudaDevice {
             backend,
             kernels,
             scan_levels: Vec::new(),
             marks,
             staging: Staging::new(),
+            batch_blob,
             stop: Stop::default(),
         })
     }
@@ -435,6 +453,7 @@ impl Device for CudaDevice<'_> {
             params,
             arguments,
             items,
+            ..
         } = launch;
         if precision != self.kernels.build.precision {
             return Err(Error::Failed(format!(
@@ -453,6 +472,83 @@ impl Device for CudaDevice<'_> {
         // SAFETY: every kernel of the table is (Params, rsa_<list>_args, uint32_t items)
         // (kernels.h), and the caller's pointers are those values (launch_raw's contract).
         unsafe { self.run(&self.kernels.table[kernel.index], items, &mut values) }
+    }
+
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()> {
+        let RawBatch {
+            kernel,
+            precision,
+            entries,
+            blocks,
+            params,
+            arguments,
+        } = batch;
+        if precision != self.kernels.build.precision {
+            return Err(Error::Failed(format!(
+                "{}: launched in {} on the {} kernels",
+                kernel.batch_name,
+                precision.name(),
+                self.kernels.build.precision.name()
+            )));
+        }
+        if blocks == 0 {
+            return Ok(());
+        }
+        // entries, then the Params, then the arguments, each at a word boundary
+        let count = entries.len();
+        let params_size = match precision {
+            PrecisionKind::F64 => std::mem::size_of::<crate::kernel::Params>(),
+            PrecisionKind::F32 => std::mem::size_of::<crate::kernel::single::Params>(),
+        };
+        let words = |bytes: usize| bytes.div_ceil(8);
+        let entry_words = words(std::mem::size_of_val(entries));
+        let params_words = words(count * params_size);
+        let arguments_words = words(count * kernel.arguments_size);
+        let mut blob = vec![0u64; entry_words + params_words + arguments_words];
+        {
+            let target = bytes_mut(&mut blob);
+            let (head, rest) = target.split_at_mut(entry_words * 8);
+            head[..std::mem::size_of_val(entries)].copy_from_slice(bytes(entries));
+            let (middle, tail) = rest.split_at_mut(params_words * 8);
+            // SAFETY: the caller's contract: `count` Params and `count` argument structs there.
+            unsafe {
+                middle[..count * params_size].copy_from_slice(std::slice::from_raw_parts(
+                    params.cast::<u8>(),
+                    count * params_size,
+                ));
+                tail[..count * kernel.arguments_size].copy_from_slice(std::slice::from_raw_parts(
+                    arguments.cast::<u8>(),
+                    count * kernel.arguments_size,
+                ));
+            }
+        }
+        if self.batch_blob.len < blob.len() {
+            self.batch_blob = self.alloc(blob.len() + blob.len() / 2)?;
+        }
+        let stream = self.backend.stream.clone();
+        self.staging
+            .upload(&stream, &blob, &mut self.batch_blob, 0)?;
+        let base = CudaDevice::address(&self.batch_blob);
+        let mut entries_address = base;
+        let mut params_address = base + 8 * entry_words as u64;
+        let mut arguments_address = params_address + 8 * params_words as u64;
+        let mut count32 = count as u32;
+        let mut values = [
+            (&mut entries_address as *mut u64).cast(),
+            (&mut params_address as *mut u64).cast(),
+            (&mut arguments_address as *mut u64).cast(),
+            (&mut count32 as *mut u32).cast(),
+        ];
+        // SAFETY: every batched kernel is (const RsaBatchEntry *, const Params *, const
+        // rsa_<list>_args *, uint32_t count) (stages.cu), over `blocks` blocks of
+        // RSA_BLOCK_SIZE threads; the blob holds those arrays (the caller's contract).
+        unsafe {
+            self.run(
+                &self.kernels.batch[kernel.index],
+                blocks as usize * RSA_BLOCK_SIZE as usize,
+                &mut values,
+            )
+        }
     }
 
     fn scan(&mut self, data: &mut GpuBuffer<u32>, count: usize) -> Result<()> {

@@ -24,6 +24,7 @@ pub unsafe trait Element: Copy + Default + Send + Sync + 'static {}
 // SAFETY: numbers; the structs of rsa.h are numbers of one width each (no padding).
 unsafe impl Element for u8 {}
 unsafe impl Element for u32 {}
+unsafe impl Element for u64 {}
 unsafe impl Element for super::Figure {}
 unsafe impl Element for super::Voxel {}
 unsafe impl Element for super::single::Figure {}
@@ -32,16 +33,59 @@ unsafe impl Element for super::single::Voxel {}
 /// The raw C function of a kernel on the host (kernels/cpu.c): the items [first, first + count).
 pub type HostRange = unsafe extern "C" fn(*const c_void, *const c_void, u32, u32);
 
+/// One packing of a batched launch (kernels/kernels.h, RsaBatchEntry): its items fill the blocks
+/// from `first_block` on.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BatchEntry {
+    pub first_block: u32,
+    pub items: u32,
+}
+
+// SAFETY: two u32, no padding.
+unsafe impl Element for BatchEntry {}
+
+impl BatchEntry {
+    /// The entries of packings of `items` items each, and the blocks they fill in all: each
+    /// packing starts a block of its own.
+    pub fn layout(items: &[u32]) -> (Vec<BatchEntry>, u32) {
+        let block = super::RSA_BLOCK_SIZE;
+        let mut blocks = 0u32;
+        let entries = items
+            .iter()
+            .map(|&items| {
+                let entry = BatchEntry {
+                    first_block: blocks,
+                    items,
+                };
+                blocks += items.div_ceil(block);
+                entry
+            })
+            .collect();
+        (entries, blocks)
+    }
+}
+
+/// The raw C function of a kernel's batched form on the host (kernels/cpu.c,
+/// rsa_cpu_batch_<name>): the blocks [first_block, first_block + blocks) of a batch of `count`
+/// packings.
+pub type HostBatchRange =
+    unsafe extern "C" fn(*const BatchEntry, *const c_void, *const c_void, u32, u32, u32);
+
 /// A kernel of kernels/kernels.h.
 pub struct KernelInfo {
-    /// its `__global__` name in stages.cu
+    /// its `__global__` name in stages.cu ...
     pub name: &'static str,
+    /// ... and its batched form's (several packings in one launch)
+    pub batch_name: &'static str,
     /// its place in kernels.h (and in [`ALL`])
     pub index: usize,
     /// the bytes of its argument struct (the GPU's second kernel parameter)
     pub arguments_size: usize,
-    /// its range function in the double and the single build of cpu.c
+    /// its range function in the double and the single build of cpu.c ...
     pub host: [HostRange; 2],
+    /// ... and its batched form's
+    pub batch_host: [HostBatchRange; 2],
 }
 
 impl KernelInfo {
@@ -50,6 +94,14 @@ impl KernelInfo {
         match precision {
             PrecisionKind::F64 => self.host[0],
             PrecisionKind::F32 => self.host[1],
+        }
+    }
+
+    /// The batched range function of `precision`'s build.
+    pub fn batch_host(&self, precision: PrecisionKind) -> HostBatchRange {
+        match precision {
+            PrecisionKind::F64 => self.batch_host[0],
+            PrecisionKind::F32 => self.batch_host[1],
         }
     }
 }
@@ -179,6 +231,11 @@ pub trait Device {
     /// The launch's pointers are valid for the call, and the buffers they name hold every
     /// element the kernel indexes for its items.
     unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()>;
+    /// Runs one kernel over the items of several packings in one launch ([`RawBatch`]).
+    ///
+    /// # Safety
+    /// As [`Device::launch_raw`], for each packing of the batch.
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()>;
     /// Exclusive prefix sum of `data[..count]` in place. (Integer sums: the result does not
     /// depend on how the work is split, so every device gives the same.)
     fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()>;
@@ -203,8 +260,23 @@ pub struct RawLaunch<'a> {
     pub kernel: &'a KernelInfo,
     pub precision: PrecisionKind,
     pub params: *const c_void,
+    /// the bytes of that build's Params
+    pub params_size: usize,
     pub arguments: *const c_void,
     pub items: usize,
+}
+
+/// One batched launch: `kernel` of `precision`'s build over the packings of `entries`
+/// ([`BatchEntry::layout`]), `params` and `arguments` pointing at that many Params and raw
+/// argument structs side by side (C's arrays of them).
+pub struct RawBatch<'a> {
+    pub kernel: &'a KernelInfo,
+    pub precision: PrecisionKind,
+    pub entries: &'a [BatchEntry],
+    /// the blocks the entries fill
+    pub blocks: u32,
+    pub params: *const c_void,
+    pub arguments: *const c_void,
 }
 
 /// Build P's Params, as its kernels get them (so that a launch knows its build).
@@ -241,6 +313,7 @@ pub fn launch<D: Device + ?Sized, P: Precision, A: Arguments<D, P>>(
             kernel: kernel.info(),
             precision: P::KIND,
             params: (params as *const P::Params).cast(),
+            params_size: std::mem::size_of::<P::Params>(),
             arguments: (&raw as *const A::Raw).cast(),
             items,
         })

@@ -5,6 +5,7 @@
 //! a second copy in Rust.
 
 pub mod device;
+pub mod lanes;
 mod precision;
 #[allow(clippy::all)]
 mod rsa_sys;

@@ -1,0 +1,340 @@
+//! Several packings in one launch: the packings a series runs side by side become lanes of one
+//! shared [`Device`]. Each lane is a `Device` to its packing's pipeline, which runs unchanged;
+//! its buffers are the shared device's, and everything but a kernel-table launch goes straight
+//! to the shared device in the lane's order. A table launch parks until every lane with a
+//! packing in progress has parked one (or [`GATHER`] has passed, so that a lane busy on the
+//! host, writing a checkpoint say, delays no one); then the launches parked are issued, those of
+//! one kernel as one batched launch (kernels/kernels.h, RsaBatchEntry): the per-item bodies run
+//! over each packing's own Params, arguments and buffers, so every packing is bit for bit the
+//! one made alone. A lane's packing waits for its launch to be issued (not run), so its order
+//! on the shared device is its own.
+
+use std::ffi::c_void;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use super::device::{BatchEntry, Device, Element, RawBatch, RawLaunch, Stop, ALL};
+use super::PrecisionKind;
+use crate::error::{Error, Result};
+
+/// How long a parked launch waits for the other lanes before it is issued without them.
+const GATHER: Duration = Duration::from_micros(200);
+
+/// One table launch a lane has parked: its kernel, build, items, and copies of its Params and
+/// argument struct (in 8-byte words: C's alignment of both).
+struct Parked {
+    ticket: u64,
+    kernel: usize,
+    precision: PrecisionKind,
+    items: u32,
+    params: Vec<u64>,
+    params_size: usize,
+    arguments: Vec<u64>,
+}
+
+/// The launches parked and what became of those issued.
+#[derive(Default)]
+struct Queue {
+    /// lanes with a packing in progress
+    active: usize,
+    parked: Vec<Parked>,
+    /// issued launches' outcomes, by ticket, until their lanes collect them
+    issued: Vec<(u64, std::result::Result<(), String>)>,
+    next_ticket: u64,
+    /// batched launches issued, and the launches in them (for tests and traces)
+    batches: u64,
+    batched_launches: u64,
+}
+
+/// The device the lanes share.
+pub struct Shared<D: Device> {
+    device: Mutex<D>,
+    queue: Mutex<Queue>,
+    wake: Condvar,
+}
+
+impl<D: Device> Shared<D> {
+    pub fn new(device: D) -> Arc<Self> {
+        Arc::new(Shared {
+            device: Mutex::new(device),
+            queue: Mutex::new(Queue::default()),
+            wake: Condvar::new(),
+        })
+    }
+
+    /// Batched launches issued so far, and the launches they held.
+    pub fn batches(&self) -> (u64, u64) {
+        let queue = lock(&self.queue);
+        (queue.batches, queue.batched_launches)
+    }
+
+    fn device(&self) -> MutexGuard<'_, D> {
+        lock(&self.device)
+    }
+
+    /// Issues every parked launch: those of one kernel and build together as one batched
+    /// launch, a lone one as itself. Called with the queue locked.
+    fn issue(&self, queue: &mut Queue) {
+        let mut parked = std::mem::take(&mut queue.parked);
+        parked.sort_by_key(|p| (p.kernel, p.precision == PrecisionKind::F32, p.ticket));
+        let mut device = self.device();
+        let mut rest = &parked[..];
+        while let Some(first) = rest.first() {
+            let same = rest
+                .iter()
+                .take_while(|p| p.kernel == first.kernel && p.precision == first.precision)
+                .count();
+            let (group, later) = rest.split_at(same);
+            rest = later;
+            let outcome = issue_group(&mut *device, group).map_err(|e| e.to_string());
+            if group.len() > 1 {
+                queue.batches += 1;
+                queue.batched_launches += group.len() as u64;
+            }
+            queue
+                .issued
+                .extend(group.iter().map(|p| (p.ticket, outcome.clone())));
+        }
+    }
+}
+
+fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    // a lane that panicked left nothing half-done that the others read: go on
+    mutex
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Launches `group` (one kernel, one build) on `device`: alone, or as one batched launch.
+fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Result<()> {
+    let first = &group[0];
+    let kernel = ALL[first.kernel];
+    if let [only] = group {
+        // SAFETY: the copies of the lane's Params and arguments, whose buffers its pipeline
+        // keeps alive and untouched until the launch is issued and after (in stream order).
+        return unsafe {
+            device.launch_raw(RawLaunch {
+                kernel,
+                precision: only.precision,
+                params: only.params.as_ptr().cast::<c_void>(),
+                params_size: only.params_size,
+                arguments: only.arguments.as_ptr().cast::<c_void>(),
+                items: only.items as usize,
+            })
+        };
+    }
+    let mut params: Vec<u8> = Vec::with_capacity(group.len() * first.params_size);
+    let mut arguments: Vec<u8> = Vec::with_capacity(group.len() * kernel.arguments_size);
+    for p in group {
+        params.extend_from_slice(&words_as_bytes(&p.params)[..p.params_size]);
+        arguments.extend_from_slice(&words_as_bytes(&p.arguments)[..kernel.arguments_size]);
+    }
+    let params = aligned(&params);
+    let arguments = aligned(&arguments);
+    let items: Vec<u32> = group.iter().map(|p| p.items).collect();
+    let (entries, blocks) = BatchEntry::layout(&items);
+    // SAFETY: as above, for every packing of the group; `params` and `arguments` hold C's
+    // arrays of them (each struct's size is a multiple of its alignment, at most 8).
+    unsafe {
+        device.launch_batch_raw(RawBatch {
+            kernel,
+            precision: first.precision,
+            entries: &entries,
+            blocks,
+            params: params.as_ptr().cast::<c_void>(),
+            arguments: arguments.as_ptr().cast::<c_void>(),
+        })
+    }
+}
+
+/// `bytes` in 8-byte words (so that C may read doubles and addresses from them).
+fn aligned(bytes: &[u8]) -> Vec<u64> {
+    let mut words = vec![0u64; bytes.len().div_ceil(8)];
+    words_as_bytes_mut(&mut words)[..bytes.len()].copy_from_slice(bytes);
+    words
+}
+
+/// A copy of the `size` bytes at `from`, in 8-byte words.
+///
+/// # Safety
+/// `from` points at `size` readable bytes.
+unsafe fn copy_words(from: *const c_void, size: usize) -> Vec<u64> {
+    // SAFETY: the caller's.
+    aligned(unsafe { std::slice::from_raw_parts(from.cast::<u8>(), size) })
+}
+
+fn words_as_bytes(words: &[u64]) -> &[u8] {
+    // SAFETY: any u64 is 8 readable bytes.
+    unsafe { std::slice::from_raw_parts(words.as_ptr().cast(), words.len() * 8) }
+}
+
+fn words_as_bytes_mut(words: &mut [u64]) -> &mut [u8] {
+    // SAFETY: any 8 bytes are a u64.
+    unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast(), words.len() * 8) }
+}
+
+/// One packing's view of the shared device. Its stage timers are not kept (the marks of several
+/// packings on one stream would time each other's work): [`Device::seconds_between`] is 0.
+pub struct Lane<D: Device> {
+    shared: Arc<Shared<D>>,
+    stop: Stop,
+}
+
+impl<D: Device> Lane<D> {
+    /// A lane with a packing in progress until it is dropped.
+    pub fn new(shared: Arc<Shared<D>>) -> Self {
+        lock(&shared.queue).active += 1;
+        Lane {
+            shared,
+            stop: Stop::default(),
+        }
+    }
+}
+
+impl<D: Device> Drop for Lane<D> {
+    fn drop(&mut self) {
+        lock(&self.shared.queue).active -= 1;
+        // the lanes parked may now be all there are
+        self.shared.wake.notify_all();
+    }
+}
+
+impl<D: Device> Device for Lane<D> {
+    type Buffer<T: Element> = D::Buffer<T>;
+
+    fn name(&self) -> &'static str {
+        self.shared.device().name()
+    }
+
+    fn alloc<T: Element>(&mut self, len: usize) -> Result<Self::Buffer<T>> {
+        self.shared.device().alloc(len)
+    }
+
+    fn capacity<T: Element>(buffer: &Self::Buffer<T>) -> usize {
+        D::capacity(buffer)
+    }
+
+    fn address<T: Element>(buffer: &Self::Buffer<T>) -> u64 {
+        D::address(buffer)
+    }
+
+    fn address_mut<T: Element>(buffer: &mut Self::Buffer<T>) -> u64 {
+        D::address_mut(buffer)
+    }
+
+    fn upload<T: Element>(
+        &mut self,
+        data: &[T],
+        buffer: &mut Self::Buffer<T>,
+        at: usize,
+    ) -> Result<()> {
+        self.shared.device().upload(data, buffer, at)
+    }
+
+    fn download<T: Element>(
+        &mut self,
+        buffer: &Self::Buffer<T>,
+        len: usize,
+        out: &mut Vec<T>,
+    ) -> Result<()> {
+        self.shared.device().download(buffer, len, out)
+    }
+
+    fn copy<T: Element>(
+        &mut self,
+        from: &Self::Buffer<T>,
+        from_index: usize,
+        to: &mut Self::Buffer<T>,
+        to_index: usize,
+        len: usize,
+    ) -> Result<()> {
+        self.shared
+            .device()
+            .copy(from, from_index, to, to_index, len)
+    }
+
+    fn zero<T: Element>(
+        &mut self,
+        buffer: &mut Self::Buffer<T>,
+        begin: usize,
+        end: usize,
+    ) -> Result<()> {
+        self.shared.device().zero(buffer, begin, end)
+    }
+
+    unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()> {
+        let items = u32::try_from(launch.items)
+            .map_err(|_| Error::Failed(format!("{}: too many items", launch.kernel.name)))?;
+        // SAFETY: launch_raw's contract: the pointers are valid for the call.
+        let (params, arguments) = unsafe {
+            (
+                copy_words(launch.params, launch.params_size),
+                copy_words(launch.arguments, launch.kernel.arguments_size),
+            )
+        };
+        let shared = &*self.shared;
+        let mut queue = lock(&shared.queue);
+        let ticket = queue.next_ticket;
+        queue.next_ticket += 1;
+        queue.parked.push(Parked {
+            ticket,
+            kernel: launch.kernel.index,
+            precision: launch.precision,
+            items,
+            params,
+            params_size: launch.params_size,
+            arguments,
+        });
+        let deadline = Instant::now() + GATHER;
+        loop {
+            if let Some(at) = queue.issued.iter().position(|(t, _)| *t == ticket) {
+                let (_, outcome) = queue.issued.swap_remove(at);
+                return outcome.map_err(Error::Failed);
+            }
+            let now = Instant::now();
+            if queue.parked.len() >= queue.active || now >= deadline {
+                shared.issue(&mut queue);
+                shared.wake.notify_all();
+                continue;
+            }
+            queue = shared
+                .wake
+                .wait_timeout(queue, deadline - now)
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .0;
+        }
+    }
+
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()> {
+        // SAFETY: the caller's contract, passed on.
+        unsafe { self.shared.device().launch_batch_raw(batch) }
+    }
+
+    fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()> {
+        self.shared.device().scan(data, count)
+    }
+
+    fn read_counters<const N: usize>(&mut self, counters: &Self::Buffer<u32>) -> Result<[u32; N]> {
+        self.shared.device().read_counters(counters)
+    }
+
+    fn synchronize(&mut self) -> Result<()> {
+        self.shared.device().synchronize()
+    }
+
+    fn mark(&mut self, _index: usize) -> Result<()> {
+        Ok(())
+    }
+
+    fn seconds_between(&mut self, _from: usize, _to: usize) -> Result<f64> {
+        Ok(0.0)
+    }
+
+    fn watch(&mut self, stop: Stop) {
+        self.stop = stop;
+    }
+
+    fn stop(&self) -> &Stop {
+        &self.stop
+    }
+}
