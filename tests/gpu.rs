@@ -107,6 +107,63 @@ fn two_workers_on_one_device_write_the_files_of_one(backend: &mut dyn Backend) {
     );
 }
 
+test_device!(packings_batched_as_lanes_are_those_made_alone);
+/// Issue 23: a series whose packings run as lanes of one device (`--packings-at-once` > 1, the
+/// table launches of the packings in progress batched into one launch each) writes, file for
+/// file, what one packing at a time writes, in both pipelines and both precisions, and the
+/// launches were in fact batched.
+fn packings_batched_as_lanes_are_those_made_alone(backend: &mut dyn Backend) {
+    use polyrsa::kernel::PrecisionKind;
+    use polyrsa::pipeline::PipelineKind;
+    use polyrsa::series::{Options, Plan};
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let on = backend.name();
+    let quiet = Options {
+        quiet: true,
+        ..Options::default()
+    };
+    for (pipeline, precision, shape) in [
+        (PipelineKind::Device, PrecisionKind::F64, "dimer_x05"),
+        (PipelineKind::Device, PrecisionKind::F32, "config3"),
+        (PipelineKind::Thesis, PrecisionKind::F64, "disk"),
+    ] {
+        let what = format!("{} {} {shape}", pipeline.name(), precision.name());
+        let make = |name: &str, at_once: usize| {
+            let dir = common::scratch(&format!("lanes-{name}-{on}"));
+            let workers = polyrsa::backend::workers(common::another_like(backend), at_once, None)
+                .expect("workers");
+            let mut workers = workers;
+            let config = polyrsa::Config {
+                pipeline,
+                precision,
+                ..common::config(shape, 30, 3)
+            };
+            let plan = Plan::fresh(config, 7, &dir, false).unwrap();
+            plan.run(&mut workers, &quiet, &Arc::new(AtomicBool::new(false)))
+                .unwrap();
+            (dir, workers[0].batched_launches())
+        };
+        let (alone, none) = make("alone", 1);
+        assert_eq!(none, None, "{what}: one at a time is no lane");
+        let (lanes, batched) = make("three", 3);
+        let (batches, launches) = batched.expect("three at once are lanes");
+        assert!(
+            batches > 0 && launches >= 2 * batches,
+            "{what}: {batches} batches of {launches} launches"
+        );
+        for seed in 3..10 {
+            let file = format!("packing_{seed}.csv");
+            let a = std::fs::read(alone.join(&file)).unwrap();
+            let b = std::fs::read(lanes.join(&file)).unwrap();
+            assert!(a == b, "{what}: {file} differs between alone and as lanes");
+        }
+        eprintln!(
+            "{on} {what}: 7 packings as 3 lanes ({launches} launches in {batches} batched ones) equal those made alone"
+        );
+    }
+}
+
 /// Without a usable GPU, `--backend cuda` is a runtime failure (exit 3) that names what is
 /// missing, and `--backend auto` falls back to the CPU with a one-line warning.
 #[test]

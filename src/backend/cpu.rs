@@ -6,7 +6,6 @@
 
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -16,7 +15,6 @@ use crate::error::{Error, Result};
 use crate::kernel::device::{
     BatchEntry, Device, Element, HostBatchRange, HostRange, RawBatch, RawLaunch, Stop, MARKS,
 };
-use crate::kernel::lanes::{Lane, Shared};
 use crate::kernel::PrecisionKind;
 pub use crate::kernel::{figures_overlap, philox, sincos, voxel_blocked_by};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
@@ -324,48 +322,15 @@ impl Backend for CpuBackend {
     }
 }
 
-/// A worker of a series whose packings run as lanes of one shared CPU emulation
-/// (crate::kernel::lanes): the launches of the packings side by side go as one batched launch.
-pub struct CpuLaneBackend {
-    shared: Arc<Shared<CpuDevice>>,
-}
+impl super::lanes::LaneHost for CpuBackend {
+    type Device = CpuDevice;
+    /// the CPU emulation runs every build (each launch names its precision)
+    type Build = ();
 
-impl CpuLaneBackend {
-    /// `count` workers sharing one CPU emulation.
-    pub fn workers(count: usize) -> Vec<CpuLaneBackend> {
-        let shared = Shared::new(CpuDevice::default());
-        (0..count)
-            .map(|_| CpuLaneBackend {
-                shared: shared.clone(),
-            })
-            .collect()
-    }
+    fn build(&self, _request: &PipelineRequest) {}
 
-    /// Batched launches issued so far on the shared device, and the launches they held.
-    pub fn batches(&self) -> (u64, u64) {
-        self.shared.batches()
-    }
-}
-
-impl Backend for CpuLaneBackend {
-    fn name(&self) -> &'static str {
-        "cpu"
-    }
-
-    fn device(&self) -> String {
-        CpuBackend.device()
-    }
-
-    fn free_memory(&self) -> Option<u64> {
-        CpuBackend.free_memory()
-    }
-
-    fn auto_precision(&self) -> PrecisionKind {
-        CpuBackend.auto_precision()
-    }
-
-    fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>> {
-        pipeline::on_device(Lane::new(self.shared.clone()), request)
+    fn device_for(&mut self, _request: &PipelineRequest) -> Result<CpuDevice> {
+        Ok(CpuDevice::default())
     }
 }
 

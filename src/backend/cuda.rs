@@ -59,7 +59,7 @@ pub struct CudaBackend {
     /// the compute capability, for `--precision auto`
     capability: (u32, u32),
     /// each build's kernels, compiled (or read from the cache) when a pipeline first needs them
-    loaded: Vec<Kernels>,
+    loaded: Vec<Arc<Kernels>>,
 }
 
 /// One build's kernels: those of the kernel table (in its order), their batched forms, and the
@@ -166,13 +166,13 @@ impl CudaBackend {
             .iter()
             .map(|kernel| function(kernel.batch_name))
             .collect::<Result<Vec<_>>>()?;
-        self.loaded.push(Kernels {
+        self.loaded.push(Arc::new(Kernels {
             build,
             table,
             batch,
             scan_tiles: function(SCAN_KERNELS[0])?,
             scan_add: function(SCAN_KERNELS[1])?,
-        });
+        }));
         crate::trace("kernels loaded");
         Ok(())
     }
@@ -203,6 +203,21 @@ impl Backend for CudaBackend {
         self.load(build)?;
         let device = CudaDevice::new(self, build)?;
         pipeline::on_device(device, request)
+    }
+}
+
+impl super::lanes::LaneHost for CudaBackend {
+    type Device = CudaDevice;
+    type Build = Build;
+
+    fn build(&self, request: &PipelineRequest) -> Build {
+        Build::new(request.precision, request.constants.disk_count)
+    }
+
+    fn device_for(&mut self, request: &PipelineRequest) -> Result<CudaDevice> {
+        let build = self.build(request);
+        self.load(build)?;
+        CudaDevice::new(self, build)
     }
 }
 
@@ -241,10 +256,11 @@ impl<T: Element> GpuBuffer<T> {
 }
 
 /// One GPU as a [`Device`], with one build's kernels: everything goes in order on the backend's
-/// stream, and only downloads and counter reads wait for it.
-pub struct CudaDevice<'a> {
-    backend: &'a CudaBackend,
-    kernels: &'a Kernels,
+/// stream, and only downloads and counter reads wait for it. It owns its handles (not a borrow
+/// of the backend), so that the lanes of a series may share it across threads.
+pub struct CudaDevice {
+    stream: Arc<CudaStream>,
+    kernels: Arc<Kernels>,
     /// the tile totals of each level of the scan, kept between scans
     scan_levels: Vec<GpuBuffer<u32>>,
     /// the pipeline's stage boundaries, recorded on the stream: timing a stage does not stop
@@ -257,12 +273,13 @@ pub struct CudaDevice<'a> {
     stop: Stop,
 }
 
-impl<'a> CudaDevice<'a> {
-    fn new(backend: &'a CudaBackend, build: Build) -> Result<Self> {
+impl CudaDevice {
+    fn new(backend: &CudaBackend, build: Build) -> Result<Self> {
         let kernels = backend
             .loaded
             .iter()
             .find(|k| k.build == build)
+            .cloned()
             .ok_or_else(|| {
                 Error::Failed(format!(
                     "the {} kernels are not loaded",
@@ -287,7 +304,7 @@ impl<'a> CudaDevice<'a> {
             element: PhantomData,
         };
         Ok(CudaDevice {
-            backend,
+            stream: backend.stream.clone(),
             kernels,
             scan_levels: Vec::new(),
             marks,
@@ -298,7 +315,7 @@ impl<'a> CudaDevice<'a> {
     }
 
     fn stream(&self) -> &Arc<CudaStream> {
-        &self.backend.stream
+        &self.stream
     }
 
     /// Runs `function` over `items` threads in RSA_BLOCK_SIZE-thread blocks.
@@ -367,7 +384,7 @@ impl<'a> CudaDevice<'a> {
 /// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
 const SCAN_TILE: usize = RSA_BLOCK_SIZE as usize * 4;
 
-impl Device for CudaDevice<'_> {
+impl Device for CudaDevice {
     type Buffer<T: Element> = GpuBuffer<T>;
 
     fn name(&self) -> &'static str {
@@ -405,7 +422,7 @@ impl Device for CudaDevice<'_> {
         buffer: &mut GpuBuffer<T>,
         at: usize,
     ) -> Result<()> {
-        let stream = self.backend.stream.clone();
+        let stream = self.stream.clone();
         self.staging.upload(&stream, data, buffer, at)
     }
 
@@ -415,7 +432,7 @@ impl Device for CudaDevice<'_> {
         len: usize,
         out: &mut Vec<T>,
     ) -> Result<()> {
-        let stream = self.backend.stream.clone();
+        let stream = self.stream.clone();
         self.staging.download(&stream, buffer, len, out)
     }
 
@@ -525,7 +542,7 @@ impl Device for CudaDevice<'_> {
         if self.batch_blob.len < blob.len() {
             self.batch_blob = self.alloc(blob.len() + blob.len() / 2)?;
         }
-        let stream = self.backend.stream.clone();
+        let stream = self.stream.clone();
         self.staging
             .upload(&stream, &blob, &mut self.batch_blob, 0)?;
         let base = CudaDevice::address(&self.batch_blob);

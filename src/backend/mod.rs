@@ -6,6 +6,7 @@
 pub mod cpu;
 #[cfg(feature = "cuda")]
 pub mod cuda;
+pub mod lanes;
 #[cfg(feature = "cuda")]
 mod nvrtc;
 pub mod ptx_cache;
@@ -35,6 +36,11 @@ pub trait Backend: Send {
     fn auto_precision(&self) -> PrecisionKind;
     /// The pipeline `request` asks for, on this backend.
     fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>>;
+    /// For a lane of a shared device (src/backend/lanes.rs): the batched launches issued on
+    /// that device so far, and the launches they held; None for a device of its own.
+    fn batched_launches(&self) -> Option<(u64, u64)> {
+        None
+    }
 }
 
 /// `--backend` (src/cli.rs gives clap its names and help).
@@ -144,10 +150,11 @@ pub fn auto_at_once(backend: &dyn Backend, cells: u64, collectors: u64, memory: 
     .unwrap_or(1) as usize
 }
 
-/// The backends a series runs its packings on, one per worker: `backend` itself and
-/// `at_once` - 1 more like it (CPU backends whose kernels share the cores, or CUDA backends on
-/// the same GPU, each with its own stream); with `devices`, `at_once` CUDA backends per listed
-/// device instead.
+/// The backends a series runs its packings on, one per worker: `backend` itself when one
+/// packing runs at a time; else `at_once` lanes of one device (src/backend/lanes.rs), whose
+/// packings' launches go together as batched launches: the CPU emulation's, or GPU 0's. With
+/// `devices`, a device per listed GPU (one listed twice is two devices, two streams, on that
+/// GPU), each with `at_once` lanes.
 pub fn workers(
     backend: Box<dyn Backend>,
     at_once: usize,
@@ -155,41 +162,35 @@ pub fn workers(
 ) -> Result<Vec<Box<dyn Backend>>> {
     let at_once = at_once.max(1);
     match (backend.name(), devices) {
-        ("cpu", None) => {
-            let mut workers = vec![backend];
-            for _ in 1..at_once {
-                workers.push(Box::new(cpu::CpuBackend::new()) as Box<dyn Backend>);
-            }
-            Ok(workers)
-        }
+        ("cpu", None) if at_once == 1 => Ok(vec![backend]),
+        ("cpu", None) => Ok(boxed(lanes::workers(cpu::CpuBackend::new(), at_once))),
         ("cpu", Some(_)) => Err(crate::error::Error::Input(
             "--devices: the packings run on the CPU emulation (--backend cpu, or no usable GPU); \
              --devices lists GPUs (use --packings-at-once N for CPU packings side by side)"
                 .into(),
         )),
-        (_, None) => {
-            let mut workers = vec![backend];
-            if at_once > 1 {
-                workers.extend(gpu_workers(&vec![0; at_once - 1])?);
-            }
-            Ok(workers)
-        }
-        (_, Some(devices)) => {
+        (_, None) if at_once == 1 => Ok(vec![backend]),
+        (_, devices) => {
             let ordinals = match devices {
-                Devices::All => all_ordinals()?,
-                Devices::List(list) => list.clone(),
+                None => vec![0],
+                Some(Devices::All) => all_ordinals()?,
+                Some(Devices::List(list)) => list.clone(),
             };
-            let each = ordinals
-                .iter()
-                .flat_map(|&d| std::iter::repeat_n(d, at_once));
-            // every worker opens its own backend; the one that chose the configuration (device
-            // 0's) goes only after them: the backends of a device share its primary context,
+            // every device opens its own backend; the one that chose the configuration (GPU
+            // 0's) goes only after them: the backends of a GPU share its primary context,
             // which dropping it first would tear down and make again
-            let workers = gpu_workers(&each.collect::<Vec<_>>());
+            let workers = gpu_workers(&ordinals, at_once);
             drop(backend);
             workers
         }
     }
+}
+
+fn boxed<B: Backend + 'static>(workers: Vec<B>) -> Vec<Box<dyn Backend>> {
+    workers
+        .into_iter()
+        .map(|w| Box::new(w) as Box<dyn Backend>)
+        .collect()
 }
 
 #[cfg(feature = "cuda")]
@@ -202,16 +203,23 @@ fn all_ordinals() -> Result<Vec<u32>> {
     Err(no_cuda())
 }
 
+/// `at_once` workers per GPU of `ordinals`: the backend itself, or lanes of it.
 #[cfg(feature = "cuda")]
-fn gpu_workers(ordinals: &[u32]) -> Result<Vec<Box<dyn Backend>>> {
-    ordinals
-        .iter()
-        .map(|&ordinal| Ok(Box::new(cuda::CudaBackend::on_device(ordinal)?) as Box<dyn Backend>))
-        .collect()
+fn gpu_workers(ordinals: &[u32], at_once: usize) -> Result<Vec<Box<dyn Backend>>> {
+    let mut workers = Vec::new();
+    for &ordinal in ordinals {
+        let backend = cuda::CudaBackend::on_device(ordinal)?;
+        if at_once == 1 {
+            workers.push(Box::new(backend) as Box<dyn Backend>);
+        } else {
+            workers.extend(boxed(lanes::workers(backend, at_once)));
+        }
+    }
+    Ok(workers)
 }
 
 #[cfg(not(feature = "cuda"))]
-fn gpu_workers(_ordinals: &[u32]) -> Result<Vec<Box<dyn Backend>>> {
+fn gpu_workers(_ordinals: &[u32], _at_once: usize) -> Result<Vec<Box<dyn Backend>>> {
     Err(no_cuda())
 }
 

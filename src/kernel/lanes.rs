@@ -37,6 +37,10 @@ struct Parked {
 struct Queue {
     /// lanes with a packing in progress
     active: usize,
+    /// lanes waiting for the device (a download, a counter read): each will be back soon, so
+    /// the parked wait for them beyond GATHER (they wait on work already issued, not on the
+    /// parked launches)
+    on_device: usize,
     parked: Vec<Parked>,
     /// issued launches' outcomes, by ticket, until their lanes collect them
     issued: Vec<(u64, std::result::Result<(), String>)>,
@@ -191,6 +195,18 @@ impl<D: Device> Lane<D> {
     }
 }
 
+impl<D: Device> Lane<D> {
+    /// `operation` on the shared device, counted as a wait for it (see Queue::on_device).
+    fn waiting_on_device<T>(&self, operation: impl FnOnce(&mut D) -> T) -> T {
+        lock(&self.shared.queue).on_device += 1;
+        let outcome = operation(&mut self.shared.device());
+        lock(&self.shared.queue).on_device -= 1;
+        // the parked may have waited for this lane only to come back
+        self.shared.wake.notify_all();
+        outcome
+    }
+}
+
 impl<D: Device> Drop for Lane<D> {
     fn drop(&mut self) {
         lock(&self.shared.queue).active -= 1;
@@ -228,7 +244,7 @@ impl<D: Device> Device for Lane<D> {
         buffer: &mut Self::Buffer<T>,
         at: usize,
     ) -> Result<()> {
-        self.shared.device().upload(data, buffer, at)
+        self.waiting_on_device(|device| device.upload(data, buffer, at))
     }
 
     fn download<T: Element>(
@@ -237,7 +253,7 @@ impl<D: Device> Device for Lane<D> {
         len: usize,
         out: &mut Vec<T>,
     ) -> Result<()> {
-        self.shared.device().download(buffer, len, out)
+        self.waiting_on_device(|device| device.download(buffer, len, out))
     }
 
     fn copy<T: Element>(
@@ -291,17 +307,29 @@ impl<D: Device> Device for Lane<D> {
                 let (_, outcome) = queue.issued.swap_remove(at);
                 return outcome.map_err(Error::Failed);
             }
+            // lanes neither parked nor waiting for the device: busy on the host
+            let away = queue
+                .active
+                .saturating_sub(queue.parked.len() + queue.on_device);
             let now = Instant::now();
-            if queue.parked.len() >= queue.active || now >= deadline {
+            if queue.parked.len() >= queue.active || (away > 0 && now >= deadline) {
                 shared.issue(&mut queue);
                 shared.wake.notify_all();
                 continue;
             }
-            queue = shared
-                .wake
-                .wait_timeout(queue, deadline - now)
-                .unwrap_or_else(std::sync::PoisonError::into_inner)
-                .0;
+            queue = if now < deadline {
+                match shared.wake.wait_timeout(queue, deadline - now) {
+                    Ok((queue, _)) => queue,
+                    Err(poisoned) => poisoned.into_inner().0,
+                }
+            } else {
+                // past the deadline, only lanes waiting for the device keep the parked: each
+                // notifies when it is back
+                shared
+                    .wake
+                    .wait(queue)
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+            };
         }
     }
 
@@ -315,11 +343,11 @@ impl<D: Device> Device for Lane<D> {
     }
 
     fn read_counters<const N: usize>(&mut self, counters: &Self::Buffer<u32>) -> Result<[u32; N]> {
-        self.shared.device().read_counters(counters)
+        self.waiting_on_device(|device| device.read_counters(counters))
     }
 
     fn synchronize(&mut self) -> Result<()> {
-        self.shared.device().synchronize()
+        self.waiting_on_device(|device| device.synchronize())
     }
 
     fn mark(&mut self, _index: usize) -> Result<()> {
