@@ -26,10 +26,16 @@ pub trait LaneHost: Backend + 'static {
     fn device_for(&mut self, request: &PipelineRequest) -> Result<Self::Device>;
 }
 
+/// The shared device of one build of the kernels.
+struct BuildDevice<H: LaneHost> {
+    build: H::Build,
+    shared: Arc<Shared<H::Device>>,
+}
+
 /// What the workers of one device share: its backend and the device of the build in use.
 struct Group<H: LaneHost> {
     host: Mutex<H>,
-    shared: Mutex<Option<(H::Build, Arc<Shared<H::Device>>)>>,
+    current: Mutex<Option<BuildDevice<H>>>,
 }
 
 /// One worker: a packing at a time, on a lane of its group's device.
@@ -41,7 +47,7 @@ pub struct LaneWorker<H: LaneHost> {
 pub fn workers<H: LaneHost>(host: H, count: usize) -> Vec<LaneWorker<H>> {
     let group = Arc::new(Group {
         host: Mutex::new(host),
-        shared: Mutex::new(None),
+        current: Mutex::new(None),
     });
     (0..count.max(1))
         .map(|_| LaneWorker {
@@ -54,6 +60,13 @@ impl<H: LaneHost> LaneWorker<H> {
     fn host(&self) -> MutexGuard<'_, H> {
         self.group
             .host
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn current(&self) -> MutexGuard<'_, Option<BuildDevice<H>>> {
+        self.group
+            .current
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
@@ -80,18 +93,17 @@ impl<H: LaneHost> Backend for LaneWorker<H> {
         let shared = {
             let mut host = self.host();
             let build = host.build(&request);
-            let mut current = self
-                .group
-                .shared
-                .lock()
-                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            let mut current = self.current();
             match &*current {
-                Some((b, shared)) if *b == build => shared.clone(),
+                Some(device) if device.build == build => device.shared.clone(),
                 // the first packing, or one of other kernels (lanes of the old build keep
                 // their device until they end)
                 _ => {
                     let shared = Shared::new(host.device_for(&request)?);
-                    *current = Some((build, shared.clone()));
+                    *current = Some(BuildDevice {
+                        build,
+                        shared: shared.clone(),
+                    });
                     shared
                 }
             }
@@ -100,11 +112,10 @@ impl<H: LaneHost> Backend for LaneWorker<H> {
     }
 
     fn batched_launches(&self) -> Option<(u64, u64)> {
-        let shared = self
-            .group
-            .shared
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        Some(shared.as_ref().map_or((0, 0), |(_, s)| s.batches()))
+        Some(
+            self.current()
+                .as_ref()
+                .map_or((0, 0), |d| d.shared.batches()),
+        )
     }
 }
