@@ -61,7 +61,9 @@
  * the union test has kernels of its own so that the common case does not carry its registers.
  * In the device pipeline everything after stage C's rounds does nothing until stage C has
  * settled (rsa_stage_c_settled), and the split and the cover depth are the device's
- * (rsa_decide_split): the host waits once per iteration, at its end. */
+ * (rsa_decide_split): the host waits once per iteration, at its end. The list keeps each
+ * pipeline's kernels in the order an iteration launches them: the lanes of packings side by side
+ * (src/kernel/lanes.rs) fall in step by issuing the kernel first in it. */
 #define RSA_KERNEL_LIST(RSA_KERNEL_ITEM)                                                         \
     /* both pipelines: the voxels of a fresh packing, one per cell */                            \
     RSA_KERNEL_ITEM(initial_voxels, initial_voxels, a->voxels[item] = rsa_initial_voxel(p, item)) \

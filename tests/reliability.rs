@@ -511,6 +511,15 @@ test_device!(a_stop_inside_an_iteration_restores_the_state_before_it);
 /// the uninterrupted packing, and the same pipeline, going on, makes that packing too (its
 /// grid and level restored in place). Both pipelines, both precisions.
 fn a_stop_inside_an_iteration_restores_the_state_before_it(backend: &mut dyn Backend) {
+    stop_inside_an_iteration(backend);
+    // the same on a lane of a shared device (--packings-at-once > 1), alone on it: its launches
+    // go to the device as they come, with the lane's stop
+    let mut lanes = polyrsa::backend::workers(common::another_like(backend), 2, None).unwrap();
+    assert!(lanes[0].batched_launches().is_some(), "a lane");
+    stop_inside_an_iteration(lanes[0].as_mut());
+}
+
+fn stop_inside_an_iteration(backend: &mut dyn Backend) {
     use polyrsa::kernel::device::Stop;
     use polyrsa::kernel::PrecisionKind;
     use polyrsa::pipeline::PipelineKind;
@@ -556,19 +565,7 @@ fn a_stop_inside_an_iteration_restores_the_state_before_it(backend: &mut dyn Bac
                 drop(packing); // it holds the backend
                 assert_same_outcome(&full, &went_on, &format!("{what}: going on"));
 
-                let boundary = match done {
-                    0 => engine::Packing::new(&c, backend)
-                        .unwrap()
-                        .outcome_so_far(StopReason::IterationLimit)
-                        .unwrap(),
-                    _ => pack_on(
-                        &Config {
-                            max_iterations: Some(done),
-                            ..c.clone()
-                        },
-                        backend,
-                    ),
-                };
+                let boundary = state_after(&c, done, backend);
                 // the same state; only the reason it stopped differs
                 saved.stop = boundary.stop;
                 assert_same_outcome(&saved, &boundary, &what);
@@ -585,6 +582,91 @@ fn a_stop_inside_an_iteration_restores_the_state_before_it(backend: &mut dyn Bac
                 "{pipeline:?} {precision:?}"
             );
         }
+    }
+}
+
+test_device!(a_stop_inside_a_batched_launch_stops_only_its_own_packing);
+/// Two packings as lanes of one device, their launches batched: a stop that comes to one of
+/// them inside an iteration (at the k-th check, over many k) abandons that packing's iteration
+/// only, restoring the state before it, while the other packing, in the same batched launches,
+/// goes on to the packing it makes alone. Both pipelines.
+fn a_stop_inside_a_batched_launch_stops_only_its_own_packing(backend: &mut dyn Backend) {
+    use polyrsa::kernel::device::Stop;
+    use polyrsa::pipeline::PipelineKind;
+    use std::sync::atomic::AtomicU64;
+    use std::sync::Arc;
+    for pipeline in [PipelineKind::Device, PipelineKind::Thesis] {
+        let goes_on = Config {
+            added: 512,
+            pipeline,
+            ..config("dimer_x05", 14, 7)
+        };
+        let stopped = Config {
+            seed: 8,
+            ..goes_on.clone()
+        };
+        let full = pack_on(&goes_on, backend);
+        let mut lanes = polyrsa::backend::workers(common::another_like(backend), 2, None).unwrap();
+        let (first, second) = match &mut lanes[..] {
+            [a, b] => (a.as_mut(), b.as_mut()),
+            _ => unreachable!("two workers"),
+        };
+        let mut stops = 0;
+        for checks in (0..40).map(|k| 1 + 7 * k) {
+            let what = format!("{pipeline:?}, the other stopped at check {checks}");
+            let (went_on, (saved, done)) = std::thread::scope(|scope| {
+                let other = scope.spawn(|| {
+                    let mut packing = engine::Packing::new(&stopped, &mut *second).unwrap();
+                    packing.watch(Stop {
+                        after_checks: Some(Arc::new(AtomicU64::new(checks))),
+                        ..Stop::default()
+                    });
+                    let mut done = 0;
+                    while packing.stop_reason(None).is_none() && packing.step(&mut |_| {}).unwrap()
+                    {
+                        done += 1;
+                    }
+                    let saved = match packing.stop_reason(None) {
+                        Some(StopReason::Saturated) => None,
+                        _ => Some(packing.outcome_so_far(StopReason::Interrupted).unwrap()),
+                    };
+                    (saved, done)
+                });
+                let went_on = pack_on(&goes_on, &mut *first);
+                (went_on, other.join().unwrap())
+            });
+            assert_same_outcome(&full, &went_on, &what);
+            let Some(mut saved) = saved else { continue };
+            stops += 1;
+            let boundary = state_after(&stopped, done, backend);
+            saved.stop = boundary.stop;
+            assert_same_outcome(&saved, &boundary, &format!("{what}: its state"));
+        }
+        assert!(stops > 10, "{pipeline:?}: {stops} stops");
+        let (batches, launches) = first.batched_launches().unwrap();
+        assert!(
+            batches > 0,
+            "{pipeline:?}: {launches} launches in {batches} batches"
+        );
+        eprintln!("{pipeline:?}: {stops} stops inside an iteration; {launches} launches went in {batches} batched ones");
+    }
+}
+
+/// The state of `config`'s packing after `done` iterations (at the boundary a stop inside the
+/// next one must restore).
+fn state_after(config: &Config, done: u64, backend: &mut dyn Backend) -> Outcome {
+    match done {
+        0 => engine::Packing::new(config, backend)
+            .unwrap()
+            .outcome_so_far(StopReason::IterationLimit)
+            .unwrap(),
+        _ => pack_on(
+            &Config {
+                max_iterations: Some(done),
+                ..config.clone()
+            },
+            backend,
+        ),
     }
 }
 

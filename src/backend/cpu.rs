@@ -240,7 +240,7 @@ impl Device for CpuDevice {
         })
     }
 
-    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()> {
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<Vec<bool>> {
         let range = batch.kernel.batch_host(batch.precision);
         let pointers = BatchPointers {
             entries: batch.entries.as_ptr(),
@@ -248,11 +248,25 @@ impl Device for CpuDevice {
             params: batch.params,
             arguments: batch.arguments,
         };
-        // a block (RSA_BLOCK_SIZE items, of one packing) per task
-        self.parallel(batch.blocks as usize, 1, |first, count| {
+        // a block (RSA_BLOCK_SIZE items, of one packing) per task; a packing whose stop comes
+        // during the launch leaves its blocks not yet begun, as a launch alone does (parallel)
+        let stopped: Vec<AtomicBool> = batch.entries.iter().map(|_| false.into()).collect();
+        (0..batch.blocks).into_par_iter().for_each(|block| {
+            // the packing whose blocks hold `block` (the entries are in block order)
+            let packing = batch
+                .entries
+                .partition_point(|e| e.first_block <= block)
+                .saturating_sub(1);
+            if stopped[packing].load(Ordering::Relaxed)
+                || batch.stops.get(packing).is_some_and(Stop::due)
+            {
+                stopped[packing].store(true, Ordering::Relaxed);
+                return;
+            }
             // SAFETY: the caller's contract (launch_batch_raw), for every packing.
-            unsafe { pointers.run(range, first as u32, count as u32) }
-        })
+            unsafe { pointers.run(range, block, 1) }
+        });
+        Ok(stopped.into_iter().map(AtomicBool::into_inner).collect())
     }
 
     fn scan(&mut self, data: &mut Vec<u32>, count: usize) -> Result<()> {

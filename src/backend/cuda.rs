@@ -491,7 +491,7 @@ impl Device for CudaDevice {
         unsafe { self.run(&self.kernels.table[kernel.index], items, &mut values) }
     }
 
-    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()> {
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<Vec<bool>> {
         let RawBatch {
             kernel,
             precision,
@@ -499,6 +499,7 @@ impl Device for CudaDevice {
             blocks,
             params,
             arguments,
+            ..
         } = batch;
         if precision != self.kernels.build.precision {
             return Err(Error::Failed(format!(
@@ -508,8 +509,10 @@ impl Device for CudaDevice {
                 self.kernels.build.precision.name()
             )));
         }
+        // a GPU's launches are milliseconds: the stops were checked before it (none cut short)
+        let none_stopped = vec![false; entries.len()];
         if blocks == 0 {
-            return Ok(());
+            return Ok(none_stopped);
         }
         // entries, then the Params, then the arguments, each at a word boundary
         let count = entries.len();
@@ -564,8 +567,9 @@ impl Device for CudaDevice {
                 &self.kernels.batch[kernel.index],
                 blocks as usize * RSA_BLOCK_SIZE as usize,
                 &mut values,
-            )
-        }
+            )?
+        };
+        Ok(none_stopped)
     }
 
     fn scan(&mut self, data: &mut GpuBuffer<u32>, count: usize) -> Result<()> {

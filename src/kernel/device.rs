@@ -231,11 +231,13 @@ pub trait Device {
     /// The launch's pointers are valid for the call, and the buffers they name hold every
     /// element the kernel indexes for its items.
     unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()>;
-    /// Runs one kernel over the items of several packings in one launch ([`RawBatch`]).
+    /// Runs one kernel over the items of several packings in one launch ([`RawBatch`]); says
+    /// for each packing whether its stop came during the launch (its launch is then cut short,
+    /// as [`Error::Stopped`] says of a launch alone).
     ///
     /// # Safety
     /// As [`Device::launch_raw`], for each packing of the batch.
-    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()>;
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<Vec<bool>>;
     /// Exclusive prefix sum of `data[..count]` in place. (Integer sums: the result does not
     /// depend on how the work is split, so every device gives the same.)
     fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()>;
@@ -277,6 +279,9 @@ pub struct RawBatch<'a> {
     pub blocks: u32,
     pub params: *const c_void,
     pub arguments: *const c_void,
+    /// each packing's stop: a device that checks for stops during a launch (the CPU
+    /// emulation, per block) leaves the rest of a packing whose stop is due, and only that one
+    pub stops: &'a [Stop],
 }
 
 /// Build P's Params, as its kernels get them (so that a launch knows its build).

@@ -2,12 +2,16 @@
 //! shared [`Device`]. Each lane is a `Device` to its packing's pipeline, which runs unchanged;
 //! its buffers are the shared device's, and everything but a kernel-table launch goes straight
 //! to the shared device in the lane's order. A table launch parks until every lane with a
-//! packing in progress has parked one (or [`GATHER`] has passed, so that a lane busy on the
-//! host, writing a checkpoint say, delays no one); then the launches parked are issued, those of
-//! one kernel as one batched launch (kernels/kernels.h, RsaBatchEntry): the per-item bodies run
-//! over each packing's own Params, arguments and buffers, so every packing is bit for bit the
-//! one made alone. A lane's packing waits for its launch to be issued (not run), so its order
-//! on the shared device is its own.
+//! packing in progress has parked one or is waiting for the device; then the parked launches of
+//! the kernel first in the table are issued, as one batched launch (kernels/kernels.h,
+//! RsaBatchEntry), and the others stay parked. The table lists the kernels in the order an
+//! iteration launches them, so the lanes behind catch up with those ahead and from then on go
+//! in step, each launch one batched launch for all (a packing that starts, or one whose stage C
+//! needed a round more, falls in again within an iteration). When no lane has made progress for
+//! [`GATHER`] while one is busy on the host (writing a checkpoint, say), every parked launch is
+//! issued, so that it delays no one. The per-item bodies run over each packing's own Params,
+//! arguments and buffers, so every packing is bit for bit the one made alone. A lane's packing
+//! waits for its launch to be issued (not run), so its order on the shared device is its own.
 
 use std::ffi::c_void;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -17,7 +21,8 @@ use super::device::{BatchEntry, Device, Element, RawBatch, RawLaunch, Stop, ALL}
 use super::PrecisionKind;
 use crate::error::{Error, Result};
 
-/// How long a parked launch waits for the other lanes before it is issued without them.
+/// How long the parked launches wait without progress, while a lane is busy on the host, before
+/// they are issued without it.
 const GATHER: Duration = Duration::from_micros(200);
 
 /// One table launch a lane has parked: its kernel, build, items, and copies of its Params and
@@ -30,6 +35,35 @@ struct Parked {
     params: Vec<u64>,
     params_size: usize,
     arguments: Vec<u64>,
+    /// the lane's stop, for a device that checks it during the launch
+    stop: Stop,
+}
+
+/// What became of a parked launch once issued.
+#[derive(Clone)]
+enum Outcome {
+    Done,
+    /// its packing's stop came during the launch (Error::Stopped)
+    Stopped,
+    Failed(String),
+}
+
+impl Outcome {
+    fn of(result: Result<()>) -> Self {
+        match result {
+            Ok(()) => Outcome::Done,
+            Err(Error::Stopped) => Outcome::Stopped,
+            Err(error) => Outcome::Failed(error.to_string()),
+        }
+    }
+
+    fn into_result(self) -> Result<()> {
+        match self {
+            Outcome::Done => Ok(()),
+            Outcome::Stopped => Err(Error::Stopped),
+            Outcome::Failed(message) => Err(Error::Failed(message)),
+        }
+    }
 }
 
 /// The launches parked and what became of those issued.
@@ -43,8 +77,10 @@ struct Queue {
     on_device: usize,
     parked: Vec<Parked>,
     /// issued launches' outcomes, by ticket, until their lanes collect them
-    issued: Vec<(u64, std::result::Result<(), String>)>,
+    issued: Vec<(u64, Outcome)>,
     next_ticket: u64,
+    /// when a lane last parked, was issued a launch or came back from the device
+    progress: Option<Instant>,
     /// batched launches issued, and the launches in them (for tests and traces)
     batches: u64,
     batched_launches: u64,
@@ -76,9 +112,10 @@ impl<D: Device> Shared<D> {
         lock(&self.device)
     }
 
-    /// Issues every parked launch: those of one kernel and build together as one batched
-    /// launch, a lone one as itself. Called with the queue locked.
-    fn issue(&self, queue: &mut Queue) {
+    /// Issues the parked launches of the kernel first in the table (`all`: every parked
+    /// launch), those of one kernel and build together as one batched launch, a lone one as
+    /// itself. Called with the queue locked.
+    fn issue(&self, queue: &mut Queue, all: bool) {
         let mut parked = std::mem::take(&mut queue.parked);
         parked.sort_by_key(|p| (p.kernel, p.precision == PrecisionKind::F32, p.ticket));
         let mut device = self.device();
@@ -90,15 +127,21 @@ impl<D: Device> Shared<D> {
                 .count();
             let (group, later) = rest.split_at(same);
             rest = later;
-            let outcome = issue_group(&mut *device, group).map_err(|e| e.to_string());
+            let outcomes = issue_group(&mut *device, group);
             if group.len() > 1 {
                 queue.batches += 1;
                 queue.batched_launches += group.len() as u64;
             }
             queue
                 .issued
-                .extend(group.iter().map(|p| (p.ticket, outcome.clone())));
+                .extend(group.iter().map(|p| p.ticket).zip(outcomes));
+            if !all {
+                break;
+            }
         }
+        let issued = parked.len() - rest.len();
+        queue.parked = parked.into_iter().skip(issued).collect();
+        queue.progress = Some(Instant::now());
     }
 }
 
@@ -109,14 +152,17 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// Launches `group` (one kernel, one build) on `device`: alone, or as one batched launch.
-fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Result<()> {
+/// Launches `group` (one kernel, one build) on `device`: alone, or as one batched launch; what
+/// became of each launch of the group.
+fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Vec<Outcome> {
     let first = &group[0];
     let kernel = ALL[first.kernel];
     if let [only] = group {
+        // the lane's stop, for a device that checks it during the launch (the CPU's)
+        device.watch(only.stop.clone());
         // SAFETY: the copies of the lane's Params and arguments, whose buffers its pipeline
         // keeps alive and untouched until the launch is issued and after (in stream order).
-        return unsafe {
+        let result = unsafe {
             device.launch_raw(RawLaunch {
                 kernel,
                 precision: only.precision,
@@ -126,6 +172,8 @@ fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Result<()> {
                 items: only.items as usize,
             })
         };
+        device.watch(Stop::default());
+        return vec![Outcome::of(result)];
     }
     let mut params: Vec<u8> = Vec::with_capacity(group.len() * first.params_size);
     let mut arguments: Vec<u8> = Vec::with_capacity(group.len() * kernel.arguments_size);
@@ -136,10 +184,11 @@ fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Result<()> {
     let params = aligned(&params);
     let arguments = aligned(&arguments);
     let items: Vec<u32> = group.iter().map(|p| p.items).collect();
+    let stops: Vec<Stop> = group.iter().map(|p| p.stop.clone()).collect();
     let (entries, blocks) = BatchEntry::layout(&items);
     // SAFETY: as above, for every packing of the group; `params` and `arguments` hold C's
     // arrays of them (each struct's size is a multiple of its alignment, at most 8).
-    unsafe {
+    let result = unsafe {
         device.launch_batch_raw(RawBatch {
             kernel,
             precision: first.precision,
@@ -147,7 +196,15 @@ fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Result<()> {
             blocks,
             params: params.as_ptr().cast::<c_void>(),
             arguments: arguments.as_ptr().cast::<c_void>(),
+            stops: &stops,
         })
+    };
+    match result {
+        Ok(stopped) => stopped
+            .into_iter()
+            .map(|s| if s { Outcome::Stopped } else { Outcome::Done })
+            .collect(),
+        Err(error) => vec![Outcome::of(Err(error)); group.len()],
     }
 }
 
@@ -200,7 +257,10 @@ impl<D: Device> Lane<D> {
     fn waiting_on_device<T>(&self, operation: impl FnOnce(&mut D) -> T) -> T {
         lock(&self.shared.queue).on_device += 1;
         let outcome = operation(&mut self.shared.device());
-        lock(&self.shared.queue).on_device -= 1;
+        let mut queue = lock(&self.shared.queue);
+        queue.on_device -= 1;
+        queue.progress = Some(Instant::now());
+        drop(queue);
         // the parked may have waited for this lane only to come back
         self.shared.wake.notify_all();
         outcome
@@ -300,31 +360,39 @@ impl<D: Device> Device for Lane<D> {
             params,
             params_size: launch.params_size,
             arguments,
+            stop: self.stop.clone(),
         });
-        let deadline = Instant::now() + GATHER;
+        queue.progress = Some(Instant::now());
         loop {
             if let Some(at) = queue.issued.iter().position(|(t, _)| *t == ticket) {
                 let (_, outcome) = queue.issued.swap_remove(at);
-                return outcome.map_err(Error::Failed);
+                return outcome.into_result();
+            }
+            if queue.parked.len() >= queue.active {
+                // every lane is here: the kernel first in the table goes, the rest wait
+                shared.issue(&mut queue, false);
+                shared.wake.notify_all();
+                continue;
             }
             // lanes neither parked nor waiting for the device: busy on the host
             let away = queue
                 .active
                 .saturating_sub(queue.parked.len() + queue.on_device);
+            let deadline = queue.progress.unwrap_or_else(Instant::now) + GATHER;
             let now = Instant::now();
-            if queue.parked.len() >= queue.active || (away > 0 && now >= deadline) {
-                shared.issue(&mut queue);
+            if away > 0 && now >= deadline {
+                shared.issue(&mut queue, true);
                 shared.wake.notify_all();
                 continue;
             }
-            queue = if now < deadline {
+            queue = if away > 0 {
                 match shared.wake.wait_timeout(queue, deadline - now) {
                     Ok((queue, _)) => queue,
                     Err(poisoned) => poisoned.into_inner().0,
                 }
             } else {
-                // past the deadline, only lanes waiting for the device keep the parked: each
-                // notifies when it is back
+                // only lanes waiting for the device keep the parked: each notifies when it is
+                // back (and then parks, or goes to the host)
                 shared
                     .wake
                     .wait(queue)
@@ -333,7 +401,7 @@ impl<D: Device> Device for Lane<D> {
         }
     }
 
-    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<()> {
+    unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<Vec<bool>> {
         // SAFETY: the caller's contract, passed on.
         unsafe { self.shared.device().launch_batch_raw(batch) }
     }
