@@ -30,6 +30,7 @@
                   Voxel *split;)                                                                 \
     RSA_ARGUMENTS(reject_voxels, const Voxel *voxels; const Figure *figures;                     \
                   const uint32_t *cell_counts; const uint32_t *cell_entries; uint8_t *rejected;) \
+    RSA_ARGUMENTS(clear_buckets, uint32_t buckets; uint32_t *bucket_start; uint32_t *bucket_fill;) \
     RSA_ARGUMENTS(count_buckets, const Figure *candidates; const uint32_t *status;               \
                   uint32_t bucket_bits; uint32_t *bucket_counts;)                                \
     RSA_ARGUMENTS(fill_buckets, const Figure *candidates; const uint32_t *status;                \
@@ -38,7 +39,9 @@
     RSA_ARGUMENTS(resolve_candidates, const Figure *candidates; uint32_t *status;                \
                   const uint32_t *bucket_start; const uint32_t *bucket_entries;                  \
                   uint32_t bucket_bits; uint32_t *counters;)                                     \
+    RSA_ARGUMENTS(clear_undecided, uint32_t *counters;)                                          \
     RSA_ARGUMENTS(accepted_flags, const uint32_t *status; uint32_t count; uint32_t *flags;)      \
+    RSA_ARGUMENTS(record_accepted, const uint32_t *rank; uint32_t count; uint32_t *counters;)    \
     RSA_ARGUMENTS(place_candidates, const Figure *candidates; const uint32_t *status;            \
                   const uint32_t *rank; const uint32_t *bucket_start;                            \
                   const uint32_t *bucket_entries; uint32_t bucket_bits; uint32_t figure_count;   \
@@ -84,6 +87,12 @@
                     rsa_reject_voxel(p, a->voxels, item, a->figures, a->cell_counts,             \
                                      a->cell_entries, p->cover_depth, a->rejected))              \
     /* ---- the device pipeline: stage C, grid insertion, the fused D + E and compaction ---- */ \
+    /* over buckets + 1 items: the buckets' counts (and the 0 after the last, for the scan) and \
+     * fill levels start at 0 (kernels, not memsets: packings side by side batch them) */       \
+    RSA_KERNEL_ITEM(clear_buckets, clear_buckets, {                                              \
+        a->bucket_start[item] = 0u;                                                              \
+        if (item < a->buckets) a->bucket_fill[item] = 0u;                                        \
+    })                                                                                           \
     /* bucket_counts (zeroed) gets the number of survivors of B per bucket */                    \
     RSA_KERNEL_ITEM(count_buckets, count_buckets,                                                \
                     if (a->status[item] == RSA_CANDIDATE_UNDECIDED)                              \
@@ -99,6 +108,8 @@
                         a->bucket_entries[a->bucket_start[bucket] +                              \
                                           RSA_ATOMIC_ADD(&a->bucket_fill[bucket], 1u)] = item;   \
                     })                                                                           \
+    /* one item, before each round */                                                            \
+    RSA_KERNEL_ITEM(clear_undecided, clear_undecided, a->counters[RSA_COUNTER_UNDECIDED] = 0u)    \
     /* one round; counters[RSA_COUNTER_UNDECIDED] (zeroed) counts who stays undecided */          \
     RSA_KERNEL_ITEM(resolve_candidates, resolve_candidates,                                      \
                     if (rsa_resolve_candidate(p, a->candidates, a->status, a->bucket_start,      \
@@ -109,6 +120,9 @@
     RSA_KERNEL_ITEM(accepted_flags, accepted_flags,                                              \
                     a->flags[item] =                                                             \
                         item < a->count && a->status[item] == RSA_CANDIDATE_ACCEPTED)            \
+    /* one item, after the scan of the flags: their total is the number accepted */              \
+    RSA_KERNEL_ITEM(record_accepted, record_accepted,                                            \
+                    a->counters[RSA_COUNTER_ACCEPTED] = a->rank[a->count])                       \
     RSA_KERNEL_ITEM(place_candidates, place_candidates,                                          \
                     if (rsa_stage_c_settled(a->counters))                                        \
                         rsa_place_candidate(p, a->candidates, a->status, a->rank,                \

@@ -248,7 +248,12 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         ensure(device, &mut self.bucket_fill, buckets)?;
         ensure(device, &mut self.bucket_entries, count)?;
         ensure(device, &mut self.rank, count + 1)?;
-        device.zero(&mut self.bucket_start, 0, buckets + 1)?;
+        let arguments = table::ClearBuckets::<D> {
+            buckets: buckets as u32,
+            bucket_start: &mut self.bucket_start,
+            bucket_fill: &mut self.bucket_fill,
+        };
+        launch(device, &table::CLEAR_BUCKETS, p, arguments, buckets + 1)?;
         let arguments = table::CountBuckets::<D, P> {
             candidates: &self.candidates,
             status: &self.status,
@@ -257,7 +262,6 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         };
         launch(device, &table::COUNT_BUCKETS, p, arguments, count)?;
         device.scan(&mut self.bucket_start, buckets + 1)?;
-        device.zero(&mut self.bucket_fill, 0, buckets)?;
         let arguments = table::FillBuckets::<D, P> {
             candidates: &self.candidates,
             status: &self.status,
@@ -277,7 +281,10 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         let count = self.candidate_count;
         let bits = bucket_bits(count);
         for _ in 0..rounds {
-            device.zero(&mut self.counters, UNDECIDED, UNDECIDED + 1)?;
+            let arguments = table::ClearUndecided::<D> {
+                counters: &mut self.counters,
+            };
+            launch(device, &table::CLEAR_UNDECIDED, p, arguments, 1)?;
             let arguments = table::ResolveCandidates::<D, P> {
                 candidates: &self.candidates,
                 status: &mut self.status,
@@ -295,7 +302,12 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         };
         launch(device, &table::ACCEPTED_FLAGS, p, arguments, count + 1)?;
         device.scan(&mut self.rank, count + 1)?;
-        device.copy(&self.rank, count, &mut self.counters, ACCEPTED, 1)
+        let arguments = table::RecordAccepted::<D> {
+            rank: &self.rank,
+            count: count as u32,
+            counters: &mut self.counters,
+        };
+        launch(device, &table::RECORD_ACCEPTED, p, arguments, 1)
     }
 
     /// Everything after stage C's rounds, each launch doing nothing unless stage C has settled
