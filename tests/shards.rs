@@ -275,6 +275,21 @@ fn packings_side_by_side_write_the_same_files() {
         &three,
         &[&series[..], &["--packings-at-once", "3"]].concat(),
     );
+    // POLYRSA_LANES=0: each packing side by side on a backend of its own, not as lanes
+    let own = scratch("at-once-3-own-backends");
+    let output = std::process::Command::new(common::polyrsa_binary())
+        .args(["run", "--backend", "cpu", "--quiet", "--out"])
+        .arg(&*own)
+        .args(series)
+        .args(["--packings-at-once", "3"])
+        .env("POLYRSA_LANES", "0")
+        .output()
+        .expect("polyrsa runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     // interrupted while three packings run, then resumed three at a time
     let cut = scratch("at-once-cut");
     let output = common::run_in(
@@ -314,7 +329,7 @@ fn packings_side_by_side_write_the_same_files() {
         "{}",
         String::from_utf8_lossy(&resumed.stderr)
     );
-    for dir in [&three, &cut] {
+    for dir in [&three, &own, &cut] {
         assert_eq!(names(dir), names(&one));
         for name in names(&one).iter().filter(|n| n.ends_with(".csv")) {
             assert_eq!(

@@ -161,9 +161,16 @@ pub fn workers(
     devices: Option<&Devices>,
 ) -> Result<Vec<Box<dyn Backend>>> {
     let at_once = at_once.max(1);
+    let lanes = lanes_wanted();
     match (backend.name(), devices) {
         ("cpu", None) if at_once == 1 => Ok(vec![backend]),
-        ("cpu", None) => Ok(boxed(lanes::workers(cpu::CpuBackend::new(), at_once))),
+        ("cpu", None) if lanes => Ok(boxed(lanes::workers(cpu::CpuBackend::new(), at_once))),
+        ("cpu", None) => {
+            let mut workers = vec![backend];
+            workers
+                .extend((1..at_once).map(|_| Box::new(cpu::CpuBackend::new()) as Box<dyn Backend>));
+            Ok(workers)
+        }
         ("cpu", Some(_)) => Err(crate::error::Error::Input(
             "--devices: the packings run on the CPU emulation (--backend cpu, or no usable GPU); \
              --devices lists GPUs (use --packings-at-once N for CPU packings side by side)"
@@ -179,11 +186,19 @@ pub fn workers(
             // every device opens its own backend; the one that chose the configuration (GPU
             // 0's) goes only after them: the backends of a GPU share its primary context,
             // which dropping it first would tear down and make again
-            let workers = gpu_workers(&ordinals, at_once);
+            let workers = gpu_workers(&ordinals, at_once, lanes);
             drop(backend);
             workers
         }
     }
+}
+
+/// Whether packings side by side run as lanes of one device (the default), or, with
+/// `POLYRSA_LANES=0`, each on a backend of its own (a CUDA stream each on a GPU): the way they
+/// ran before the lanes, kept so that one binary can time both on a GPU and as a way around a
+/// fault of the lanes.
+fn lanes_wanted() -> bool {
+    std::env::var_os("POLYRSA_LANES").is_none_or(|v| v != "0")
 }
 
 fn boxed<B: Backend + 'static>(workers: Vec<B>) -> Vec<Box<dyn Backend>> {
@@ -203,23 +218,26 @@ fn all_ordinals() -> Result<Vec<u32>> {
     Err(no_cuda())
 }
 
-/// `at_once` workers per GPU of `ordinals`: the backend itself, or lanes of it.
+/// `at_once` workers per GPU of `ordinals`: the backend itself, or lanes of it (`lanes`; else
+/// `at_once` backends of the GPU).
 #[cfg(feature = "cuda")]
-fn gpu_workers(ordinals: &[u32], at_once: usize) -> Result<Vec<Box<dyn Backend>>> {
+fn gpu_workers(ordinals: &[u32], at_once: usize, lanes: bool) -> Result<Vec<Box<dyn Backend>>> {
     let mut workers = Vec::new();
     for &ordinal in ordinals {
-        let backend = cuda::CudaBackend::on_device(ordinal)?;
-        if at_once == 1 {
-            workers.push(Box::new(backend) as Box<dyn Backend>);
-        } else {
+        if at_once > 1 && lanes {
+            let backend = cuda::CudaBackend::on_device(ordinal)?;
             workers.extend(boxed(lanes::workers(backend, at_once)));
+            continue;
+        }
+        for _ in 0..at_once {
+            workers.push(Box::new(cuda::CudaBackend::on_device(ordinal)?) as Box<dyn Backend>);
         }
     }
     Ok(workers)
 }
 
 #[cfg(not(feature = "cuda"))]
-fn gpu_workers(_ordinals: &[u32], _at_once: usize) -> Result<Vec<Box<dyn Backend>>> {
+fn gpu_workers(_ordinals: &[u32], _at_once: usize, _lanes: bool) -> Result<Vec<Box<dyn Backend>>> {
     Err(no_cuda())
 }
 
