@@ -52,10 +52,11 @@ RSA_KERNEL_LIST(RSA_DEFINE_BATCH_KERNEL)
 #define RSA_SCAN_ITEMS 4
 #define RSA_SCAN_TILE (RSA_BLOCK_SIZE * RSA_SCAN_ITEMS)
 
-RSA_KERNEL rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals)
+/* tile `tile` of data[..count]: the block's part of rsa_scan_tiles */
+static __device__ void rsa_scan_tile(uint32_t *data, uint32_t count, uint32_t *tile_totals, uint32_t tile)
 {
     __shared__ uint32_t warp_totals[RSA_BLOCK_SIZE / 32];
-    uint32_t first = blockIdx.x * RSA_SCAN_TILE + threadIdx.x * RSA_SCAN_ITEMS;
+    uint32_t first = tile * RSA_SCAN_TILE + threadIdx.x * RSA_SCAN_ITEMS;
     uint32_t values[RSA_SCAN_ITEMS];
     uint32_t sum = 0;
     for (int i = 0; i < RSA_SCAN_ITEMS; ++i) {
@@ -85,11 +86,40 @@ RSA_KERNEL rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals)
         if (first + i < count) data[first + i] = running;
         running += values[i];
     }
-    if (threadIdx.x == RSA_BLOCK_SIZE - 1) tile_totals[blockIdx.x] = running;
+    if (threadIdx.x == RSA_BLOCK_SIZE - 1) tile_totals[tile] = running;
+}
+
+RSA_KERNEL rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals)
+{
+    rsa_scan_tile(data, count, tile_totals, blockIdx.x);
 }
 
 RSA_KERNEL rsa_scan_add(uint32_t *data, uint32_t count, const uint32_t *tile_offsets)
 {
     uint32_t index = RSA_ITEM;
     if (index < count) data[index] += tile_offsets[index / RSA_SCAN_TILE];
+}
+
+/* The scans of several packings side by side in one launch each (lanes, src/kernel/lanes.rs):
+ * scan k's tiles, or its items for the add, are the blocks from entries[k].first_block on, found
+ * as the table's batched kernels find theirs (kernels.h, rsa_batch_entry). */
+typedef struct RsaScanArgs {
+    uint32_t *data;
+    uint32_t count;
+    uint32_t *tile_totals;
+} RsaScanArgs;
+
+RSA_KERNEL rsa_batch_scan_tiles(const RsaBatchEntry *entries, const RsaScanArgs *scans, uint32_t n)
+{
+    uint32_t k = rsa_batch_entry(entries, n, blockIdx.x);
+    rsa_scan_tile(scans[k].data, scans[k].count, scans[k].tile_totals,
+                  blockIdx.x - entries[k].first_block);
+}
+
+RSA_KERNEL rsa_batch_scan_add(const RsaBatchEntry *entries, const RsaScanArgs *scans, uint32_t n)
+{
+    uint32_t k = rsa_batch_entry(entries, n, blockIdx.x);
+    uint32_t index = (blockIdx.x - entries[k].first_block) * blockDim.x + threadIdx.x;
+    if (index < scans[k].count)
+        scans[k].data[index] += scans[k].tile_totals[index / RSA_SCAN_TILE];
 }

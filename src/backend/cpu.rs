@@ -274,6 +274,16 @@ impl Device for CpuDevice {
         Ok(())
     }
 
+    unsafe fn scan_batch_raw(&mut self, scans: &[(u64, usize)]) -> Result<()> {
+        for &(address, count) in scans {
+            // SAFETY: the caller's: a live buffer of this device (a Vec's elements, whose
+            // address is the host address) with at least `count` elements, overlapping no other.
+            let data = unsafe { std::slice::from_raw_parts_mut(address as *mut u32, count) };
+            exclusive_scan(data);
+        }
+        Ok(())
+    }
+
     fn read_counters<const N: usize>(&mut self, counters: &Vec<u32>) -> Result<[u32; N]> {
         let mut values = [0u32; N];
         values.copy_from_slice(&counters[..N]);

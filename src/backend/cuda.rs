@@ -13,7 +13,9 @@ pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
 use super::staging::Staging;
 use super::Backend;
 use crate::error::{Error, Result};
-use crate::kernel::device::{self as table, Device, Element, RawBatch, RawLaunch, Stop, MARKS};
+use crate::kernel::device::{
+    self as table, BatchEntry, Device, Element, RawBatch, RawLaunch, Stop, MARKS,
+};
 use crate::kernel::{PrecisionKind, RSA_BLOCK_SIZE, SCAN_KERNELS};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
 use cudarc::driver::sys::CUevent_flags;
@@ -70,6 +72,8 @@ struct Kernels {
     batch: Vec<CudaFunction>,
     scan_tiles: CudaFunction,
     scan_add: CudaFunction,
+    batch_scan_tiles: CudaFunction,
+    batch_scan_add: CudaFunction,
 }
 
 /// How many CUDA devices the driver lists (0 when the libraries are missing).
@@ -172,6 +176,8 @@ impl CudaBackend {
             batch,
             scan_tiles: function(SCAN_KERNELS[0])?,
             scan_add: function(SCAN_KERNELS[1])?,
+            batch_scan_tiles: function(SCAN_KERNELS[2])?,
+            batch_scan_add: function(SCAN_KERNELS[3])?,
         }));
         crate::trace("kernels loaded");
         Ok(())
@@ -261,8 +267,9 @@ impl<T: Element> GpuBuffer<T> {
 pub struct CudaDevice {
     stream: Arc<CudaStream>,
     kernels: Arc<Kernels>,
-    /// the tile totals of each level of the scan, kept between scans
+    /// the tile totals of each level of the scan, kept between scans; and of batched scans
     scan_levels: Vec<GpuBuffer<u32>>,
+    batch_scan_levels: Vec<GpuBuffer<u32>>,
     /// the pipeline's stage boundaries, recorded on the stream: timing a stage does not stop
     /// the GPU
     marks: Vec<CudaEvent>,
@@ -307,6 +314,7 @@ impl CudaDevice {
             stream: backend.stream.clone(),
             kernels,
             scan_levels: Vec::new(),
+            batch_scan_levels: Vec::new(),
             marks,
             staging: Staging::new(),
             batch_blob,
@@ -379,7 +387,120 @@ impl CudaDevice {
         }
         Ok(())
     }
+    /// Uploads `parts` side by side (each at an 8-byte boundary: C's alignment of what they
+    /// hold) into the batch blob, in stream order; their device addresses.
+    fn upload_blob<const N: usize>(&mut self, parts: [&[u8]; N]) -> Result<[u64; N]> {
+        let words: Vec<usize> = parts.iter().map(|p| p.len().div_ceil(8)).collect();
+        let mut blob = vec![0u64; words.iter().sum()];
+        let mut at = [0u64; N];
+        let mut word = 0;
+        for (i, part) in parts.iter().enumerate() {
+            bytes_mut(&mut blob[word..word + words[i]])[..part.len()].copy_from_slice(part);
+            at[i] = 8 * word as u64;
+            word += words[i];
+        }
+        if self.batch_blob.len < blob.len() {
+            self.batch_blob = self.alloc(blob.len() + blob.len() / 2)?;
+        }
+        let stream = self.stream.clone();
+        self.staging
+            .upload(&stream, &blob, &mut self.batch_blob, 0)?;
+        let base = CudaDevice::address(&self.batch_blob);
+        Ok(at.map(|offset| base + offset))
+    }
+
+    /// The scans of `scans` (addresses and counts) as batched launches: every scan's tiles in
+    /// one rsa_batch_scan_tiles, the tile totals of those with more than one tile scanned the
+    /// same way (one level deeper), then their totals added back in one rsa_batch_scan_add.
+    fn scan_batch_level(&mut self, scans: &[(u64, usize)], level: usize) -> Result<()> {
+        let tiles: Vec<usize> = scans
+            .iter()
+            .map(|&(_, count)| count.div_ceil(SCAN_TILE).max(1))
+            .collect();
+        let total: usize = tiles.iter().sum();
+        if self.batch_scan_levels.len() <= level {
+            let buffer = self.alloc(total)?;
+            self.batch_scan_levels.push(buffer);
+        } else if self.batch_scan_levels[level].len < total {
+            self.batch_scan_levels[level] = self.alloc(total + total / 2)?;
+        }
+        let totals = CudaDevice::address(&self.batch_scan_levels[level]);
+        let mut arguments = Vec::with_capacity(scans.len());
+        let mut first_tile = 0;
+        for (&(data, count), &t) in scans.iter().zip(&tiles) {
+            arguments.push(ScanArguments {
+                data,
+                count: count as u32,
+                padding: 0,
+                tile_totals: totals + 4 * first_tile as u64,
+            });
+            first_tile += t;
+        }
+        // a scan's tiles are its blocks: as many items as would fill them
+        let tile_items: Vec<u32> = tiles.iter().map(|&t| t as u32 * RSA_BLOCK_SIZE).collect();
+        let (entries, _) = BatchEntry::layout(&tile_items);
+        self.launch_scan_batch(
+            &self.kernels.batch_scan_tiles.clone(),
+            &entries,
+            &arguments,
+            total,
+        )?;
+        // the scans of more than one tile: their totals, scanned, are the tiles' offsets
+        let deeper: Vec<usize> = (0..scans.len()).filter(|&k| tiles[k] > 1).collect();
+        if deeper.is_empty() {
+            return Ok(());
+        }
+        let totals_scans: Vec<(u64, usize)> = deeper
+            .iter()
+            .map(|&k| (arguments[k].tile_totals, tiles[k]))
+            .collect();
+        self.scan_batch_level(&totals_scans, level + 1)?;
+        let added: Vec<ScanArguments> = deeper.iter().map(|&k| arguments[k]).collect();
+        let items: Vec<u32> = added.iter().map(|a| a.count).collect();
+        let (entries, blocks) = BatchEntry::layout(&items);
+        self.launch_scan_batch(
+            &self.kernels.batch_scan_add.clone(),
+            &entries,
+            &added,
+            blocks as usize,
+        )
+    }
+
+    /// One batched scan kernel over `blocks` blocks.
+    fn launch_scan_batch(
+        &mut self,
+        function: &CudaFunction,
+        entries: &[BatchEntry],
+        scans: &[ScanArguments],
+        blocks: usize,
+    ) -> Result<()> {
+        let [mut entries_address, mut scans_address] =
+            self.upload_blob([bytes(entries), bytes(scans)])?;
+        let mut count = entries.len() as u32;
+        let mut values = [
+            (&mut entries_address as *mut u64).cast(),
+            (&mut scans_address as *mut u64).cast(),
+            (&mut count as *mut u32).cast(),
+        ];
+        // SAFETY: rsa_batch_scan_tiles and rsa_batch_scan_add are (const RsaBatchEntry *, const
+        // RsaScanArgs *, uint32_t n) (stages.cu); the blob holds both arrays.
+        unsafe { self.run(function, blocks * RSA_BLOCK_SIZE as usize, &mut values) }
+    }
 }
+
+/// One scan of a batch, as stages.cu's RsaScanArgs: the array, its length, its tile totals.
+#[repr(C)]
+#[derive(Clone, Copy, Default)]
+struct ScanArguments {
+    data: u64,
+    count: u32,
+    /// C's padding before the next pointer, spelled out (Element has none)
+    padding: u32,
+    tile_totals: u64,
+}
+
+// SAFETY: numbers, without padding.
+unsafe impl Element for ScanArguments {}
 
 /// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
 const SCAN_TILE: usize = RSA_BLOCK_SIZE as usize * 4;
@@ -514,44 +635,20 @@ impl Device for CudaDevice {
         if blocks == 0 {
             return Ok(none_stopped);
         }
-        // entries, then the Params, then the arguments, each at a word boundary
         let count = entries.len();
         let params_size = match precision {
             PrecisionKind::F64 => std::mem::size_of::<crate::kernel::Params>(),
             PrecisionKind::F32 => std::mem::size_of::<crate::kernel::single::Params>(),
         };
-        let words = |bytes: usize| bytes.div_ceil(8);
-        let entry_words = words(std::mem::size_of_val(entries));
-        let params_words = words(count * params_size);
-        let arguments_words = words(count * kernel.arguments_size);
-        let mut blob = vec![0u64; entry_words + params_words + arguments_words];
-        {
-            let target = bytes_mut(&mut blob);
-            let (head, rest) = target.split_at_mut(entry_words * 8);
-            head[..std::mem::size_of_val(entries)].copy_from_slice(bytes(entries));
-            let (middle, tail) = rest.split_at_mut(params_words * 8);
-            // SAFETY: the caller's contract: `count` Params and `count` argument structs there.
-            unsafe {
-                middle[..count * params_size].copy_from_slice(std::slice::from_raw_parts(
-                    params.cast::<u8>(),
-                    count * params_size,
-                ));
-                tail[..count * kernel.arguments_size].copy_from_slice(std::slice::from_raw_parts(
-                    arguments.cast::<u8>(),
-                    count * kernel.arguments_size,
-                ));
-            }
-        }
-        if self.batch_blob.len < blob.len() {
-            self.batch_blob = self.alloc(blob.len() + blob.len() / 2)?;
-        }
-        let stream = self.stream.clone();
-        self.staging
-            .upload(&stream, &blob, &mut self.batch_blob, 0)?;
-        let base = CudaDevice::address(&self.batch_blob);
-        let mut entries_address = base;
-        let mut params_address = base + 8 * entry_words as u64;
-        let mut arguments_address = params_address + 8 * params_words as u64;
+        // SAFETY: the caller's contract: `count` Params and `count` argument structs there.
+        let (params, arguments) = unsafe {
+            (
+                std::slice::from_raw_parts(params.cast::<u8>(), count * params_size),
+                std::slice::from_raw_parts(arguments.cast::<u8>(), count * kernel.arguments_size),
+            )
+        };
+        let [mut entries_address, mut params_address, mut arguments_address] =
+            self.upload_blob([bytes(entries), params, arguments])?;
         let mut count32 = count as u32;
         let mut values = [
             (&mut entries_address as *mut u64).cast(),
@@ -591,6 +688,13 @@ impl Device for CudaDevice {
         let result = self.scan_level(CudaDevice::address_mut(data), count, &mut levels);
         self.scan_levels = levels;
         result
+    }
+
+    unsafe fn scan_batch_raw(&mut self, scans: &[(u64, usize)]) -> Result<()> {
+        if scans.is_empty() {
+            return Ok(());
+        }
+        self.scan_batch_level(scans, 0)
     }
 
     fn read_counters<const N: usize>(&mut self, counters: &GpuBuffer<u32>) -> Result<[u32; N]> {

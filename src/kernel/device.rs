@@ -241,6 +241,13 @@ pub trait Device {
     /// Exclusive prefix sum of `data[..count]` in place. (Integer sums: the result does not
     /// depend on how the work is split, so every device gives the same.)
     fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()>;
+    /// [`Device::scan`] of several arrays at once (the lanes' scans): each (address, count) is
+    /// the address of one of this device's u32 buffers ([`Device::address_mut`]) and the
+    /// length of its part to scan.
+    ///
+    /// # Safety
+    /// Each address is that of a live buffer of at least `count` elements, and no two overlap.
+    unsafe fn scan_batch_raw(&mut self, scans: &[(u64, usize)]) -> Result<()>;
     /// The counters (kernels/rsa.h, RSA_COUNTER_*): one copy, one wait.
     fn read_counters<const N: usize>(&mut self, counters: &Self::Buffer<u32>) -> Result<[u32; N]>;
     /// Waits for all work so far.

@@ -25,18 +25,39 @@ use crate::error::{Error, Result};
 /// they are issued without it.
 const GATHER: Duration = Duration::from_micros(200);
 
-/// One table launch a lane has parked: its kernel, build, items, and copies of its Params and
-/// argument struct (in 8-byte words: C's alignment of both).
+/// What a lane has parked: a table launch or a scan, at its place in the iteration (`order`:
+/// twice the kernel's index in the table, or for a scan one more than its lane's last kernel's).
 struct Parked {
     ticket: u64,
-    kernel: usize,
-    precision: PrecisionKind,
-    items: u32,
-    params: Vec<u64>,
-    params_size: usize,
-    arguments: Vec<u64>,
-    /// the lane's stop, for a device that checks it during the launch
-    stop: Stop,
+    order: usize,
+    work: Work,
+}
+
+enum Work {
+    /// a table launch: its kernel, build, items, and copies of its Params and argument struct
+    /// (in 8-byte words: C's alignment of both)
+    Launch {
+        kernel: usize,
+        precision: PrecisionKind,
+        items: u32,
+        params: Vec<u64>,
+        params_size: usize,
+        arguments: Vec<u64>,
+        /// the lane's stop, for a device that checks it during the launch
+        stop: Stop,
+    },
+    /// the scan of `count` u32 at `address` (Device::scan_batch_raw)
+    Scan { address: u64, count: usize },
+}
+
+impl Parked {
+    /// What may go in one batched launch: one kernel in one build, or scans at one place.
+    fn group(&self) -> (usize, bool) {
+        match &self.work {
+            Work::Launch { precision, .. } => (self.order, *precision == PrecisionKind::F32),
+            Work::Scan { .. } => (self.order, false),
+        }
+    }
 }
 
 /// What became of a parked launch once issued.
@@ -112,18 +133,18 @@ impl<D: Device> Shared<D> {
         lock(&self.device)
     }
 
-    /// Issues the parked launches of the kernel first in the table (`all`: every parked
-    /// launch), those of one kernel and build together as one batched launch, a lone one as
-    /// itself. Called with the queue locked.
+    /// Issues the parked work first in the iteration (`all`: all parked work): the launches of
+    /// one kernel and build together as one batched launch (a lone one as itself), the scans of
+    /// one place as one batched scan. Called with the queue locked.
     fn issue(&self, queue: &mut Queue, all: bool) {
         let mut parked = std::mem::take(&mut queue.parked);
-        parked.sort_by_key(|p| (p.kernel, p.precision == PrecisionKind::F32, p.ticket));
+        parked.sort_by_key(|p| (p.group(), p.ticket));
         let mut device = self.device();
         let mut rest = &parked[..];
         while let Some(first) = rest.first() {
             let same = rest
                 .iter()
-                .take_while(|p| p.kernel == first.kernel && p.precision == first.precision)
+                .take_while(|p| p.group() == first.group())
                 .count();
             let (group, later) = rest.split_at(same);
             rest = later;
@@ -152,46 +173,81 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// Launches `group` (one kernel, one build) on `device`: alone, or as one batched launch; what
-/// became of each launch of the group.
+/// Issues `group` (launches of one kernel and build, or scans) on `device`: alone, or as one
+/// batched launch; what became of each of the group.
 fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Vec<Outcome> {
-    let first = &group[0];
-    let kernel = ALL[first.kernel];
-    if let [only] = group {
+    if let Work::Scan { .. } = group[0].work {
+        let scans: Vec<(u64, usize)> = group
+            .iter()
+            .filter_map(|p| match p.work {
+                Work::Scan { address, count } => Some((address, count)),
+                Work::Launch { .. } => None,
+            })
+            .collect();
+        // SAFETY: each lane's buffer, borrowed by its Lane::scan until this is issued
+        let result = unsafe { device.scan_batch_raw(&scans) };
+        return vec![Outcome::of(result); group.len()];
+    }
+    let launches: Vec<_> = group
+        .iter()
+        .filter_map(|p| match &p.work {
+            Work::Launch {
+                kernel,
+                precision,
+                items,
+                params,
+                params_size,
+                arguments,
+                stop,
+            } => Some((
+                *kernel,
+                *precision,
+                *items,
+                params,
+                *params_size,
+                arguments,
+                stop,
+            )),
+            Work::Scan { .. } => None,
+        })
+        .collect();
+    let (kernel, precision, _, _, params_size, _, _) = launches[0];
+    let kernel = ALL[kernel];
+    if let [(_, _, items, params, _, arguments, stop)] = launches[..] {
         // the lane's stop, for a device that checks it during the launch (the CPU's)
-        device.watch(only.stop.clone());
+        device.watch(stop.clone());
         // SAFETY: the copies of the lane's Params and arguments, whose buffers its pipeline
         // keeps alive and untouched until the launch is issued and after (in stream order).
         let result = unsafe {
             device.launch_raw(RawLaunch {
                 kernel,
-                precision: only.precision,
-                params: only.params.as_ptr().cast::<c_void>(),
-                params_size: only.params_size,
-                arguments: only.arguments.as_ptr().cast::<c_void>(),
-                items: only.items as usize,
+                precision,
+                params: params.as_ptr().cast::<c_void>(),
+                params_size,
+                arguments: arguments.as_ptr().cast::<c_void>(),
+                items: items as usize,
             })
         };
         device.watch(Stop::default());
         return vec![Outcome::of(result)];
     }
-    let mut params: Vec<u8> = Vec::with_capacity(group.len() * first.params_size);
-    let mut arguments: Vec<u8> = Vec::with_capacity(group.len() * kernel.arguments_size);
-    for p in group {
-        params.extend_from_slice(&words_as_bytes(&p.params)[..p.params_size]);
-        arguments.extend_from_slice(&words_as_bytes(&p.arguments)[..kernel.arguments_size]);
+    let mut all_params: Vec<u8> = Vec::with_capacity(launches.len() * params_size);
+    let mut all_arguments: Vec<u8> = Vec::with_capacity(launches.len() * kernel.arguments_size);
+    for (_, _, _, params, _, arguments, _) in &launches {
+        all_params.extend_from_slice(&words_as_bytes(params)[..params_size]);
+        all_arguments.extend_from_slice(&words_as_bytes(arguments)[..kernel.arguments_size]);
     }
-    let params = aligned(&params);
-    let arguments = aligned(&arguments);
-    let items: Vec<u32> = group.iter().map(|p| p.items).collect();
-    let stops: Vec<Stop> = group.iter().map(|p| p.stop.clone()).collect();
+    let params = aligned(&all_params);
+    let arguments = aligned(&all_arguments);
+    let items: Vec<u32> = launches.iter().map(|l| l.2).collect();
+    let stops: Vec<Stop> = launches.iter().map(|l| l.6.clone()).collect();
     let (entries, blocks) = BatchEntry::layout(&items);
     // SAFETY: as above, for every packing of the group; `params` and `arguments` hold C's
     // arrays of them (each struct's size is a multiple of its alignment, at most 8).
     let result = unsafe {
         device.launch_batch_raw(RawBatch {
             kernel,
-            precision: first.precision,
+            precision,
             entries: &entries,
             blocks,
             params: params.as_ptr().cast::<c_void>(),
@@ -239,6 +295,8 @@ fn words_as_bytes_mut(words: &mut [u64]) -> &mut [u8] {
 pub struct Lane<D: Device> {
     shared: Arc<Shared<D>>,
     stop: Stop,
+    /// the table index of its last launch (a scan's place follows it)
+    last_kernel: usize,
 }
 
 impl<D: Device> Lane<D> {
@@ -248,11 +306,63 @@ impl<D: Device> Lane<D> {
         Lane {
             shared,
             stop: Stop::default(),
+            last_kernel: 0,
         }
     }
 }
 
 impl<D: Device> Lane<D> {
+    /// Parks `work` at its place `order` until it is issued (see the module's header); what
+    /// became of it.
+    fn park(&self, order: usize, work: Work) -> Result<()> {
+        let shared = &*self.shared;
+        let mut queue = lock(&shared.queue);
+        let ticket = queue.next_ticket;
+        queue.next_ticket += 1;
+        queue.parked.push(Parked {
+            ticket,
+            order,
+            work,
+        });
+        queue.progress = Some(Instant::now());
+        loop {
+            if let Some(at) = queue.issued.iter().position(|(t, _)| *t == ticket) {
+                let (_, outcome) = queue.issued.swap_remove(at);
+                return outcome.into_result();
+            }
+            if queue.parked.len() >= queue.active {
+                // every lane is here: the kernel first in the table goes, the rest wait
+                shared.issue(&mut queue, false);
+                shared.wake.notify_all();
+                continue;
+            }
+            // lanes neither parked nor waiting for the device: busy on the host
+            let away = queue
+                .active
+                .saturating_sub(queue.parked.len() + queue.on_device);
+            let deadline = queue.progress.unwrap_or_else(Instant::now) + GATHER;
+            let now = Instant::now();
+            if away > 0 && now >= deadline {
+                shared.issue(&mut queue, true);
+                shared.wake.notify_all();
+                continue;
+            }
+            queue = if away > 0 {
+                match shared.wake.wait_timeout(queue, deadline - now) {
+                    Ok((queue, _)) => queue,
+                    Err(poisoned) => poisoned.into_inner().0,
+                }
+            } else {
+                // only lanes waiting for the device keep the parked: each notifies when it is
+                // back (and then parks, or goes to the host)
+                shared
+                    .wake
+                    .wait(queue)
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+            };
+        }
+    }
+
     /// `operation` on the shared device, counted as a wait for it (see Queue::on_device).
     fn waiting_on_device<T>(&self, operation: impl FnOnce(&mut D) -> T) -> T {
         lock(&self.shared.queue).on_device += 1;
@@ -348,57 +458,19 @@ impl<D: Device> Device for Lane<D> {
                 copy_words(launch.arguments, launch.kernel.arguments_size),
             )
         };
-        let shared = &*self.shared;
-        let mut queue = lock(&shared.queue);
-        let ticket = queue.next_ticket;
-        queue.next_ticket += 1;
-        queue.parked.push(Parked {
-            ticket,
-            kernel: launch.kernel.index,
-            precision: launch.precision,
-            items,
-            params,
-            params_size: launch.params_size,
-            arguments,
-            stop: self.stop.clone(),
-        });
-        queue.progress = Some(Instant::now());
-        loop {
-            if let Some(at) = queue.issued.iter().position(|(t, _)| *t == ticket) {
-                let (_, outcome) = queue.issued.swap_remove(at);
-                return outcome.into_result();
-            }
-            if queue.parked.len() >= queue.active {
-                // every lane is here: the kernel first in the table goes, the rest wait
-                shared.issue(&mut queue, false);
-                shared.wake.notify_all();
-                continue;
-            }
-            // lanes neither parked nor waiting for the device: busy on the host
-            let away = queue
-                .active
-                .saturating_sub(queue.parked.len() + queue.on_device);
-            let deadline = queue.progress.unwrap_or_else(Instant::now) + GATHER;
-            let now = Instant::now();
-            if away > 0 && now >= deadline {
-                shared.issue(&mut queue, true);
-                shared.wake.notify_all();
-                continue;
-            }
-            queue = if away > 0 {
-                match shared.wake.wait_timeout(queue, deadline - now) {
-                    Ok((queue, _)) => queue,
-                    Err(poisoned) => poisoned.into_inner().0,
-                }
-            } else {
-                // only lanes waiting for the device keep the parked: each notifies when it is
-                // back (and then parks, or goes to the host)
-                shared
-                    .wake
-                    .wait(queue)
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-            };
-        }
+        self.last_kernel = launch.kernel.index;
+        self.park(
+            2 * launch.kernel.index,
+            Work::Launch {
+                kernel: launch.kernel.index,
+                precision: launch.precision,
+                items,
+                params,
+                params_size: launch.params_size,
+                arguments,
+                stop: self.stop.clone(),
+            },
+        )
     }
 
     unsafe fn launch_batch_raw(&mut self, batch: RawBatch<'_>) -> Result<Vec<bool>> {
@@ -407,7 +479,15 @@ impl<D: Device> Device for Lane<D> {
     }
 
     fn scan(&mut self, data: &mut Self::Buffer<u32>, count: usize) -> Result<()> {
-        self.shared.device().scan(data, count)
+        // batched with the other lanes' scans at the same place (`data` stays borrowed until
+        // it is issued)
+        let address = D::address_mut(data);
+        self.park(2 * self.last_kernel + 1, Work::Scan { address, count })
+    }
+
+    unsafe fn scan_batch_raw(&mut self, scans: &[(u64, usize)]) -> Result<()> {
+        // SAFETY: the caller's contract, passed on.
+        unsafe { self.shared.device().scan_batch_raw(scans) }
     }
 
     fn read_counters<const N: usize>(&mut self, counters: &Self::Buffer<u32>) -> Result<[u32; N]> {

@@ -40,9 +40,14 @@ pub mod single {
     pub use super::rsa_sys_single::{Figure, Params, Voxel};
 }
 
-/// The block-level kernels of stages.cu beside the kernel table: the GPU's scan (the CPU
-/// emulation scans on the host).
-pub const SCAN_KERNELS: [&str; 2] = ["rsa_scan_tiles", "rsa_scan_add"];
+/// The block-level kernels of stages.cu beside the kernel table: the GPU's scan, and its
+/// batched form for lanes (the CPU emulation scans on the host).
+pub const SCAN_KERNELS: [&str; 4] = [
+    "rsa_scan_tiles",
+    "rsa_scan_add",
+    "rsa_batch_scan_tiles",
+    "rsa_batch_scan_add",
+];
 
 /// stages.cu with its headers spliced in place of the `#include "..."` lines (NVRTC takes one
 /// string; the include guards are kept, and each header goes in once).
