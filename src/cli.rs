@@ -188,9 +188,9 @@ pub struct RunArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub max_seconds: Option<f64>,
     /// Make N packings of the series side by side on each device, each taking the next seed
-    /// as soon as it ends: as lanes of one device, whose launches of one kernel go together as
-    /// one batched launch (small worlds fill a GPU with few large launches; the CPU emulation
-    /// runs the same). `auto`: on a GPU enough for
+    /// as soon as it ends: on the CPU as lanes of one device, whose launches of one kernel go
+    /// together as one batched launch; on a GPU each on a stream of its own (POLYRSA_LANES=1:
+    /// lanes there too, not yet run on a GPU). `auto`: on a GPU enough for
     /// about 500^2 cells in flight (at most 16, one per GiB of free memory, and no more than
     /// --collectors), on the CPU 1. The files are the same as one at a time; the packings share
     /// the free memory (and the `auto` --voxel-cap it makes) [default: auto]

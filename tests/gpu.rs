@@ -131,8 +131,9 @@ fn packings_batched_as_lanes_are_those_made_alone(backend: &mut dyn Backend) {
         let what = format!("{} {} {shape}", pipeline.name(), precision.name());
         let make = |name: &str, at_once: usize| {
             let dir = common::scratch(&format!("lanes-{name}-{on}"));
-            let workers = polyrsa::backend::workers(common::another_like(backend), at_once, None)
-                .expect("workers");
+            let workers =
+                polyrsa::backend::workers_with(common::another_like(backend), at_once, None, true)
+                    .expect("workers");
             let mut workers = workers;
             let config = polyrsa::Config {
                 pipeline,

@@ -514,7 +514,8 @@ fn a_stop_inside_an_iteration_restores_the_state_before_it(backend: &mut dyn Bac
     stop_inside_an_iteration(backend);
     // the same on a lane of a shared device (--packings-at-once > 1), alone on it: its launches
     // go to the device as they come, with the lane's stop
-    let mut lanes = polyrsa::backend::workers(common::another_like(backend), 2, None).unwrap();
+    let mut lanes =
+        polyrsa::backend::workers_with(common::another_like(backend), 2, None, true).unwrap();
     assert!(lanes[0].batched_launches().is_some(), "a lane");
     stop_inside_an_iteration(lanes[0].as_mut());
 }
@@ -606,7 +607,8 @@ fn a_stop_inside_a_batched_launch_stops_only_its_own_packing(backend: &mut dyn B
             ..goes_on.clone()
         };
         let full = pack_on(&goes_on, backend);
-        let mut lanes = polyrsa::backend::workers(common::another_like(backend), 2, None).unwrap();
+        let mut lanes =
+            polyrsa::backend::workers_with(common::another_like(backend), 2, None, true).unwrap();
         let (first, second) = match &mut lanes[..] {
             [a, b] => (a.as_mut(), b.as_mut()),
             _ => unreachable!("two workers"),

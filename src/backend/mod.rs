@@ -152,16 +152,26 @@ pub fn auto_at_once(backend: &dyn Backend, cells: u64, collectors: u64, memory: 
 
 /// The backends a series runs its packings on, one per worker: `backend` itself when one
 /// packing runs at a time; else `at_once` lanes of one device (src/backend/lanes.rs), whose
-/// packings' launches go together as batched launches: the CPU emulation's, or GPU 0's. With
-/// `devices`, a device per listed GPU (one listed twice is two devices, two streams, on that
-/// GPU), each with `at_once` lanes.
+/// packings' launches go together as batched launches: the CPU emulation's, or GPU 0's (or,
+/// see [`lanes_wanted`], `at_once` backends of their own). With `devices`, a device per listed
+/// GPU (one listed twice is two devices, two streams, on that GPU), each with `at_once` lanes.
 pub fn workers(
     backend: Box<dyn Backend>,
     at_once: usize,
     devices: Option<&Devices>,
 ) -> Result<Vec<Box<dyn Backend>>> {
+    let lanes = lanes_wanted(backend.name());
+    workers_with(backend, at_once, devices, lanes)
+}
+
+/// [`workers`], as lanes or not as `lanes` says (tests of the lanes on every backend).
+pub fn workers_with(
+    backend: Box<dyn Backend>,
+    at_once: usize,
+    devices: Option<&Devices>,
+    lanes: bool,
+) -> Result<Vec<Box<dyn Backend>>> {
     let at_once = at_once.max(1);
-    let lanes = lanes_wanted();
     match (backend.name(), devices) {
         ("cpu", None) if at_once == 1 => Ok(vec![backend]),
         ("cpu", None) if lanes => Ok(boxed(lanes::workers(cpu::CpuBackend::new(), at_once))),
@@ -193,12 +203,17 @@ pub fn workers(
     }
 }
 
-/// Whether packings side by side run as lanes of one device (the default), or, with
-/// `POLYRSA_LANES=0`, each on a backend of its own (a CUDA stream each on a GPU): the way they
-/// ran before the lanes, kept so that one binary can time both on a GPU and as a way around a
-/// fault of the lanes.
-fn lanes_wanted() -> bool {
-    std::env::var_os("POLYRSA_LANES").is_none_or(|v| v != "0")
+/// Whether packings side by side on a backend named `backend` run as lanes of one device, or
+/// each on a backend of its own (a CUDA stream each on a GPU, as before the lanes).
+/// `POLYRSA_LANES=1` asks for lanes, `0` for backends of their own; unset, the CPU emulation
+/// runs lanes (so that CI tests them) and a GPU runs a stream per packing, until the GPU suite
+/// has passed the lanes on a GPU (none could be had when they were written: results/README.md).
+/// One binary can so time both on a GPU.
+fn lanes_wanted(backend: &str) -> bool {
+    match std::env::var_os("POLYRSA_LANES") {
+        Some(value) => value != "0",
+        None => backend == "cpu",
+    }
 }
 
 fn boxed<B: Backend + 'static>(workers: Vec<B>) -> Vec<Box<dyn Backend>> {
