@@ -69,6 +69,13 @@ fn run_command(args: &RunArgs) -> Result<bool> {
             times.files
         );
     }
+    if let Some(lanes) = workers.first().and_then(|w| w.lanes()) {
+        polyrsa::trace(&format!(
+            "lanes: the packings asked for {} device operations, the shared device made {} \
+             ({} launches and scans went in {} batched ones)",
+            lanes.asked, lanes.made, lanes.batched, lanes.batches
+        ));
+    }
     // The process ends next, and the driver frees a CUDA context with it, so the backends are
     // not torn down first: their release was part of the 77-80 ms from the last iteration to
     // the end of `run` (H200, POLYRSA_TRACE; not measured apart from writing the files).

@@ -143,16 +143,19 @@ fn packings_batched_as_lanes_are_those_made_alone(backend: &mut dyn Backend) {
             let plan = Plan::fresh(config, 7, &dir, false).unwrap();
             plan.run(&mut workers, &quiet, &Arc::new(AtomicBool::new(false)))
                 .unwrap();
-            (dir, workers[0].batched_launches())
+            (dir, workers[0].lanes())
         };
         let (alone, none) = make("alone", 1);
         assert_eq!(none, None, "{what}: one at a time is no lane");
         let (lanes, batched) = make("three", 3);
-        let (batches, launches) = batched.expect("three at once are lanes");
+        let counts = batched.expect("three at once are lanes");
+        let (batches, launches) = (counts.batches, counts.batched);
         assert!(
             batches > 0 && launches >= 2 * batches,
             "{what}: {batches} batches of {launches} launches"
         );
+        // fewer operations on the shared device than the packings asked for
+        assert!(counts.made < counts.asked, "{what}: {counts:?}");
         for seed in 3..10 {
             let file = format!("packing_{seed}.csv");
             let a = std::fs::read(alone.join(&file)).unwrap();
@@ -160,7 +163,8 @@ fn packings_batched_as_lanes_are_those_made_alone(backend: &mut dyn Backend) {
             assert!(a == b, "{what}: {file} differs between alone and as lanes");
         }
         eprintln!(
-            "{on} {what}: 7 packings as 3 lanes ({launches} launches in {batches} batched ones) equal those made alone"
+            "{on} {what}: 7 packings as 3 lanes ({launches} launches and scans in {batches} batched ones; {} device operations asked for, {} made) equal those made alone",
+            counts.asked, counts.made
         );
     }
 }

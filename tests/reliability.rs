@@ -516,7 +516,7 @@ fn a_stop_inside_an_iteration_restores_the_state_before_it(backend: &mut dyn Bac
     // go to the device as they come, with the lane's stop
     let mut lanes =
         polyrsa::backend::workers_with(common::another_like(backend), 2, None, true).unwrap();
-    assert!(lanes[0].batched_launches().is_some(), "a lane");
+    assert!(lanes[0].lanes().is_some(), "a lane");
     stop_inside_an_iteration(lanes[0].as_mut());
 }
 
@@ -645,7 +645,8 @@ fn a_stop_inside_a_batched_launch_stops_only_its_own_packing(backend: &mut dyn B
             assert_same_outcome(&saved, &boundary, &format!("{what}: its state"));
         }
         assert!(stops > 10, "{pipeline:?}: {stops} stops");
-        let (batches, launches) = first.batched_launches().unwrap();
+        let counts = first.lanes().unwrap();
+        let (batches, launches) = (counts.batches, counts.batched);
         assert!(
             batches > 0,
             "{pipeline:?}: {launches} launches in {batches} batches"

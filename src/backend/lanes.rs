@@ -6,7 +6,7 @@
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use super::Backend;
+use super::{Backend, LaneCounts};
 use crate::error::Result;
 use crate::kernel::device::Device;
 use crate::kernel::lanes::{Lane, Shared};
@@ -111,11 +111,20 @@ impl<H: LaneHost> Backend for LaneWorker<H> {
         pipeline::on_device(Lane::new(shared), request)
     }
 
-    fn batched_launches(&self) -> Option<(u64, u64)> {
+    fn lanes(&self) -> Option<LaneCounts> {
         Some(
             self.current()
                 .as_ref()
-                .map_or((0, 0), |d| d.shared.batches()),
+                .map_or_else(LaneCounts::default, |d| {
+                    let (batches, batched) = d.shared.batches();
+                    let (asked, made) = d.shared.operations();
+                    LaneCounts {
+                        batches,
+                        batched,
+                        asked,
+                        made,
+                    }
+                }),
         )
     }
 }

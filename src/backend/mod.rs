@@ -36,11 +36,23 @@ pub trait Backend: Send {
     fn auto_precision(&self) -> PrecisionKind;
     /// The pipeline `request` asks for, on this backend.
     fn pipeline(&mut self, request: PipelineRequest) -> Result<Box<dyn Pipeline + '_>>;
-    /// For a lane of a shared device (src/backend/lanes.rs): the batched launches issued on
-    /// that device so far, and the launches they held; None for a device of its own.
-    fn batched_launches(&self) -> Option<(u64, u64)> {
+    /// For a lane of a shared device (src/backend/lanes.rs): what the lanes of that device
+    /// have done so far; None for a device of its own.
+    fn lanes(&self) -> Option<LaneCounts> {
         None
     }
+}
+
+/// What the lanes of one shared device have done ([`Backend::lanes`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LaneCounts {
+    /// batched launches (and scans), and the launches (and scans) they held
+    pub batches: u64,
+    pub batched: u64,
+    /// device operations (calls of the Device interface, a scan being one) the packings asked
+    /// for, and those the shared device made for them
+    pub asked: u64,
+    pub made: u64,
 }
 
 /// `--backend` (src/cli.rs gives clap its names and help).

@@ -14,6 +14,7 @@
 //! waits for its launch to be issued (not run), so its order on the shared device is its own.
 
 use std::ffi::c_void;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -112,6 +113,11 @@ pub struct Shared<D: Device> {
     device: Mutex<D>,
     queue: Mutex<Queue>,
     wake: Condvar,
+    /// the operations the lanes' pipelines asked for that a device of their own would have
+    /// made (launches, scans, copies, counter reads, event records), and those the shared
+    /// device made for them
+    asked: AtomicU64,
+    made: AtomicU64,
 }
 
 impl<D: Device> Shared<D> {
@@ -120,7 +126,24 @@ impl<D: Device> Shared<D> {
             device: Mutex::new(device),
             queue: Mutex::new(Queue::default()),
             wake: Condvar::new(),
+            asked: AtomicU64::new(0),
+            made: AtomicU64::new(0),
         })
+    }
+
+    /// The device operations the lanes asked for so far, and those the shared device made.
+    pub fn operations(&self) -> (u64, u64) {
+        (
+            self.asked.load(Ordering::Relaxed),
+            self.made.load(Ordering::Relaxed),
+        )
+    }
+
+    /// The shared device, for one operation that it makes as asked.
+    fn device_for_one(&self) -> MutexGuard<'_, D> {
+        self.asked.fetch_add(1, Ordering::Relaxed);
+        self.made.fetch_add(1, Ordering::Relaxed);
+        self.device()
     }
 
     /// Batched launches issued so far, and the launches they held.
@@ -149,6 +172,7 @@ impl<D: Device> Shared<D> {
             let (group, later) = rest.split_at(same);
             rest = later;
             let outcomes = issue_group(&mut *device, group);
+            self.made.fetch_add(1, Ordering::Relaxed);
             if group.len() > 1 {
                 queue.batches += 1;
                 queue.batched_launches += group.len() as u64;
@@ -315,6 +339,7 @@ impl<D: Device> Lane<D> {
     /// Parks `work` at its place `order` until it is issued (see the module's header); what
     /// became of it.
     fn park(&self, order: usize, work: Work) -> Result<()> {
+        self.shared.asked.fetch_add(1, Ordering::Relaxed);
         let shared = &*self.shared;
         let mut queue = lock(&shared.queue);
         let ticket = queue.next_ticket;
@@ -366,7 +391,7 @@ impl<D: Device> Lane<D> {
     /// `operation` on the shared device, counted as a wait for it (see Queue::on_device).
     fn waiting_on_device<T>(&self, operation: impl FnOnce(&mut D) -> T) -> T {
         lock(&self.shared.queue).on_device += 1;
-        let outcome = operation(&mut self.shared.device());
+        let outcome = operation(&mut self.shared.device_for_one());
         let mut queue = lock(&self.shared.queue);
         queue.on_device -= 1;
         queue.progress = Some(Instant::now());
@@ -393,7 +418,7 @@ impl<D: Device> Device for Lane<D> {
     }
 
     fn alloc<T: Element>(&mut self, len: usize) -> Result<Self::Buffer<T>> {
-        self.shared.device().alloc(len)
+        self.shared.device_for_one().alloc(len)
     }
 
     fn capacity<T: Element>(buffer: &Self::Buffer<T>) -> usize {
@@ -435,7 +460,7 @@ impl<D: Device> Device for Lane<D> {
         len: usize,
     ) -> Result<()> {
         self.shared
-            .device()
+            .device_for_one()
             .copy(from, from_index, to, to_index, len)
     }
 
@@ -445,7 +470,7 @@ impl<D: Device> Device for Lane<D> {
         begin: usize,
         end: usize,
     ) -> Result<()> {
-        self.shared.device().zero(buffer, begin, end)
+        self.shared.device_for_one().zero(buffer, begin, end)
     }
 
     unsafe fn launch_raw(&mut self, launch: RawLaunch<'_>) -> Result<()> {
@@ -499,6 +524,8 @@ impl<D: Device> Device for Lane<D> {
     }
 
     fn mark(&mut self, _index: usize) -> Result<()> {
+        // an event record on a device of its own; none here
+        self.shared.asked.fetch_add(1, Ordering::Relaxed);
         Ok(())
     }
 
