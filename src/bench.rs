@@ -765,6 +765,9 @@ pub struct SeriesRow {
     pub us_per_shape: f64,
     /// every packing saturated and passed `polyrsa check`'s overlap test and probe
     pub verified: bool,
+    /// with packings side by side as lanes of one device: the device operations they asked
+    /// for and those the shared device made (None: one at a time, or a backend each)
+    pub lanes: Option<crate::backend::LaneCounts>,
 }
 
 fn at_once_name(at_once: AtOnce) -> String {
@@ -859,6 +862,7 @@ fn series_command(
                 let first = crate::backend::select(kind, &mut |_| {})?;
                 let mut workers = crate::backend::workers(first, side_by_side, None)?;
                 let (end, times) = plan.run_timed(&mut workers, &quiet, &never)?;
+                let lanes = workers.first().and_then(|w| w.lanes());
                 drop(workers);
                 let complete = matches!(&end, crate::series::End::Finished(s) if s.complete());
                 let checks = crate::check::check_dir(&dir, bench.probes, 0x5eed)?;
@@ -879,6 +883,7 @@ fn series_command(
                     verified: complete
                         && checks.len() as u64 == collectors
                         && checks.iter().all(|c| c.passed()),
+                    lanes,
                 };
                 crate::say!(
                     "{:>6} {:>7} {:>5} {:>5} {:>7} {:>10} {:>9.4} {:>8.4} {:>8.4} {:>10.4e} {:>9.4} {:>8}",
@@ -914,10 +919,13 @@ fn series_command(
 pub fn write_series_csv(out: &Path, rows: &[SeriesRow]) -> Result<()> {
     csv(
         &out.join("results_series.csv"),
-        "world,at_once,side_by_side,trial,collectors,shapes,packing_seconds,files_seconds,total_seconds,collectors_per_second,shapes_per_second,us_per_shape,verified",
+        "world,at_once,side_by_side,trial,collectors,shapes,packing_seconds,files_seconds,total_seconds,collectors_per_second,shapes_per_second,us_per_shape,verified,lanes,operations_asked,operations_made",
         rows.iter().map(|r| {
+            let (asked, made) = r
+                .lanes
+                .map_or((String::new(), String::new()), |l| (l.asked.to_string(), l.made.to_string()));
             format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{asked},{made}",
                 r.world,
                 r.at_once,
                 r.side_by_side,
@@ -930,7 +938,8 @@ pub fn write_series_csv(out: &Path, rows: &[SeriesRow]) -> Result<()> {
                 r.collectors_per_second,
                 r.shapes_per_second,
                 r.us_per_shape,
-                r.verified
+                r.verified,
+                r.lanes.is_some(),
             )
         }),
     )

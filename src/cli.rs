@@ -377,7 +377,9 @@ pub enum BenchExperiment {
     /// Long series of small worlds: per world a series of --cells-per-series / cells packings
     /// (seeds 0, 1, ...), made as `run` makes them with each --at-once; collectors and shapes
     /// per second with the packing time apart from writing files (start-up not counted), every
-    /// packing checked from its file: results_series.csv, the packings in series-WORLD-ATONCE/
+    /// packing checked from its file, and for packings side by side as lanes the device
+    /// operations they asked for and those made: results_series.csv, the packings in
+    /// series-WORLD-ATONCE/
     Series {
         /// World sides in cells
         #[arg(long, value_delimiter = ',', default_value = "25,50,100,250,500,1000")]

@@ -166,6 +166,17 @@ fn bench_series_writes_a_row_per_world_and_setting_with_every_packing_checked() 
     );
     for row in &rows {
         assert_eq!(row[column("verified")], "true", "{row:?}");
+        // two at once on the CPU are lanes of one device, which make fewer device operations
+        // than the packings ask for
+        let lanes = row[column("side_by_side")] != "1";
+        assert_eq!(row[column("lanes")], lanes.to_string(), "{row:?}");
+        if lanes {
+            let asked: u64 = row[column("operations_asked")].parse().unwrap();
+            let made: u64 = row[column("operations_made")].parse().unwrap();
+            assert!(made < asked, "{row:?}");
+        } else {
+            assert_eq!(row[column("operations_asked")], "", "{row:?}");
+        }
         let packing: f64 = row[column("packing_seconds")].parse().unwrap();
         let files: f64 = row[column("files_seconds")].parse().unwrap();
         let total: f64 = row[column("total_seconds")].parse().unwrap();
