@@ -509,7 +509,13 @@ fn polyrsa_trace_times_the_phases_of_a_run() {
             (ms.parse().expect("milliseconds"), what)
         })
         .collect();
-    let names: Vec<&str> = phases.iter().map(|p| p.1).collect();
+    // the phases, without the events between them (stage C needing a round more, which
+    // depends on the order its items ran in)
+    let names: Vec<&str> = phases
+        .iter()
+        .map(|p| p.1)
+        .filter(|what| !what.contains("stage C needs a round more"))
+        .collect();
     let expected = [
         "main",
         "building the pipeline",

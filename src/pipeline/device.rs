@@ -454,6 +454,10 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         let mut counters: [u32; COUNTERS] = self.device.read_counters(&self.counters)?;
         while counters[UNDECIDED] != 0 {
             // too few rounds: what came after them did nothing
+            crate::trace(&format!(
+                "iteration {}: stage C needs a round more than {rounds} (a host wait more)",
+                plan.iteration
+            ));
             self.resolve_rounds(1)?;
             rounds += 1;
             counters = self.device.read_counters(&self.counters)?;
