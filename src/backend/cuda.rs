@@ -267,9 +267,8 @@ impl<T: Element> GpuBuffer<T> {
 pub struct CudaDevice {
     stream: Arc<CudaStream>,
     kernels: Arc<Kernels>,
-    /// the tile totals of each level of the scan, kept between scans; and of batched scans
+    /// the tile totals of each level of the scan (alone or batched), kept between scans
     scan_levels: Vec<GpuBuffer<u32>>,
-    batch_scan_levels: Vec<GpuBuffer<u32>>,
     /// the pipeline's stage boundaries, recorded on the stream: timing a stage does not stop
     /// the GPU
     marks: Vec<CudaEvent>,
@@ -314,7 +313,6 @@ impl CudaDevice {
             stream: backend.stream.clone(),
             kernels,
             scan_levels: Vec::new(),
-            batch_scan_levels: Vec::new(),
             marks,
             staging: Staging::new(),
             batch_blob,
@@ -387,6 +385,19 @@ impl CudaDevice {
         }
         Ok(())
     }
+
+    /// The tile totals' buffer of scan level `level`, grown to hold `tiles` (shared by scans
+    /// alone and batched ones: both go in stream order); its address.
+    fn scan_totals(&mut self, level: usize, tiles: usize) -> Result<u64> {
+        if self.scan_levels.len() <= level {
+            let buffer = self.alloc(tiles)?;
+            self.scan_levels.push(buffer);
+        } else if self.scan_levels[level].len < tiles {
+            self.scan_levels[level] = self.alloc(tiles + tiles / 2)?;
+        }
+        Ok(CudaDevice::address(&self.scan_levels[level]))
+    }
+
     /// Uploads `parts` side by side (each at an 8-byte boundary: C's alignment of what they
     /// hold) into the batch blob, in stream order; their device addresses.
     fn upload_blob<const N: usize>(&mut self, parts: [&[u8]; N]) -> Result<[u64; N]> {
@@ -418,13 +429,7 @@ impl CudaDevice {
             .map(|&(_, count)| count.div_ceil(SCAN_TILE).max(1))
             .collect();
         let total: usize = tiles.iter().sum();
-        if self.batch_scan_levels.len() <= level {
-            let buffer = self.alloc(total)?;
-            self.batch_scan_levels.push(buffer);
-        } else if self.batch_scan_levels[level].len < total {
-            self.batch_scan_levels[level] = self.alloc(total + total / 2)?;
-        }
-        let totals = CudaDevice::address(&self.batch_scan_levels[level]);
+        let totals = self.scan_totals(level, total)?;
         let mut arguments = Vec::with_capacity(scans.len());
         let mut first_tile = 0;
         for (&(data, count), &t) in scans.iter().zip(&tiles) {
@@ -674,12 +679,7 @@ impl Device for CudaDevice {
         let mut tiles = count;
         for level in 0.. {
             tiles = tiles.div_ceil(SCAN_TILE).max(1);
-            if self.scan_levels.len() <= level {
-                let buffer = self.alloc(tiles)?;
-                self.scan_levels.push(buffer);
-            } else if self.scan_levels[level].len < tiles {
-                self.scan_levels[level] = self.alloc(tiles + tiles / 2)?;
-            }
+            self.scan_totals(level, tiles)?;
             if tiles == 1 {
                 break;
             }

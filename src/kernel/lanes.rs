@@ -35,27 +35,32 @@ struct Parked {
 }
 
 enum Work {
-    /// a table launch: its kernel, build, items, and copies of its Params and argument struct
-    /// (in 8-byte words: C's alignment of both)
-    Launch {
-        kernel: usize,
-        precision: PrecisionKind,
-        items: u32,
-        params: Vec<u64>,
-        params_size: usize,
-        arguments: Vec<u64>,
-        /// the lane's stop, for a device that checks it during the launch
-        stop: Stop,
-    },
+    Launch(Launch),
     /// the scan of `count` u32 at `address` (Device::scan_batch_raw)
-    Scan { address: u64, count: usize },
+    Scan {
+        address: u64,
+        count: usize,
+    },
+}
+
+/// A table launch: its kernel, build, items, and copies of its Params and argument struct (in
+/// 8-byte words: C's alignment of both).
+struct Launch {
+    kernel: usize,
+    precision: PrecisionKind,
+    items: u32,
+    params: Vec<u64>,
+    params_size: usize,
+    arguments: Vec<u64>,
+    /// the lane's stop, for a device that checks it during the launch
+    stop: Stop,
 }
 
 impl Parked {
     /// What may go in one batched launch: one kernel in one build, or scans at one place.
     fn group(&self) -> (usize, bool) {
         match &self.work {
-            Work::Launch { precision, .. } => (self.order, *precision == PrecisionKind::F32),
+            Work::Launch(launch) => (self.order, launch.precision == PrecisionKind::F32),
             Work::Scan { .. } => (self.order, false),
         }
     }
@@ -212,66 +217,50 @@ fn issue_group<D: Device>(device: &mut D, group: &[Parked]) -> Vec<Outcome> {
         let result = unsafe { device.scan_batch_raw(&scans) };
         return vec![Outcome::of(result); group.len()];
     }
-    let launches: Vec<_> = group
+    let launches: Vec<&Launch> = group
         .iter()
         .filter_map(|p| match &p.work {
-            Work::Launch {
-                kernel,
-                precision,
-                items,
-                params,
-                params_size,
-                arguments,
-                stop,
-            } => Some((
-                *kernel,
-                *precision,
-                *items,
-                params,
-                *params_size,
-                arguments,
-                stop,
-            )),
+            Work::Launch(launch) => Some(launch),
             Work::Scan { .. } => None,
         })
         .collect();
-    let (kernel, precision, _, _, params_size, _, _) = launches[0];
-    let kernel = ALL[kernel];
-    if let [(_, _, items, params, _, arguments, stop)] = launches[..] {
+    let first = launches[0];
+    let kernel = ALL[first.kernel];
+    if let [only] = launches[..] {
         // the lane's stop, for a device that checks it during the launch (the CPU's)
-        device.watch(stop.clone());
+        device.watch(only.stop.clone());
         // SAFETY: the copies of the lane's Params and arguments, whose buffers its pipeline
         // keeps alive and untouched until the launch is issued and after (in stream order).
         let result = unsafe {
             device.launch_raw(RawLaunch {
                 kernel,
-                precision,
-                params: params.as_ptr().cast::<c_void>(),
-                params_size,
-                arguments: arguments.as_ptr().cast::<c_void>(),
-                items: items as usize,
+                precision: only.precision,
+                params: only.params.as_ptr().cast::<c_void>(),
+                params_size: only.params_size,
+                arguments: only.arguments.as_ptr().cast::<c_void>(),
+                items: only.items as usize,
             })
         };
         device.watch(Stop::default());
         return vec![Outcome::of(result)];
     }
-    let mut all_params: Vec<u8> = Vec::with_capacity(launches.len() * params_size);
-    let mut all_arguments: Vec<u8> = Vec::with_capacity(launches.len() * kernel.arguments_size);
-    for (_, _, _, params, _, arguments, _) in &launches {
-        all_params.extend_from_slice(&words_as_bytes(params)[..params_size]);
-        all_arguments.extend_from_slice(&words_as_bytes(arguments)[..kernel.arguments_size]);
+    let mut params: Vec<u8> = Vec::with_capacity(launches.len() * first.params_size);
+    let mut arguments: Vec<u8> = Vec::with_capacity(launches.len() * kernel.arguments_size);
+    for launch in &launches {
+        params.extend_from_slice(&words_as_bytes(&launch.params)[..first.params_size]);
+        arguments.extend_from_slice(&words_as_bytes(&launch.arguments)[..kernel.arguments_size]);
     }
-    let params = aligned(&all_params);
-    let arguments = aligned(&all_arguments);
-    let items: Vec<u32> = launches.iter().map(|l| l.2).collect();
-    let stops: Vec<Stop> = launches.iter().map(|l| l.6.clone()).collect();
+    let params = aligned(&params);
+    let arguments = aligned(&arguments);
+    let items: Vec<u32> = launches.iter().map(|l| l.items).collect();
+    let stops: Vec<Stop> = launches.iter().map(|l| l.stop.clone()).collect();
     let (entries, blocks) = BatchEntry::layout(&items);
     // SAFETY: as above, for every packing of the group; `params` and `arguments` hold C's
     // arrays of them (each struct's size is a multiple of its alignment, at most 8).
     let result = unsafe {
         device.launch_batch_raw(RawBatch {
             kernel,
-            precision,
+            precision: first.precision,
             entries: &entries,
             blocks,
             params: params.as_ptr().cast::<c_void>(),
@@ -333,9 +322,7 @@ impl<D: Device> Lane<D> {
             last_kernel: 0,
         }
     }
-}
 
-impl<D: Device> Lane<D> {
     /// Parks `work` at its place `order` until it is issued (see the module's header); what
     /// became of it.
     fn park(&self, order: usize, work: Work) -> Result<()> {
@@ -486,7 +473,7 @@ impl<D: Device> Device for Lane<D> {
         self.last_kernel = launch.kernel.index;
         self.park(
             2 * launch.kernel.index,
-            Work::Launch {
+            Work::Launch(Launch {
                 kernel: launch.kernel.index,
                 precision: launch.precision,
                 items,
@@ -494,7 +481,7 @@ impl<D: Device> Device for Lane<D> {
                 params_size: launch.params_size,
                 arguments,
                 stop: self.stop.clone(),
-            },
+            }),
         )
     }
 
