@@ -30,7 +30,8 @@
                   Voxel *split;)                                                                 \
     RSA_ARGUMENTS(reject_voxels, const Voxel *voxels; const Figure *figures;                     \
                   const uint32_t *cell_counts; const uint32_t *cell_entries; uint8_t *rejected;) \
-    RSA_ARGUMENTS(clear_buckets, uint32_t buckets; uint32_t *bucket_start; uint32_t *bucket_fill;) \
+    RSA_ARGUMENTS(clear_buckets, uint32_t buckets; uint32_t *bucket_start; uint32_t *bucket_fill;  \
+                  uint32_t *counters;)                                                           \
     RSA_ARGUMENTS(count_buckets, const Figure *candidates; const uint32_t *status;               \
                   uint32_t bucket_bits; uint32_t *bucket_counts;)                                \
     RSA_ARGUMENTS(fill_buckets, const Figure *candidates; const uint32_t *status;                \
@@ -88,10 +89,15 @@
                                      a->cell_entries, p->cover_depth, a->rejected))              \
     /* ---- the device pipeline: stage C, grid insertion, the fused D + E and compaction ---- */ \
     /* over buckets + 1 items: the buckets' counts (and the 0 after the last, for the scan) and \
-     * fill levels start at 0 (kernels, not memsets: packings side by side batch them) */       \
+     * fill levels start at 0 (kernels, not memsets: packings side by side batch them), and so \
+     * do stage C's counters of the undecided and of the rounds needed */                       \
     RSA_KERNEL_ITEM(clear_buckets, clear_buckets, {                                              \
         a->bucket_start[item] = 0u;                                                              \
         if (item < a->buckets) a->bucket_fill[item] = 0u;                                        \
+        if (item == 0u) {                                                                        \
+            a->counters[RSA_COUNTER_UNDECIDED] = 0u;                                             \
+            a->counters[RSA_COUNTER_ROUNDS_MORE] = 0u;                                           \
+        }                                                                                        \
     })                                                                                           \
     /* bucket_counts (zeroed) gets the number of survivors of B per bucket */                    \
     RSA_KERNEL_ITEM(count_buckets, count_buckets,                                                \
@@ -108,8 +114,12 @@
                         a->bucket_entries[a->bucket_start[bucket] +                              \
                                           RSA_ATOMIC_ADD(&a->bucket_fill[bucket], 1u)] = item;   \
                     })                                                                           \
-    /* one item, before each round */                                                            \
-    RSA_KERNEL_ITEM(clear_undecided, clear_undecided, a->counters[RSA_COUNTER_UNDECIDED] = 0u)    \
+    /* one item, before each round: a round after one that left candidates undecided is one    \
+     * more the iteration needed (the host launches as many ahead next time) */                 \
+    RSA_KERNEL_ITEM(clear_undecided, clear_undecided, {                                          \
+        if (a->counters[RSA_COUNTER_UNDECIDED] != 0u) a->counters[RSA_COUNTER_ROUNDS_MORE] += 1u; \
+        a->counters[RSA_COUNTER_UNDECIDED] = 0u;                                                 \
+    })                                                                                           \
     /* one round; counters[RSA_COUNTER_UNDECIDED] (zeroed) counts who stays undecided */          \
     RSA_KERNEL_ITEM(resolve_candidates, resolve_candidates,                                      \
                     if (rsa_resolve_candidate(p, a->candidates, a->status, a->bucket_start,      \

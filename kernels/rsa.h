@@ -182,6 +182,7 @@ typedef struct Params {
 #define RSA_COUNTER_SPLIT_BEGIN 5u /* this iteration's split [begin, end), empty for none ... */
 #define RSA_COUNTER_SPLIT_END 6u
 #define RSA_COUNTER_COVER_DEPTH 7u /* ... and stage E's cover depth, as rsa_decide_split chose */
-#define RSA_COUNTERS 8u
+#define RSA_COUNTER_ROUNDS_MORE 8u /* rounds of stage C after the first that had work to do */
+#define RSA_COUNTERS 9u
 
 #endif

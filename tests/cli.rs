@@ -509,12 +509,12 @@ fn polyrsa_trace_times_the_phases_of_a_run() {
             (ms.parse().expect("milliseconds"), what)
         })
         .collect();
-    // the phases, without the events between them (stage C needing a round more, which
+    // the phases, without the events between them (stage C needing more rounds, which
     // depends on the order its items ran in)
     let names: Vec<&str> = phases
         .iter()
         .map(|p| p.1)
-        .filter(|what| !what.contains("stage C needs a round more"))
+        .filter(|what| !what.contains("stage C needs more"))
         .collect();
     let expected = [
         "main",
@@ -527,4 +527,39 @@ fn polyrsa_trace_times_the_phases_of_a_run() {
     assert_eq!(&names[..6], &expected, "{traced}");
     assert_eq!(names.last(), Some(&"done"), "{traced}");
     assert!(phases.windows(2).all(|w| w[0].0 <= w[1].0), "{traced}");
+}
+
+/// The device pipeline launches stage C's rounds ahead of its one host wait per iteration (4 in
+/// a packing's first, then one more than the last iteration needed, as the device counted
+/// them); each iteration they fall short of waits again (a trace event). How many rounds an
+/// iteration needs depends on the order its items ran in, so this bounds a rate: 10 packings of
+/// 100^2 fell short in 1-4 of 192 iterations, against 25 when the rounds started at 1 and only
+/// grew, and 23 with as many as the last iteration needed (a counter that never counts leaves
+/// 2 rounds, which falls short as often).
+#[test]
+fn stage_c_rounds_launched_ahead_rarely_fall_short() {
+    let dir = scratch("rounds-ahead");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_polyrsa"))
+        .args(["run", "--backend", "cpu", "--world", "100"])
+        .args(["--collectors", "10", "--packings-at-once", "1"])
+        .args(["--quiet", "--force", "--out"])
+        .arg(&dir)
+        .env("POLYRSA_TRACE", "1")
+        .output()
+        .expect("polyrsa runs");
+    assert!(output.status.success(), "{}", stderr_of(&output));
+    let traced = stderr_of(&output);
+    let short = traced.matches("stage C needs more than").count();
+    let results = results_of(&dir);
+    let runs = results["runs"].as_array().expect("runs");
+    assert_eq!(runs.len(), 10);
+    let iterations: u64 = runs
+        .iter()
+        .map(|run| run["summary"]["iterations"].as_u64().expect("iterations"))
+        .sum();
+    assert!(iterations >= 150, "{iterations} iterations");
+    assert!(
+        short * 20 <= iterations as usize,
+        "stage C fell short in {short} of {iterations} iterations:\n{traced}"
+    );
 }

@@ -25,7 +25,8 @@ pub const RSA_COUNTER_KEPT_FINE: u32 = 4;
 pub const RSA_COUNTER_SPLIT_BEGIN: u32 = 5;
 pub const RSA_COUNTER_SPLIT_END: u32 = 6;
 pub const RSA_COUNTER_COVER_DEPTH: u32 = 7;
-pub const RSA_COUNTERS: u32 = 8;
+pub const RSA_COUNTER_ROUNDS_MORE: u32 = 8;
+pub const RSA_COUNTERS: u32 = 9;
 pub type real = f64;
 #[repr(C)]
 #[derive(Debug, Default, Copy, Clone)]

@@ -13,11 +13,18 @@ use crate::grid::NeighbourGrid;
 use crate::kernel::device::{self as table, launch, Device, Element, KernelParams, Stop};
 use crate::kernel::{
     Arrays, Params, Precision, RSA_COUNTERS, RSA_COUNTER_ACCEPTED, RSA_COUNTER_COVER_DEPTH,
-    RSA_COUNTER_ERROR, RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_SPLIT_BEGIN,
-    RSA_COUNTER_SPLIT_END, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
+    RSA_COUNTER_ERROR, RSA_COUNTER_KEPT, RSA_COUNTER_KEPT_FINE, RSA_COUNTER_ROUNDS_MORE,
+    RSA_COUNTER_SPLIT_BEGIN, RSA_COUNTER_SPLIT_END, RSA_COUNTER_UNDECIDED, RSA_ERROR_CELL_FULL,
 };
 
 const UNDECIDED: usize = RSA_COUNTER_UNDECIDED as usize;
+const ROUNDS_MORE: usize = RSA_COUNTER_ROUNDS_MORE as usize;
+/// Stage C's rounds launched ahead in a packing's first iteration (later ones launch one more
+/// than the iteration before needed). That iteration, a candidate in every cell at once, needed 3 or
+/// 4 in every world and shape tried (25^2 to 1000^2 cells, dimer, disk, fibrinogen), and
+/// starting at 1 cost two host waits more per packing; a round more than needed costs two
+/// launches that do nothing.
+const FIRST_ROUNDS: usize = 4;
 const ERROR: usize = RSA_COUNTER_ERROR as usize;
 const ACCEPTED: usize = RSA_COUNTER_ACCEPTED as usize;
 const KEPT: usize = RSA_COUNTER_KEPT as usize;
@@ -169,8 +176,9 @@ pub struct DevicePipeline<D: Device, P: Precision> {
     rank: D::Buffer<u32>,
     counters: D::Buffer<u32>,
     candidate_count: usize,
-    /// the rounds of stage C the last iteration needed: launched ahead of the iteration's one
-    /// read, since a round after the last is a no-op and costs less than a wait for the host
+    /// the rounds of stage C launched ahead of the iteration's one read: one more than the last
+    /// iteration needed, since a round after the last is a no-op and costs less than a wait for
+    /// the host
     rounds: usize,
 }
 
@@ -227,7 +235,7 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             rank: device.alloc(0)?,
             counters: device.alloc(COUNTERS)?,
             candidate_count: 0,
-            rounds: 1,
+            rounds: FIRST_ROUNDS,
             constants: params,
             level: VoxelLevel::of(&params),
             kernel_params,
@@ -252,6 +260,7 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             buckets: buckets as u32,
             bucket_start: &mut self.bucket_start,
             bucket_fill: &mut self.bucket_fill,
+            counters: &mut self.counters,
         };
         launch(device, &table::CLEAR_BUCKETS, p, arguments, buckets + 1)?;
         let arguments = table::CountBuckets::<D, P> {
@@ -391,10 +400,10 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
     }
 
     /// One iteration, A to E, with one wait for the host at its end: stage C's rounds are
-    /// launched as many as the last iteration needed, everything after them does nothing
+    /// launched one more than the last iteration needed, everything after them does nothing
     /// unless they settled every candidate, and the split is decided on the device. Only when
-    /// the rounds were too few does the host wait again, for each round more, and launch the
-    /// rest once more. (An abandoned iteration returns [`Error::Stopped`] from the launch the
+    /// the rounds were too few does the host wait again, after more rounds and the rest once
+    /// more (1, 2, 4 ... rounds more a wait). (An abandoned iteration returns [`Error::Stopped`] from the launch the
     /// stop refused.)
     fn iterate(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let count = plan.attempts as usize;
@@ -452,21 +461,26 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         self.resolve_rounds(rounds)?;
         self.after_stage_c(&table)?;
         let mut counters: [u32; COUNTERS] = self.device.read_counters(&self.counters)?;
+        // too few rounds: what came after them did nothing. Each retry launches more rounds and
+        // what follows them again behind one wait (a round after the last one and a stage D/E
+        // pass before stage C has settled both do nothing), doubling, so that k rounds more
+        // cost about log2(k) + 1 waits, not 2 per round
+        let mut more = 1;
         while counters[UNDECIDED] != 0 {
-            // too few rounds: what came after them did nothing
             crate::trace(&format!(
-                "iteration {}: stage C needs a round more than {rounds} (a host wait more)",
+                "iteration {}: stage C needs more than {rounds} rounds: {more} more (a host wait more)",
                 plan.iteration
             ));
-            self.resolve_rounds(1)?;
-            rounds += 1;
+            self.resolve_rounds(more)?;
+            self.after_stage_c(&table)?;
+            rounds += more;
+            more *= 2;
             counters = self.device.read_counters(&self.counters)?;
-            if counters[UNDECIDED] == 0 {
-                self.after_stage_c(&table)?;
-                counters = self.device.read_counters(&self.counters)?;
-            }
         }
-        self.rounds = rounds;
+        // the next iteration launches one round more than this one needed (the device counted
+        // them): the need goes up and down by one between iterations, and as many as the last
+        // needed were too few in 23 of 192 iterations at 100^2 (CPU), one more in 4
+        self.rounds = 2 + counters[ROUNDS_MORE] as usize;
         if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
             return Err(NeighbourGrid::full(self.constants.cell_capacity));
         }
