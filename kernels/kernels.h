@@ -42,7 +42,6 @@
                   uint32_t bucket_bits; uint32_t *counters;)                                     \
     RSA_ARGUMENTS(clear_undecided, uint32_t *counters;)                                          \
     RSA_ARGUMENTS(accepted_flags, const uint32_t *status; uint32_t count; uint32_t *flags;)      \
-    RSA_ARGUMENTS(record_accepted, const uint32_t *rank; uint32_t count; uint32_t *counters;)    \
     RSA_ARGUMENTS(place_candidates, const Figure *candidates; const uint32_t *status;            \
                   const uint32_t *rank; const uint32_t *bucket_start;                            \
                   const uint32_t *bucket_entries; uint32_t bucket_bits; uint32_t figure_count;   \
@@ -50,16 +49,16 @@
                   uint32_t *cell_entries; uint32_t *counters;)                                   \
     RSA_ARGUMENTS(count_placed, const Figure *candidates; const uint32_t *status;                \
                   const uint32_t *counters; uint32_t *cell_counts;)                              \
-    RSA_ARGUMENTS(decide_split, uint32_t split_below; uint32_t candidate_begin;                  \
-                  uint32_t candidate_end; uint32_t cover_asked_placed;                           \
-                  uint32_t cover_asked_empty; uint32_t cover_not_asked; uint32_t *counters;)     \
+    RSA_ARGUMENTS(decide_split, const uint32_t *rank; uint32_t count; uint32_t split_below;     \
+                  uint32_t candidate_begin; uint32_t candidate_end;                              \
+                  uint32_t cover_asked_placed; uint32_t cover_asked_empty;                       \
+                  uint32_t cover_not_asked; uint32_t *counters;)                                 \
     RSA_ARGUMENTS(split_and_reject_voxels, const Voxel *voxels; uint32_t voxel_count;            \
                   const uint32_t *counters; const Figure *figures; const uint32_t *cell_counts;  \
                   const uint32_t *cell_entries; uint8_t *keep; uint32_t *kept;)                  \
-    RSA_ARGUMENTS(record_kept, const uint32_t *kept; uint32_t voxel_count;                       \
-                  uint32_t fine_voxels; uint32_t *counters;)                                     \
-    RSA_ARGUMENTS(write_kept_voxels, const Voxel *voxels; const uint32_t *counters;              \
-                  const uint8_t *keep; const uint32_t *offsets; Voxel *out;)
+    RSA_ARGUMENTS(write_kept_voxels, const Voxel *voxels; uint32_t voxel_count;                  \
+                  uint32_t fine_voxels; uint32_t *counters; const uint8_t *keep;                 \
+                  const uint32_t *offsets; Voxel *out;)
 
 /* Stage E comes twice, without and with the union test (a cover depth above 0, rsa_voxel_gone):
  * the union test has kernels of its own so that the common case does not carry its registers.
@@ -130,9 +129,6 @@
     RSA_KERNEL_ITEM(accepted_flags, accepted_flags,                                              \
                     a->flags[item] =                                                             \
                         item < a->count && a->status[item] == RSA_CANDIDATE_ACCEPTED)            \
-    /* one item, after the scan of the flags: their total is the number accepted */              \
-    RSA_KERNEL_ITEM(record_accepted, record_accepted,                                            \
-                    a->counters[RSA_COUNTER_ACCEPTED] = a->rank[a->count])                       \
     RSA_KERNEL_ITEM(place_candidates, place_candidates,                                          \
                     if (rsa_stage_c_settled(a->counters))                                        \
                         rsa_place_candidate(p, a->candidates, a->status, a->rank,                \
@@ -143,12 +139,14 @@
     RSA_KERNEL_ITEM(count_placed, count_placed,                                                  \
                     if (rsa_stage_c_settled(a->counters))                                        \
                         rsa_count_placed(p, a->candidates, a->status, item, a->cell_counts))     \
-    /* one item */                                                                               \
+    /* one item: the accepted count (the total of the scan that ranked them), then the split */ \
     RSA_KERNEL_ITEM(decide_split, decide_split,                                                  \
-                    if (rsa_stage_c_settled(a->counters))                                        \
+                    if (rsa_stage_c_settled(a->counters)) {                                      \
+                        a->counters[RSA_COUNTER_ACCEPTED] = a->rank[a->count];                   \
                         rsa_decide_split(a->counters, a->split_below, a->candidate_begin,        \
                                          a->candidate_end, a->cover_asked_placed,                \
-                                         a->cover_asked_empty, a->cover_not_asked))              \
+                                         a->cover_asked_empty, a->cover_not_asked);              \
+                    })                                                                           \
     /* over voxel_count + 1 items: keep masks and survivor counts, and the 0 after the last      \
      * count that the scan needs; twice, as stage E, each doing its work only at the cover      \
      * depth the device chose (0, or above) */                                                   \
@@ -175,16 +173,18 @@
                                            a->kept);                                             \
                         else a->kept[item] = 0;                                                  \
                     })                                                                           \
-    /* one item, after the scan of `kept` */                                                     \
-    RSA_KERNEL_ITEM(record_kept, record_kept,                                                    \
-                    if (rsa_stage_c_settled(a->counters))                                        \
-                        rsa_record_kept(a->kept, a->voxel_count, a->fine_voxels, a->counters))   \
+    /* over voxel_count + 1 items, after the scan of the survivor counts (`offsets`): the        \
+     * survivors into `out`, and the extra last item records how many there are */              \
     RSA_KERNEL_ITEM(write_kept_voxels, write_kept_voxels,                                        \
-                    if (rsa_stage_c_settled(a->counters))                                        \
-                        rsa_write_voxels(p, a->voxels, item,                                     \
-                                         a->counters[RSA_COUNTER_SPLIT_BEGIN],                   \
-                                         a->counters[RSA_COUNTER_SPLIT_END], a->keep[item],      \
-                                         a->offsets[item], a->out))
+                    if (rsa_stage_c_settled(a->counters)) {                                      \
+                        if (item < a->voxel_count)                                               \
+                            rsa_write_voxels(p, a->voxels, item,                                 \
+                                             a->counters[RSA_COUNTER_SPLIT_BEGIN],               \
+                                             a->counters[RSA_COUNTER_SPLIT_END], a->keep[item],  \
+                                             a->offsets[item], a->out);                          \
+                        else rsa_record_kept(a->offsets, a->voxel_count, a->fine_voxels,          \
+                                             a->counters);                                       \
+                    })
 
 /* The argument structs. Passed by value to a CUDA kernel (pointers are device addresses) and by
  * pointer to a CPU range function (host addresses). */

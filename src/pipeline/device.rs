@@ -282,8 +282,9 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         launch(device, &table::FILL_BUCKETS, p, arguments, count)
     }
 
-    /// `rounds` rounds of stage C, then the ranks of the accepted and their count into the
-    /// counters (RSA_COUNTER_UNDECIDED says whether the last round settled every candidate).
+    /// `rounds` rounds of stage C, then the ranks of the accepted (their count goes into the
+    /// counters with the split, rsa_decide_split's launch; RSA_COUNTER_UNDECIDED says whether
+    /// the last round settled every candidate).
     fn resolve_rounds(&mut self, rounds: usize) -> Result<()> {
         let device = &mut self.device;
         let p = &self.kernel_params;
@@ -310,20 +311,15 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             flags: &mut self.rank,
         };
         launch(device, &table::ACCEPTED_FLAGS, p, arguments, count + 1)?;
-        device.scan(&mut self.rank, count + 1)?;
-        let arguments = table::RecordAccepted::<D> {
-            rank: &self.rank,
-            count: count as u32,
-            counters: &mut self.counters,
-        };
-        launch(device, &table::RECORD_ACCEPTED, p, arguments, 1)
+        device.scan(&mut self.rank, count + 1)
     }
 
     /// Everything after stage C's rounds, each launch doing nothing unless stage C has settled
     /// (rsa_stage_c_settled): the accepted join the figures and the grid; the device decides the
-    /// split by `table` (rsa_decide_split); stages D and E fused (children tested before
-    /// anything is written, at the cover depth decided); the order-preserving compaction
-    /// (count, scan, scatter into `spare`) and the counts of the voxels kept.
+    /// split by `table` (rsa_decide_split, which also records the accepted count); stages D and
+    /// E fused (children tested before anything is written, at the cover depth decided); the
+    /// order-preserving compaction (count, scan, scatter into `spare`, whose extra last item
+    /// records the counts of the voxels kept).
     fn after_stage_c(&mut self, table: &SplitTable) -> Result<()> {
         let device = &mut self.device;
         let p = &self.kernel_params;
@@ -352,6 +348,8 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         };
         launch(device, &table::COUNT_PLACED, p, arguments, count)?;
         let arguments = table::DecideSplit::<D> {
+            rank: &self.rank,
+            count: count as u32,
             split_below: table.split_below,
             candidate_begin: table.candidate.0,
             candidate_end: table.candidate.1,
@@ -381,21 +379,16 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
             launch(device, kernel, p, arguments, voxels + 1)?;
         }
         device.scan(&mut self.kept, voxels + 1)?;
-        let arguments = table::RecordKept::<D> {
-            kept: &self.kept,
+        let arguments = table::WriteKeptVoxels::<D, P> {
+            voxels: &self.voxels,
             voxel_count: voxels as u32,
             fine_voxels: self.level.fine_voxels,
             counters: &mut self.counters,
-        };
-        launch(device, &table::RECORD_KEPT, p, arguments, 1)?;
-        let arguments = table::WriteKeptVoxels::<D, P> {
-            voxels: &self.voxels,
-            counters: &self.counters,
             keep: &self.keep,
             offsets: &self.kept,
             out: &mut self.spare,
         };
-        launch(device, &table::WRITE_KEPT_VOXELS, p, arguments, voxels)?;
+        launch(device, &table::WRITE_KEPT_VOXELS, p, arguments, voxels + 1)?;
         device.mark(4)
     }
 
