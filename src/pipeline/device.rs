@@ -20,8 +20,8 @@ use crate::kernel::{
 const UNDECIDED: usize = RSA_COUNTER_UNDECIDED as usize;
 const ROUNDS_MORE: usize = RSA_COUNTER_ROUNDS_MORE as usize;
 /// Stage C's rounds launched ahead in a packing's first iteration (later ones launch one more
-/// than the iteration before needed). That iteration, a candidate in every cell at once, needed 3 or
-/// 4 in every world and shape tried (25^2 to 1000^2 cells, dimer, disk, fibrinogen), and
+/// than the iteration before needed). That iteration, a candidate in every cell at once, needed
+/// 3 or 4 in every world and shape tried (25^2 to 1000^2 cells, dimer, disk, fibrinogen), and
 /// starting at 1 cost two host waits more per packing; a round more than needed costs two
 /// launches that do nothing.
 const FIRST_ROUNDS: usize = 4;
@@ -396,8 +396,8 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
     /// launched one more than the last iteration needed, everything after them does nothing
     /// unless they settled every candidate, and the split is decided on the device. Only when
     /// the rounds were too few does the host wait again, after more rounds and the rest once
-    /// more (1, 2, 4 ... rounds more a wait). (An abandoned iteration returns [`Error::Stopped`] from the launch the
-    /// stop refused.)
+    /// more (1, 2, 4 ... rounds more a wait). (An abandoned iteration returns
+    /// [`Error::Stopped`] from the launch the stop refused.)
     fn iterate(&mut self, plan: &IterationPlan, timers: &mut StageTimes) -> Result<StepReport> {
         let count = plan.attempts as usize;
         self.candidate_count = count;
@@ -450,30 +450,30 @@ impl<D: Device, P: Precision> DevicePipeline<D, P> {
         )?;
         device.mark(2)?;
         self.fill_buckets()?;
-        let mut rounds = self.rounds;
-        self.resolve_rounds(rounds)?;
-        self.after_stage_c(&table)?;
-        let mut counters: [u32; COUNTERS] = self.device.read_counters(&self.counters)?;
-        // too few rounds: what came after them did nothing. Each retry launches more rounds and
+        // Too few rounds: what came after them did nothing. Each retry launches more rounds and
         // what follows them again behind one wait (a round after the last one and a stage D/E
-        // pass before stage C has settled both do nothing), doubling, so that k rounds more
-        // cost about log2(k) + 1 waits, not 2 per round
-        let mut more = 1;
-        while counters[UNDECIDED] != 0 {
+        // pass before stage C has settled both do nothing), 1, 2, 4 ... more, so that k rounds
+        // more cost about log2(k) + 1 waits, not 2 per round.
+        let (mut rounds, mut launched, mut more) = (self.rounds, 0, 1);
+        let counters: [u32; COUNTERS] = loop {
+            self.resolve_rounds(rounds)?;
+            self.after_stage_c(&table)?;
+            launched += rounds;
+            let counters = self.device.read_counters(&self.counters)?;
+            if counters[UNDECIDED] == 0 {
+                break counters;
+            }
             crate::trace(&format!(
-                "iteration {}: stage C needs more than {rounds} rounds: {more} more (a host wait more)",
+                "iteration {}: stage C needs more than {launched} rounds: {more} more (a host wait more)",
                 plan.iteration
             ));
-            self.resolve_rounds(more)?;
-            self.after_stage_c(&table)?;
-            rounds += more;
-            more *= 2;
-            counters = self.device.read_counters(&self.counters)?;
-        }
+            (rounds, more) = (more, more * 2);
+        };
         // the next iteration launches one round more than this one needed (the device counted
         // them): the need goes up and down by one between iterations, and as many as the last
         // needed were too few in 23 of 192 iterations at 100^2 (CPU), one more in 4
-        self.rounds = 2 + counters[ROUNDS_MORE] as usize;
+        let needed = 1 + counters[ROUNDS_MORE] as usize;
+        self.rounds = needed + 1;
         if counters[ERROR] & RSA_ERROR_CELL_FULL != 0 {
             return Err(NeighbourGrid::full(self.constants.cell_capacity));
         }
