@@ -1,0 +1,35 @@
+#!/bin/bash
+# call H (about 120 s): where the thesis pipeline's time goes, new against 6d79a57 (issue 23, item 3):
+# the thesis case five times each, interleaved, then one run of each under ncu (every kernel's duration)
+source .device-bin/common.sh
+OLD6=$D/polyrsa-6d79a57
+NCU=$(command -v ncu || ls /usr/local/cuda/bin/ncu /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
+log "ncu: ${NCU:-none}"
+for b in $NEW $OLD6; do timeout 60 $b run --backend cuda --world 10 --quiet --out $W/warm-$RANDOM > /dev/null 2>&1; log "warm $b rc=$?"; done
+for i in 1 2 3 4 5; do
+  s0=$(date +%s%N); timeout 30 $OLD6 run --backend cuda --quiet --out $W/t-old-$i > $OUT/runs/t-old-$i.log 2>&1
+  log "thesis case 6d79a57 #$i rc=$? wall $(ms $s0) ms $(grep -o '"total_time": [0-9.e-]*' $W/t-old-$i/results.json)"
+  s0=$(date +%s%N); timeout 30 $NEW run --backend cuda --pipeline thesis --quiet --out $W/t-new-$i > $OUT/runs/t-new-$i.log 2>&1
+  log "thesis case new thesis #$i rc=$? wall $(ms $s0) ms $(grep -o '"total_time": [0-9.e-]*' $W/t-new-$i/results.json)"
+  cmp -s $W/t-old-$i/packing.csv $W/t-new-$i/packing.csv; log "same packing file: $([ $? = 0 ] && echo yes || echo no) ($(ls $W/t-new-$i | tr '\n' ' '))"
+done
+POLYRSA_TRACE=1 timeout 30 $NEW run --backend cuda --pipeline thesis --quiet --out $W/t-trace > $OUT/runs/t-new-trace.log 2>&1; log "traced new thesis rc=$?"
+# every kernel's duration (nsys is not on these machines: KINDS.md); equal sums put the gap on the host
+if [ -n "$NCU" ]; then
+  for b in old new; do bin=$OLD6; fl=""; [ $b = new ] && { bin=$NEW; fl="--pipeline thesis"; }
+    timeout 120 $NCU --clock-control none --metrics gpu__time_duration.sum --csv --print-units base $bin run --backend cuda $fl --quiet --out $W/n-$b > $OUT/ncu-$b.csv 2> $OUT/ncu-$b.err; log "ncu $b rc=$? $(wc -l < $OUT/ncu-$b.csv) lines"
+    python3 - $OUT/ncu-$b.csv <<'PY' | tee -a $OUT/call.log
+import csv, sys, collections
+rows = [r for r in csv.reader(open(sys.argv[1])) if len(r) > 10]
+if not rows: sys.exit(print("no ncu rows"))
+h = rows[0]; k = h.index("Kernel Name"); v = h.index("Metric Value")
+t = collections.defaultdict(lambda: [0, 0.0])
+for r in rows[1:]:
+    try: t[r[k].split("(")[0]][1] += float(r[v].replace(",", "")); t[r[k].split("(")[0]][0] += 1
+    except ValueError: pass
+for n, (c, ns) in sorted(t.items(), key=lambda x: -x[1][1]): print(f"  {n}: {c} launches, {ns/1e6:.3f} ms")
+print(f"  all kernels: {sum(c for c, _ in t.values())} launches, {sum(ns for _, ns in t.values())/1e6:.3f} ms")
+PY
+  done
+fi
+find $OUT -name 'packing*' -delete; log done
