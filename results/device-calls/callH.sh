@@ -11,7 +11,20 @@ for i in 1 2 3 4 5; do
   log "thesis case 6d79a57 #$i rc=$? wall $(ms $s0) ms $(grep -o '"total_time": [0-9.e-]*' $W/t-old-$i/results.json)"
   s0=$(date +%s%N); timeout 30 $NEW run --backend cuda --pipeline thesis --quiet --out $W/t-new-$i > $OUT/runs/t-new-$i.log 2>&1
   log "thesis case new thesis #$i rc=$? wall $(ms $s0) ms $(grep -o '"total_time": [0-9.e-]*' $W/t-new-$i/results.json)"
+  # expected to differ in the last shape only: since b120f70/47f26b9 stage E also removes voxels a union of figures covers
+  # (on after a split that placed nothing), so the thesis case ends an iteration sooner (17 against 18; CPU, 2026-12-18)
   cmp -s $W/t-old-$i/packing.csv $W/t-new-$i/packing.csv; log "same packing file: $([ $? = 0 ] && echo yes || echo no) ($(ls $W/t-new-$i | tr '\n' ' '))"
+done
+cp $W/t-old-1/results.json $OUT/runs/t-old-1.json; cp $W/t-new-1/results.json $OUT/runs/t-new-1.json   # per-iteration stage timers side by side
+# host page faults and CPU time of each (pinned staging and the second host voxel array would show here),
+# the new binary with one rayon thread (its parallel squash), and a world where no array reaches 2 MiB (no staging)
+ru() { python3 -c 'import resource,subprocess,sys,time; t=time.time(); subprocess.run(sys.argv[1:],stdout=subprocess.DEVNULL,stderr=subprocess.DEVNULL); r=resource.getrusage(resource.RUSAGE_CHILDREN); print(f"wall {1e3*(time.time()-t):.0f} ms minflt {r.ru_minflt} majflt {r.ru_majflt} utime {r.ru_utime:.3f} stime {r.ru_stime:.3f}")' "$@"; }
+for i in 1 2 3; do
+  log "rusage 6d79a57: $(ru $OLD6 run --backend cuda --quiet --out $W/r-old-$i) $(grep -o '"total_time": [0-9.e-]*' $W/r-old-$i/results.json)"
+  log "rusage new: $(ru $NEW run --backend cuda --pipeline thesis --quiet --out $W/r-new-$i) $(grep -o '"total_time": [0-9.e-]*' $W/r-new-$i/results.json)"
+  RAYON_NUM_THREADS=1 timeout 30 $NEW run --backend cuda --pipeline thesis --quiet --out $W/r1-new-$i > /dev/null 2>&1; log "new, RAYON_NUM_THREADS=1: $(grep -o '"total_time": [0-9.e-]*' $W/r1-new-$i/results.json)"
+  timeout 30 $OLD6 run --backend cuda --world 25 --quiet --out $W/w25-old-$i > /dev/null 2>&1; log "25^2 6d79a57: $(grep -o '"total_time": [0-9.e-]*' $W/w25-old-$i/results.json)"
+  timeout 30 $NEW run --backend cuda --pipeline thesis --world 25 --quiet --out $W/w25-new-$i > /dev/null 2>&1; log "25^2 new: $(grep -o '"total_time": [0-9.e-]*' $W/w25-new-$i/results.json)"
 done
 POLYRSA_TRACE=1 timeout 30 $NEW run --backend cuda --pipeline thesis --quiet --out $W/t-trace > $OUT/runs/t-new-trace.log 2>&1; log "traced new thesis rc=$?"
 # every kernel's duration (nsys is not on these machines: KINDS.md); equal sums put the gap on the host
