@@ -59,8 +59,11 @@ pub struct ThesisPipeline<D: Device, P: Precision> {
     on_device: DeviceArrays<D, P>,
     state: PackingState<P>,
     times: Vec<f64>,
-    /// the squash's output, swapped with `state.voxels` (both keep their memory)
-    squashed: Vec<P::Voxel>,
+    /// stage E's voxels as they come down, before the squash keeps the unmarked ones in
+    /// `state.voxels`. Kept apart (not swapped with `state.voxels`) so that only this array
+    /// grows to the largest split count; the survivors' array grows to the most survivors,
+    /// not to it too (fewer fresh host pages a packing)
+    marked_voxels: Vec<P::Voxel>,
 }
 
 impl<P: Precision> PackingState<P> {
@@ -112,7 +115,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             on_device,
             state,
             times,
-            squashed: Vec::new(),
+            marked_voxels: Vec::new(),
         })
     }
 
@@ -198,6 +201,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
     /// Stage E (mark); the voxels and their marks then come to the host for the squash.
     fn reject_voxels(&mut self) -> Result<()> {
         let (device, arrays, state) = (&mut self.device, &mut self.on_device, &mut self.state);
+        let marked_voxels = &mut self.marked_voxels;
         let count = arrays.voxel_count;
         ensure(device, &mut arrays.rejected, count)?;
         let kernel = match state.level.cover_depth {
@@ -212,7 +216,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             rejected: &mut arrays.rejected,
         };
         launch(device, kernel, &state.kernel_params(), arguments, count)?;
-        device.download(&arrays.voxels, count, &mut state.voxels)?;
+        device.download(&arrays.voxels, count, marked_voxels)?;
         device.download(&arrays.rejected, count, &mut state.voxel_rejected)
     }
 
@@ -266,7 +270,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
 
         let clock = Instant::now();
         self.reject_voxels()?;
-        squash_voxels(&mut self.state, &mut self.squashed, fine_end as usize);
+        squash_voxels(&mut self.state, &self.marked_voxels, fine_end as usize);
         self.voxels_squashed()?;
         timers.reject_voxels = clock.elapsed().as_secs_f64();
         Ok(StepReport {
@@ -278,7 +282,8 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
     /// Back to the state before an iteration abandoned inside, at `level` with `figures`
     /// figures: host stage C's figures, times and grid cells are undone, and the device's grid
     /// and voxels (stage D may have split them there) become the host's again. The host's
-    /// voxels are untouched: stage E's voxels come down only after its launch.
+    /// voxels are untouched: stage E's voxels come down (into `marked_voxels`) only after its
+    /// launch, and the squash alone writes `state.voxels`.
     fn abandon(&mut self, level: VoxelLevel, figures: usize) -> Result<()> {
         let state = &mut self.state;
         state.level = level;
@@ -380,37 +385,38 @@ fn kept<'a, V: Copy>(voxels: &'a [V], marks: &'a [u8]) -> impl Iterator<Item = V
     pairs.map(|(voxel, _)| *voxel)
 }
 
-/// Host E-squash: drop the marked voxels, keeping the survivors in order; those of the first
-/// `fine_end` that survive are the fine ones. The survivors go into `spare`, and the two arrays
-/// swap. Above PART voxels on all cores: each part of the array writes its survivors after
-/// those of the parts before it. (Below it, waking the cores costs more than the work: the
-/// thesis pipeline's small packings measured slower with every squash in parallel.)
+/// Host E-squash: drop the marked voxels of `marked_voxels` (stage E's marks are in
+/// `state.voxel_rejected`), keeping the survivors in order in `state.voxels`; those of the
+/// first `fine_end` that survive are the fine ones. Above PART voxels on all cores: each part
+/// of the array writes its survivors after those of the parts before it. (Below it, waking the
+/// cores costs more than the work: the thesis pipeline's small packings measured slower with
+/// every squash in parallel.)
 fn squash_voxels<P: Precision>(
     state: &mut PackingState<P>,
-    spare: &mut Vec<P::Voxel>,
+    marked_voxels: &[P::Voxel],
     fine_end: usize,
 ) {
     const PART: usize = 1 << 16;
     let marks = &state.voxel_rejected;
     let survivors = |marks: &[u8]| marks.iter().filter(|&&m| m == 0).count();
     let fine_marks = &marks[..fine_end.min(marks.len())];
-    spare.clear();
+    let survivors_out = &mut state.voxels;
+    survivors_out.clear();
     let fine = if marks.len() <= PART {
-        spare.extend(kept(&state.voxels, marks));
+        survivors_out.extend(kept(marked_voxels, marks));
         survivors(fine_marks)
     } else {
         let counts: Vec<usize> = marks.par_chunks(PART).map(survivors).collect();
         let total = counts.iter().sum();
-        spare.par_extend(rayon::iter::repeat_n(P::Voxel::default(), total));
+        survivors_out.par_extend(rayon::iter::repeat_n(P::Voxel::default(), total));
         let mut parts = Vec::with_capacity(counts.len());
-        let mut rest = &mut spare[..];
+        let mut rest = &mut survivors_out[..];
         for &count in &counts {
             let (part, tail) = rest.split_at_mut(count);
             parts.push(part);
             rest = tail;
         }
-        state
-            .voxels
+        marked_voxels
             .par_chunks(PART)
             .zip(marks.par_chunks(PART))
             .zip(parts)
@@ -421,6 +427,5 @@ fn squash_voxels<P: Precision>(
             });
         fine_marks.par_chunks(PART).map(survivors).sum()
     };
-    std::mem::swap(&mut state.voxels, spare);
     state.level.fine_voxels = fine as u32;
 }
