@@ -6,7 +6,7 @@
 
 use std::ffi::c_void;
 use std::marker::PhantomData;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use super::nvrtc::{cached_kernels, NVRTC_MISSING};
 pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
@@ -62,6 +62,10 @@ pub struct CudaBackend {
     capability: (u32, u32),
     /// each build's kernels, compiled (or read from the cache) when a pipeline first needs them
     loaded: Vec<Arc<Kernels>>,
+    /// the page-locked staging memory of every pipeline of this backend, one after another on
+    /// its stream: kept from packing to packing of a series or a bench, so that the memory is
+    /// locked (and the ski-rental rule's pageable copies counted) once, not in every packing
+    staging: Arc<Mutex<Staging>>,
 }
 
 /// One build's kernels: those of the kernel table (in its order), their batched forms, and the
@@ -142,6 +146,7 @@ impl CudaBackend {
             arch,
             capability: (major as u32, minor as u32),
             loaded: Vec::new(),
+            staging: Arc::new(Mutex::new(Staging::new())),
         })
     }
 
@@ -272,7 +277,8 @@ pub struct CudaDevice {
     /// the pipeline's stage boundaries, recorded on the stream: timing a stage does not stop
     /// the GPU
     marks: Vec<CudaEvent>,
-    staging: Staging,
+    /// the backend's (its devices use one stream, so they never copy at the same time)
+    staging: Arc<Mutex<Staging>>,
     /// a batched launch's entries, Params and arguments (8-byte words: C's alignment of them)
     batch_blob: GpuBuffer<u64>,
     /// checked before each launch (a GPU's launches take milliseconds: none is cut short)
@@ -314,7 +320,7 @@ impl CudaDevice {
             kernels,
             scan_levels: Vec::new(),
             marks,
-            staging: Staging::new(),
+            staging: backend.staging.clone(),
             batch_blob,
             stop: Stop::default(),
         })
@@ -322,6 +328,14 @@ impl CudaDevice {
 
     fn stream(&self) -> &Arc<CudaStream> {
         &self.stream
+    }
+
+    /// The staging memory; a copy that failed half-way leaves it as usable as before, so a
+    /// poisoned lock is taken over.
+    fn locked(staging: &Mutex<Staging>) -> MutexGuard<'_, Staging> {
+        staging
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
     /// Runs `function` over `items` threads in RSA_BLOCK_SIZE-thread blocks.
@@ -413,9 +427,7 @@ impl CudaDevice {
         if self.batch_blob.len < blob.len() {
             self.batch_blob = self.alloc(blob.len() + blob.len() / 2)?;
         }
-        let stream = self.stream.clone();
-        self.staging
-            .upload(&stream, &blob, &mut self.batch_blob, 0)?;
+        CudaDevice::locked(&self.staging).upload(&self.stream, &blob, &mut self.batch_blob, 0)?;
         let base = CudaDevice::address(&self.batch_blob);
         Ok(at.map(|offset| base + offset))
     }
@@ -548,8 +560,7 @@ impl Device for CudaDevice {
         buffer: &mut GpuBuffer<T>,
         at: usize,
     ) -> Result<()> {
-        let stream = self.stream.clone();
-        self.staging.upload(&stream, data, buffer, at)
+        CudaDevice::locked(&self.staging).upload(&self.stream, data, buffer, at)
     }
 
     fn download<T: Element>(
@@ -558,8 +569,7 @@ impl Device for CudaDevice {
         len: usize,
         out: &mut Vec<T>,
     ) -> Result<()> {
-        let stream = self.stream.clone();
-        self.staging.download(&stream, buffer, len, out)
+        CudaDevice::locked(&self.staging).download(&self.stream, buffer, len, out)
     }
 
     fn copy<T: Element>(
