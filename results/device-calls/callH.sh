@@ -26,6 +26,10 @@ for i in 1 2 3; do
   timeout 30 $OLD6 run --backend cuda --world 25 --quiet --out $W/w25-old-$i > /dev/null 2>&1; log "25^2 6d79a57: $(grep -o '"total_time": [0-9.e-]*' $W/w25-old-$i/results.json)"
   timeout 30 $NEW run --backend cuda --pipeline thesis --world 25 --quiet --out $W/w25-new-$i > /dev/null 2>&1; log "25^2 new: $(grep -o '"total_time": [0-9.e-]*' $W/w25-new-$i/results.json)"
 done
+# a series of 5 (the staging memory is kept from packing to packing since 57e0b90): the packings' times
+for b in old new; do bin=$OLD6; fl=""; [ $b = new ] && { bin=$NEW; fl="--pipeline thesis"; }
+  s0=$(date +%s%N); timeout 60 $bin run --backend cuda $fl --collectors 5 --quiet --out $W/c5-$b > $OUT/runs/c5-$b.log 2>&1
+  log "series of 5 $b rc=$? wall $(ms $s0) ms: $(grep -o '"total_time": [0-9.e-]*' $W/c5-$b/results.json | tr '\n' ' ')"; done
 POLYRSA_TRACE=1 timeout 30 $NEW run --backend cuda --pipeline thesis --quiet --out $W/t-trace > $OUT/runs/t-new-trace.log 2>&1; log "traced new thesis rc=$?"
 # every kernel's duration (nsys is not on these machines: KINDS.md); equal sums put the gap on the host
 if [ -n "$NCU" ]; then
