@@ -62,9 +62,10 @@ pub struct CudaBackend {
     capability: (u32, u32),
     /// each build's kernels, compiled (or read from the cache) when a pipeline first needs them
     loaded: Vec<Arc<Kernels>>,
-    /// the page-locked staging memory of every pipeline of this backend, one after another on
-    /// its stream: kept from packing to packing of a series or a bench, so that the memory is
-    /// locked (and the ski-rental rule's pageable copies counted) once, not in every packing
+    /// the page-locked staging memory of every pipeline of this backend: kept from packing to
+    /// packing of a series or a bench, so that the memory is locked (and the ski-rental rule's
+    /// pageable copies counted) once, not in every packing; where the host refused to lock
+    /// memory, the backend's copies stay pageable from then on
     staging: Arc<Mutex<Staging>>,
 }
 
@@ -277,7 +278,8 @@ pub struct CudaDevice {
     /// the pipeline's stage boundaries, recorded on the stream: timing a stage does not stop
     /// the GPU
     marks: Vec<CudaEvent>,
-    /// the backend's (its devices use one stream, so they never copy at the same time)
+    /// the backend's: its devices share its one stream, whose copies run one at a time
+    /// anyway, so the lock takes no parallelism away
     staging: Arc<Mutex<Staging>>,
     /// a batched launch's entries, Params and arguments (8-byte words: C's alignment of them)
     batch_blob: GpuBuffer<u64>,

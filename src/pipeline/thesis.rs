@@ -60,9 +60,8 @@ pub struct ThesisPipeline<D: Device, P: Precision> {
     state: PackingState<P>,
     times: Vec<f64>,
     /// stage E's voxels as they come down, before the squash keeps the unmarked ones in
-    /// `state.voxels`. Kept apart (not swapped with `state.voxels`) so that only this array
-    /// grows to the largest split count; the survivors' array grows to the most survivors,
-    /// not to it too (fewer fresh host pages a packing)
+    /// `state.voxels`. Never swapped with `state.voxels`: this array grows to the largest
+    /// split count and that one only to the most survivors (fewer fresh host pages a packing)
     marked_voxels: Vec<P::Voxel>,
 }
 
@@ -201,7 +200,6 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
     /// Stage E (mark); the voxels and their marks then come to the host for the squash.
     fn reject_voxels(&mut self) -> Result<()> {
         let (device, arrays, state) = (&mut self.device, &mut self.on_device, &mut self.state);
-        let marked_voxels = &mut self.marked_voxels;
         let count = arrays.voxel_count;
         ensure(device, &mut arrays.rejected, count)?;
         let kernel = match state.level.cover_depth {
@@ -216,7 +214,7 @@ impl<D: Device, P: Precision> ThesisPipeline<D, P> {
             rejected: &mut arrays.rejected,
         };
         launch(device, kernel, &state.kernel_params(), arguments, count)?;
-        device.download(&arrays.voxels, count, marked_voxels)?;
+        device.download(&arrays.voxels, count, &mut self.marked_voxels)?;
         device.download(&arrays.rejected, count, &mut state.voxel_rejected)
     }
 
