@@ -2,7 +2,8 @@
 //! compute capability (FMA contraction off, so results match the host build bit for bit; the PTX
 //! is cached on disk, src/backend/ptx_cache.rs), loaded by name from the kernel table and
 //! launched through cudarc in RSA_BLOCK_SIZE-thread blocks. Both pipelines run here as they run
-//! on the CPU: this file only implements [`Device`] (and opens the CUDA driver and NVRTC).
+//! on the CPU: this file only implements [`Device`] (and opens the CUDA driver and NVRTC); its
+//! scan, a tiled one of several launches, is in cuda/scan.rs.
 
 use std::ffi::c_void;
 use std::marker::PhantomData;
@@ -11,11 +12,11 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use super::nvrtc::{cached_kernels, NVRTC_MISSING};
 pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
 use super::staging::Staging;
+
+mod scan;
 use super::Backend;
 use crate::error::{Error, Result};
-use crate::kernel::device::{
-    self as table, BatchEntry, Device, Element, RawBatch, RawLaunch, Stop, MARKS,
-};
+use crate::kernel::device::{self as table, Device, Element, RawBatch, RawLaunch, Stop, MARKS};
 use crate::kernel::{PrecisionKind, RSA_BLOCK_SIZE, SCAN_KERNELS};
 use crate::pipeline::{self, Pipeline, PipelineRequest};
 use cudarc::driver::sys::CUevent_flags;
@@ -372,51 +373,21 @@ impl CudaDevice {
         .map_err(driver_error("launch"))
     }
 
-    /// The scan of `data[..count]` given the tile totals' buffers of each level.
-    fn scan_level(&self, data: u64, count: usize, levels: &mut [GpuBuffer<u32>]) -> Result<()> {
-        let tiles = count.div_ceil(SCAN_TILE).max(1);
-        let (totals, deeper) = levels
-            .split_first_mut()
-            .ok_or_else(|| Error::Failed("scan levels not prepared".into()))?;
-        let (mut data_address, mut count32) = (data, count as u32);
-        let mut totals_address = CudaDevice::address(totals);
-        let mut arguments = [
-            (&mut data_address as *mut u64).cast(),
-            (&mut count32 as *mut u32).cast(),
-            (&mut totals_address as *mut u64).cast(),
-        ];
-        // SAFETY: rsa_scan_tiles(uint32_t *data, uint32_t count, uint32_t *tile_totals), with
-        // `tiles` totals (stages.cu)
-        unsafe {
-            self.run(
-                &self.kernels.scan_tiles,
-                tiles * RSA_BLOCK_SIZE as usize,
-                &mut arguments,
-            )?
-        };
-        if tiles > 1 {
-            self.scan_level(totals_address, tiles, deeper)?;
-            // SAFETY: rsa_scan_add(uint32_t *data, uint32_t count, const uint32_t *tile_offsets)
-            unsafe { self.run(&self.kernels.scan_add, count, &mut arguments)? };
+    /// An error unless this device's kernels are the `precision` build (`kernel` launched).
+    fn built_for(&self, kernel: &str, precision: PrecisionKind) -> Result<()> {
+        if precision == self.kernels.build.precision {
+            return Ok(());
         }
-        Ok(())
-    }
-
-    /// The tile totals' buffer of scan level `level`, grown to hold `tiles` (shared by scans
-    /// alone and batched ones: both go in stream order); its address.
-    fn scan_totals(&mut self, level: usize, tiles: usize) -> Result<u64> {
-        if self.scan_levels.len() <= level {
-            let buffer = self.alloc(tiles)?;
-            self.scan_levels.push(buffer);
-        } else if self.scan_levels[level].len < tiles {
-            self.scan_levels[level] = self.alloc(tiles + tiles / 2)?;
-        }
-        Ok(CudaDevice::address(&self.scan_levels[level]))
+        Err(Error::Failed(format!(
+            "{kernel}: launched in {} on the {} kernels",
+            precision.name(),
+            self.kernels.build.precision.name()
+        )))
     }
 
     /// Uploads `parts` side by side (each at an 8-byte boundary: C's alignment of what they
     /// hold) into the batch blob, in stream order; their device addresses.
-    fn upload_blob<const N: usize>(&mut self, parts: [&[u8]; N]) -> Result<[u64; N]> {
+    pub(super) fn upload_blob<const N: usize>(&mut self, parts: [&[u8]; N]) -> Result<[u64; N]> {
         let words: Vec<usize> = parts.iter().map(|p| p.len().div_ceil(8)).collect();
         let mut blob = vec![0u64; words.iter().sum()];
         let mut at = [0u64; N];
@@ -433,96 +404,7 @@ impl CudaDevice {
         let base = CudaDevice::address(&self.batch_blob);
         Ok(at.map(|offset| base + offset))
     }
-
-    /// The scans of `scans` (addresses and counts) as batched launches: every scan's tiles in
-    /// one rsa_batch_scan_tiles, the tile totals of those with more than one tile scanned the
-    /// same way (one level deeper), then their totals added back in one rsa_batch_scan_add.
-    fn scan_batch_level(&mut self, scans: &[(u64, usize)], level: usize) -> Result<()> {
-        let tiles: Vec<usize> = scans
-            .iter()
-            .map(|&(_, count)| count.div_ceil(SCAN_TILE).max(1))
-            .collect();
-        let total: usize = tiles.iter().sum();
-        let totals = self.scan_totals(level, total)?;
-        let mut arguments = Vec::with_capacity(scans.len());
-        let mut first_tile = 0;
-        for (&(data, count), &t) in scans.iter().zip(&tiles) {
-            arguments.push(ScanArguments {
-                data,
-                count: count as u32,
-                padding: 0,
-                tile_totals: totals + 4 * first_tile as u64,
-            });
-            first_tile += t;
-        }
-        // a scan's tiles are its blocks: as many items as would fill them
-        let tile_items: Vec<u32> = tiles.iter().map(|&t| t as u32 * RSA_BLOCK_SIZE).collect();
-        let (entries, _) = BatchEntry::layout(&tile_items);
-        self.launch_scan_batch(
-            &self.kernels.batch_scan_tiles.clone(),
-            &entries,
-            &arguments,
-            total,
-        )?;
-        // the scans of more than one tile: their totals, scanned, are the tiles' offsets
-        let deeper: Vec<usize> = (0..scans.len()).filter(|&k| tiles[k] > 1).collect();
-        if deeper.is_empty() {
-            return Ok(());
-        }
-        let totals_scans: Vec<(u64, usize)> = deeper
-            .iter()
-            .map(|&k| (arguments[k].tile_totals, tiles[k]))
-            .collect();
-        self.scan_batch_level(&totals_scans, level + 1)?;
-        let added: Vec<ScanArguments> = deeper.iter().map(|&k| arguments[k]).collect();
-        let items: Vec<u32> = added.iter().map(|a| a.count).collect();
-        let (entries, blocks) = BatchEntry::layout(&items);
-        self.launch_scan_batch(
-            &self.kernels.batch_scan_add.clone(),
-            &entries,
-            &added,
-            blocks as usize,
-        )
-    }
-
-    /// One batched scan kernel over `blocks` blocks.
-    fn launch_scan_batch(
-        &mut self,
-        function: &CudaFunction,
-        entries: &[BatchEntry],
-        scans: &[ScanArguments],
-        blocks: usize,
-    ) -> Result<()> {
-        let [mut entries_address, mut scans_address] =
-            self.upload_blob([bytes(entries), bytes(scans)])?;
-        let mut count = entries.len() as u32;
-        let mut values = [
-            (&mut entries_address as *mut u64).cast(),
-            (&mut scans_address as *mut u64).cast(),
-            (&mut count as *mut u32).cast(),
-        ];
-        // SAFETY: rsa_batch_scan_tiles and rsa_batch_scan_add are (const RsaBatchEntry *, const
-        // RsaScanArgs *, uint32_t n) (stages.cu); the blob holds both arrays.
-        unsafe { self.run(function, blocks * RSA_BLOCK_SIZE as usize, &mut values) }
-    }
 }
-
-/// One scan of a batch, as stages.cu's RsaScanArgs: the array, its length, its tile totals.
-#[repr(C)]
-#[derive(Clone, Copy, Default)]
-struct ScanArguments {
-    data: u64,
-    count: u32,
-    /// C's padding before the next pointer, spelled out (Element has none)
-    padding: u32,
-    tile_totals: u64,
-}
-
-// SAFETY: numbers, without padding.
-unsafe impl Element for ScanArguments {}
-
-/// Words per tile of rsa_scan_tiles (RSA_SCAN_TILE in stages.cu).
-const SCAN_TILE: usize = RSA_BLOCK_SIZE as usize * 4;
 
 impl Device for CudaDevice {
     type Buffer<T: Element> = GpuBuffer<T>;
@@ -610,14 +492,7 @@ impl Device for CudaDevice {
             items,
             ..
         } = launch;
-        if precision != self.kernels.build.precision {
-            return Err(Error::Failed(format!(
-                "{}: launched in {} on the {} kernels",
-                kernel.name,
-                precision.name(),
-                self.kernels.build.precision.name()
-            )));
-        }
+        self.built_for(kernel.name, precision)?;
         let mut items32 = items as u32;
         let mut values = [
             params.cast_mut(),
@@ -639,14 +514,7 @@ impl Device for CudaDevice {
             arguments,
             ..
         } = batch;
-        if precision != self.kernels.build.precision {
-            return Err(Error::Failed(format!(
-                "{}: launched in {} on the {} kernels",
-                kernel.batch_name,
-                precision.name(),
-                self.kernels.build.precision.name()
-            )));
-        }
+        self.built_for(kernel.batch_name, precision)?;
         // a GPU's launches are milliseconds: the stops were checked before it (none cut short)
         let none_stopped = vec![false; entries.len()];
         if blocks == 0 {
@@ -687,19 +555,7 @@ impl Device for CudaDevice {
     }
 
     fn scan(&mut self, data: &mut GpuBuffer<u32>, count: usize) -> Result<()> {
-        // the totals' buffers of every level, grown before any launch
-        let mut tiles = count;
-        for level in 0.. {
-            tiles = tiles.div_ceil(SCAN_TILE).max(1);
-            self.scan_totals(level, tiles)?;
-            if tiles == 1 {
-                break;
-            }
-        }
-        let mut levels = std::mem::take(&mut self.scan_levels);
-        let result = self.scan_level(CudaDevice::address_mut(data), count, &mut levels);
-        self.scan_levels = levels;
-        result
+        self.scan_one(data, count)
     }
 
     unsafe fn scan_batch_raw(&mut self, scans: &[(u64, usize)]) -> Result<()> {
