@@ -25,6 +25,11 @@ fn main() {
             // Bit-identical results with the GPU build (NVRTC runs with --fmad=false).
             .flag("-ffp-contract=off")
             .flag_if_supported("-fno-fast-math")
+            // no trapping floating-point exceptions (none is ever enabled): gcc may then inline
+            // (long long)floor(x), the cell of a position, instead of calling a library floor,
+            // which links to Rust's software one. Values are unchanged (IEEE rounding as before;
+            // the fixture tests compare every packing byte for byte)
+            .flag_if_supported("-fno-trapping-math")
             .warnings(true)
             .extra_warnings(true);
         if single {
