@@ -12,8 +12,6 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use super::nvrtc::{cached_kernels, NVRTC_MISSING};
 pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
 use super::staging::Staging;
-
-mod scan;
 use super::Backend;
 use crate::error::{Error, Result};
 use crate::kernel::device::{self as table, Device, Element, RawBatch, RawLaunch, Stop, MARKS};
@@ -23,6 +21,8 @@ use cudarc::driver::sys::CUevent_flags;
 use cudarc::driver::{
     CudaContext, CudaEvent, CudaFunction, CudaSlice, CudaStream, DevicePtr, LaunchConfig,
 };
+
+mod scan;
 
 pub(super) fn driver_error(what: &str) -> impl Fn(cudarc::driver::DriverError) -> Error + '_ {
     move |e| Error::device(format!("CUDA {what}"), e)
