@@ -410,9 +410,14 @@ impl<'a> Packing<'a> {
         self.pipeline.level().applied(&self.constants)
     }
 
-    /// One iteration of the pipeline, A to E, and its record; false when a stop (an interrupt,
-    /// the time limit) came inside it and it was abandoned, leaving the packing as it was.
+    /// One iteration of the pipeline, A to E, and its record; false when there was none to make:
+    /// the packing is saturated (no voxel is left to throw a shape into: nothing is launched),
+    /// or a stop (an interrupt, the time limit) came inside it and it was abandoned, leaving
+    /// the packing as it was. [`Packing::stop_reason`] says which.
     pub fn step(&mut self, observe: &mut dyn FnMut(&IterationView)) -> Result<bool> {
+        if self.pipeline.voxel_count() == 0 {
+            return Ok(false);
+        }
         let iteration = self.iterations.len() as u64;
         let iteration_start = Instant::now();
         // Each attempt in the voxels stands for world/voxel-measure attempts over the world.

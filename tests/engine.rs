@@ -282,6 +282,36 @@ fn time_and_counts_are_consistent(backend: &mut dyn Backend) {
     approx::assert_relative_eq!(first.time, expected, max_relative = 1e-12);
 }
 
+test_device!(stepping_a_saturated_packing_launches_nothing_and_changes_nothing);
+/// A saturated packing has no voxel to throw a shape into: a further step (the library's, on a
+/// packing its caller drives) makes no iteration and leaves the packing as it was, on both
+/// pipelines (it once launched stage A over zero voxels, reading past their buffer).
+fn stepping_a_saturated_packing_launches_nothing_and_changes_nothing(backend: &mut dyn Backend) {
+    use polyrsa::pipeline::PipelineKind;
+    for pipeline in [PipelineKind::Device, PipelineKind::Thesis] {
+        let c = Config {
+            pipeline,
+            ..config("dimer_x05", 12, 3)
+        };
+        let mut packing = engine::Packing::new(&c, backend).unwrap();
+        while packing.stop_reason(None).is_none() {
+            assert!(packing.step(&mut |_| {}).unwrap(), "{pipeline:?}");
+        }
+        assert_eq!(packing.stop_reason(None), Some(StopReason::Saturated));
+        let before = packing.outcome_so_far(StopReason::Saturated).unwrap();
+        for _ in 0..3 {
+            assert!(!packing.step(&mut |_| {}).unwrap(), "{pipeline:?}");
+        }
+        let after = packing.outcome_so_far(StopReason::Saturated).unwrap();
+        assert_eq!(
+            after.iterations.len(),
+            before.iterations.len(),
+            "{pipeline:?}"
+        );
+        assert_same_packing(&before, &after, &format!("{pipeline:?}"));
+    }
+}
+
 test_device!(a_voxel_cap_bounds_memory_but_never_progress);
 /// A voxel cap bounds memory, never progress: under caps down to the initial voxel count the
 /// runs saturate (splits cut short to two voxel sizes, refused ones deepening stage E's union

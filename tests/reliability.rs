@@ -269,7 +269,18 @@ fn collectors_resume_the_interrupted_packing_and_never_rewrite_finished_ones(
     backend: &mut dyn Backend,
 ) {
     let on = backend.name();
-    let series = ["--world", "15", "--collectors", "3", "--seed", "7"];
+    // one packing at a time (a GPU's auto runs these three side by side, as lanes: an
+    // interruption then leaves each of them unfinished, tests/shards.rs)
+    let series = [
+        "--world",
+        "15",
+        "--collectors",
+        "3",
+        "--seed",
+        "7",
+        "--packings-at-once",
+        "1",
+    ];
     let full = reference(on, "series-ref", &series);
     let results = json(&full.join("results.json"));
     let first = results["runs"][0]["summary"]["iterations"]
@@ -613,8 +624,23 @@ fn a_stop_inside_a_batched_launch_stops_only_its_own_packing(backend: &mut dyn B
             [a, b] => (a.as_mut(), b.as_mut()),
             _ => unreachable!("two workers"),
         };
+        // stop points spread over all the checks the stopped packing makes alone: a GPU checks
+        // once a launch, the CPU emulation also once a range of items, so many more
+        let made = {
+            let left = Arc::new(AtomicU64::new(u64::MAX));
+            let mut packing = engine::Packing::new(&stopped, &mut *second).unwrap();
+            packing.watch(Stop {
+                after_checks: Some(left.clone()),
+                ..Stop::default()
+            });
+            while packing.stop_reason(None).is_none() {
+                assert!(packing.step(&mut |_| {}).unwrap(), "{pipeline:?}");
+            }
+            u64::MAX - left.load(std::sync::atomic::Ordering::Relaxed)
+        };
+        assert!(made >= 40, "{pipeline:?}: {made} checks");
         let mut stops = 0;
-        for checks in (0..40).map(|k| 1 + 7 * k) {
+        for checks in (0..40).map(|k| 1 + k * made / 40) {
             let what = format!("{pipeline:?}, the other stopped at check {checks}");
             let (went_on, (saved, done)) = std::thread::scope(|scope| {
                 let other = scope.spawn(|| {
