@@ -218,9 +218,9 @@ pub fn workers_with(
 /// Whether packings side by side on a backend named `backend` run as lanes of one device, or
 /// each on a backend of its own (a CUDA stream each on a GPU, as before the lanes).
 /// `POLYRSA_LANES=1` asks for lanes, `0` for backends of their own; unset, the CPU emulation
-/// runs lanes (so that CI tests them) and a GPU runs a stream per packing, until the GPU suite
-/// has passed the lanes on a GPU (none could be had when they were written: results/README.md).
-/// One binary can so time both on a GPU.
+/// runs lanes (so that CI tests them) and a GPU runs a stream per packing: lanes are exact on a
+/// GPU but slower there (an H200, 10^6 cells of 25^2 worlds 16 at a time: 7.76 s as lanes,
+/// 2.55 s a stream each; results/gpu-2026-12-24). One binary can so time both on a GPU.
 fn lanes_wanted(backend: &str) -> bool {
     match std::env::var_os("POLYRSA_LANES") {
         Some(value) => value != "0",
