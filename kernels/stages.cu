@@ -10,12 +10,20 @@
 
 /* Every kernel is launched in RSA_BLOCK_SIZE-thread blocks: the bound keeps each thread within
  * the registers one such block may have (65536 / 512 = 128), spilling if it must, where an
- * unbounded kernel fails to launch ("too many resources requested"). ptxas then holds stages B
- * and E to 64 registers (sm_90: rsa_reject_voxels spills 36 bytes), two blocks per SM;
- * __launch_bounds__(512, 1) gives them 86-111 registers without spills, one block per SM, and
- * measured slower on an H100 (1000^2 cells 0.242 s against 0.197 s, 3162^2 2.57 s against
- * 2.17 s: results/h100-device-pipeline/2026-12-13-h100-bounds). */
+ * unbounded kernel fails to launch ("too many resources requested"). Until issue 27's stage E
+ * (03ece70, sm_90) ptxas held stages B and E to 64 registers, two blocks per SM, and
+ * __launch_bounds__(512, 1), one block per SM, measured slower on an H100 (1000^2 cells 0.242 s
+ * against 0.197 s: results/h100-device-pipeline/2026-12-13-h100-bounds). Since its windows and
+ * shared parent figures the dimer's fused D + E takes 128 registers and stage E 98 (one block per
+ * SM; results/kernel-resources/2026-12-24-split-and-reject-by-commit.txt), and the device
+ * pipeline is 4-15% slower than 03ece70 at 1000^2 and more (results/gpu-2026-12-24).
+ * RSA_MIN_BLOCKS=2 (POLYRSA_NVRTC_DEFINES, src/backend/nvrtc.rs) asks for two blocks per SM
+ * again, at 64 registers and more spills, so that one binary can time both on a GPU. */
+#ifdef RSA_MIN_BLOCKS
+#define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE, RSA_MIN_BLOCKS)
+#else
 #define RSA_KERNEL extern "C" __global__ void __launch_bounds__(RSA_BLOCK_SIZE)
+#endif
 
 /* Every per-item kernel of kernels.h: thread `item` of the launch runs its body. */
 #define RSA_DEFINE_KERNEL(name, arguments, ...)                                                 \

@@ -285,4 +285,28 @@ fn nvrtc_compiles_the_kernels() {
             );
         }
     }
+    // POLYRSA_NVRTC_DEFINES's defines reach the build: RSA_MIN_BLOCKS=2 asks every kernel for two
+    // blocks per SM (PTX's .minnctapersm), which the default build does not; a malformed entry
+    // is an error that names the variable
+    let build = cuda::Build::new(PrecisionKind::F64, 2);
+    let count = |extra: &str| {
+        let text = cuda::compile_kernels_with("compute_90", build, extra)
+            .unwrap()
+            .to_src();
+        (
+            text.matches(".entry ").count(),
+            text.matches(".minnctapersm 2").count(),
+        )
+    };
+    assert_eq!(count("").1, 0);
+    let (entries, bounded) = count("RSA_MIN_BLOCKS=2");
+    assert!(entries > polyrsa::kernel::device::ALL.len());
+    assert_eq!(bounded, entries, "every kernel asks for two blocks per SM");
+    for bad in ["2=RSA", "RSA MIN=-1", "A=b;c", "=3"] {
+        let error = cuda::compile_kernels_with("compute_90", build, bad).unwrap_err();
+        assert!(
+            error.to_string().contains(cuda::EXTRA_DEFINES),
+            "{bad}: {error}"
+        );
+    }
 }

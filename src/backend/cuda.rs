@@ -10,7 +10,9 @@ use std::marker::PhantomData;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use super::nvrtc::{cached_kernels, NVRTC_MISSING};
-pub use super::nvrtc::{compile_kernels, nvrtc_present, Build};
+pub use super::nvrtc::{
+    compile_kernels, compile_kernels_with, nvrtc_present, Build, EXTRA_DEFINES,
+};
 use super::staging::Staging;
 use super::Backend;
 use crate::error::{Error, Result};

@@ -41,19 +41,59 @@ impl Build {
     }
 
     /// The NVRTC options that select it (beside the architecture and --fmad=false): the single
-    /// build defines RSA_SINGLE (kernels/rsa.h).
-    fn options(&self) -> Vec<String> {
+    /// build defines RSA_SINGLE (kernels/rsa.h); then the defines of [`EXTRA_DEFINES`].
+    fn options(&self, extra: &str) -> Result<Vec<String>> {
         let mut options = vec![format!("-DRSA_LOCAL_DISKS={}", self.local_disks)];
         if self.precision == PrecisionKind::F32 {
             options.push("-DRSA_SINGLE".to_string());
         }
-        options
+        options.extend(extra_defines(extra)?);
+        Ok(options)
     }
+}
+
+/// Defines added to every GPU build, `NAME` or `NAME=VALUE` separated by spaces (say
+/// `RSA_MIN_BLOCKS=2`, kernels/stages.cu): so that one binary times a variant of the kernels
+/// against the default on one GPU, as `POLYRSA_LANES` does for the lanes. An experiment's knob;
+/// the packings are those of the default build only where the variant changes no rule.
+pub const EXTRA_DEFINES: &str = "POLYRSA_NVRTC_DEFINES";
+
+/// The `-D` options of a [`EXTRA_DEFINES`] value; an error names the variable and the entry.
+fn extra_defines(value: &str) -> Result<Vec<String>> {
+    let word = |w: &str| {
+        !w.is_empty()
+            && w.chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.')
+    };
+    value
+        .split_whitespace()
+        .map(|entry| {
+            let (name, tail) = entry.split_once('=').unwrap_or((entry, ""));
+            let name_ok = word(name) && !name.starts_with(|c: char| c.is_ascii_digit());
+            if name_ok && !name.contains('.') && (!entry.contains('=') || word(tail)) {
+                Ok(format!("-D{entry}"))
+            } else {
+                Err(Error::Failed(format!(
+                    "{EXTRA_DEFINES}: \"{entry}\" is not NAME or NAME=VALUE (letters, digits, _)"
+                )))
+            }
+        })
+        .collect()
+}
+
+/// The value of [`EXTRA_DEFINES`] ("" when unset).
+fn extra_from_environment() -> String {
+    std::env::var(EXTRA_DEFINES).unwrap_or_default()
 }
 
 /// kernels/stages.cu compiled by NVRTC for `arch` (e.g. "compute_90") as `build`, FMA
 /// contraction off so that results match the host build bit for bit. Needs libnvrtc, not a GPU.
 pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
+    compile_kernels_with(arch, build, &extra_from_environment())
+}
+
+/// [`compile_kernels`] with `extra` in place of [`EXTRA_DEFINES`]'s value.
+pub fn compile_kernels_with(arch: &'static str, build: Build, extra: &str) -> Result<Ptx> {
     if !nvrtc_present() {
         return Err(Error::Failed(NVRTC_MISSING.into()));
     }
@@ -61,7 +101,7 @@ pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
         arch: Some(arch),
         fmad: Some(false),
         name: Some("stages.cu".into()),
-        options: build.options(),
+        options: build.options(extra)?,
         ..Default::default()
     };
     compile_ptx_with_opts(kernel_source(), options).map_err(|e| {
@@ -79,7 +119,8 @@ pub fn compile_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
 pub(super) fn cached_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
     let source = kernel_source();
     let dir = ptx_cache::default_dir();
-    let options = build.options().join(" ");
+    let extra = extra_from_environment();
+    let options = build.options(&extra)?.join(" ");
     let key = [
         source.as_str(),
         "--fmad=false",
@@ -88,7 +129,7 @@ pub(super) fn cached_kernels(arch: &'static str, build: Build) -> Result<Ptx> {
         env!("CARGO_PKG_VERSION"),
     ];
     let (ptx, outcome) = ptx_cache::cached_ptx(dir.as_deref(), &key, || {
-        compile_kernels(arch, build).map(|ptx| ptx.to_src())
+        compile_kernels_with(arch, build, &extra).map(|ptx| ptx.to_src())
     })?;
     if outcome == CacheOutcome::Uncached {
         if let Some(dir) = dir {

@@ -1,0 +1,22 @@
+#!/bin/bash
+# call N (about 300 s): the kernels' launch bound, one block per SM (the default since issue 27's
+# stage E: 128 registers) against two (POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2: 64 registers, more
+# spills), same binary, same card: bench scale 100,1000 x3, 3162 x1, default fibrinogen x2, and the
+# packings of both compared byte for byte (a launch bound changes no arithmetic)
+source .device-bin/common.sh
+for v in default min2; do env=""; [ $v = min2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2"
+  for s in dimer_x05 fibrinogen; do s0=$(date +%s%N); env $env timeout 90 $NEW run --backend cuda --shape $s --world 10 --quiet --out $W/warm-$v-$s > /dev/null 2>&1; log "warm $v $s rc=$? $(ms $s0) ms"; done
+done
+for round in 1 2; do for v in default min2; do env=""; [ $v = min2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2"
+  env $env timeout 70 $NEW bench scale --backend cuda --pipeline device --worlds 100,1000 --trials 3 --probes 200 --out $W/scale-$v-$round > $OUT/scale-$v-$round.log 2>&1
+  log "scale $v round $round rc=$?"; tail -6 $OUT/scale-$v-$round.log | tee -a $OUT/call.log
+  for s in dimer_x05 fibrinogen; do env $env timeout 40 $NEW run --backend cuda --shape $s --quiet --out $W/$s-$v-$round > /dev/null 2>&1; rc=$?
+    log "$s $v rc=$rc: $(python3 -c "import json;r=json.load(open('$W/$s-$v-$round/results.json'))['runs'][0];s=r['summary'];print('total_time',s['total_time'],'figures',s['fig_num'],'E',round(sum(x['timers']['reject_voxels'] for x in r['iterations']),4))")"
+  done
+done; done
+for s in dimer_x05 fibrinogen; do cmp $W/$s-default-1/packing_0.csv $W/$s-min2-1/packing_0.csv && log "$s: default and min2 packings identical"; done
+for v in default min2; do env=""; [ $v = min2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2"
+  env $env timeout 40 $NEW run --backend cuda --world 3162 --quiet --out $W/big-$v > /dev/null 2>&1
+  log "3162 $v rc=$?: $(python3 -c "import json;r=json.load(open('$W/big-$v/results.json'))['runs'][0];s=r['summary'];print('total_time',s['total_time'],'E',round(sum(x['timers']['reject_voxels'] for x in r['iterations']),4))")"; done
+cmp $W/big-default/packing_0.csv $W/big-min2/packing_0.csv && log "3162: identical"
+tar czf $OUT/logs.tgz -C $OUT $(cd $OUT && ls *.log) 2>/dev/null; rm -f $OUT/scale-*.log; rm -rf $OUT/runs $OUT/suite; log done
