@@ -1,9 +1,18 @@
 #!/bin/bash
-# call N (about 300 s): the kernels' launch bound, one block per SM (the default since issue 27's
-# stage E: 128 registers) against two (POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2: 64 registers, more
-# spills), same binary, same card: bench scale 100,1000 x3, 3162 x1, default fibrinogen x2, and the
-# packings of both compared byte for byte (a launch bound changes no arithmetic)
+# call N (about 500 s): where the device pipeline's 1000^2 slowdown against 03ece70 came from, and
+# whether a launch bound wins it back. Part 1: bench scale (device pipeline, 100,1000 x3) of
+# 03ece70, 4e5f3a5 (issue 22 landed, before issue 27's stage E), 70d9998 and caea4fc (just before
+# and after the boundary merge, issue 25 item 7) and the suite's binary, one round each in turn.
+# Part 2: one block per SM (the default since issue 27's stage E: 128 registers) against two
+# (POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2: 64 registers, more spills), same binary: bench scale
+# 100,1000 x3, default dimer and fibrinogen, 3162^2 x1, the packings compared byte for byte.
+# Baselines: bash results/device-call.sh prepare-baseline COMMIT for each of the four.
 source .device-bin/common.sh
+for c in 03ece70 4e5f3a5 70d9998 caea4fc new; do bin=$D/polyrsa-$c; [ $c = new ] && bin=$NEW
+  s0=$(date +%s%N); timeout 90 $bin run --backend cuda --world 10 --quiet --out $W/warm-$c > /dev/null 2>&1; log "warm $c rc=$? $(ms $s0) ms"
+  timeout 60 $bin bench scale --backend cuda --pipeline device --worlds 100,1000 --trials 3 --probes 200 --out $W/scale-$c > $OUT/scale-$c.log 2>&1
+  log "scale $c rc=$?"; tail -6 $OUT/scale-$c.log | tee -a $OUT/call.log
+done
 for v in default min2; do env=""; [ $v = min2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2"
   for s in dimer_x05 fibrinogen; do s0=$(date +%s%N); env $env timeout 90 $NEW run --backend cuda --shape $s --world 10 --quiet --out $W/warm-$v-$s > /dev/null 2>&1; log "warm $v $s rc=$? $(ms $s0) ms"; done
 done
