@@ -10,6 +10,7 @@ pub mod exact;
 use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
 
 use crate::backend::Figure;
 use crate::cli::CheckArgs;
@@ -30,9 +31,12 @@ pub struct Verifier {
     reach: f64,
     world: [f64; 2],
     buckets: [usize; 2],
-    bucket_of: Vec<Vec<usize>>,
-    /// absolute disk centres of each figure
-    placed: Vec<Vec<[f64; 2]>>,
+    /// the figures of bucket b, in figure order: bucket_entries[bucket_start[b]..bucket_start[b + 1]]
+    bucket_start: Vec<usize>,
+    bucket_entries: Vec<u32>,
+    /// absolute disk centres, figure j's at placed[j * disks.len()..(j + 1) * disks.len()]
+    /// (flat: a check of 10^7 figures made 10^7 small vectors)
+    placed: Vec<[f64; 2]>,
     centres: Vec<[f64; 2]>,
     /// how far a trial must clear every placed disk to fit ([`Verifier::with_clearance`])
     clearance: f64,
@@ -59,20 +63,55 @@ impl Verifier {
             reach,
             world,
             buckets,
-            bucket_of: vec![Vec::new(); buckets[0] * buckets[1]],
-            placed: Vec::with_capacity(figures.len()),
-            centres: Vec::with_capacity(figures.len()),
+            bucket_start: Vec::new(),
+            bucket_entries: Vec::new(),
+            placed: Vec::new(),
+            centres: figures.iter().map(|f| [f.x, f.y]).collect(),
             clearance: 0.0,
             boundary: Boundary::Periodic,
         };
-        for f in figures {
-            let index = verifier.placed.len();
-            verifier.placed.push(verifier.disk_centres(f));
-            verifier.centres.push([f.x, f.y]);
-            let b = verifier.bucket(f.x, f.y);
-            verifier.bucket_of[b].push(index);
+        // on all cores: a check of a large packing is mostly this and the pair scan
+        let k = disks.len();
+        let mut placed = vec![[0.0; 2]; figures.len() * k];
+        if k > 0 {
+            placed
+                .par_chunks_mut(k)
+                .zip(figures.par_iter())
+                .for_each(|(out, f)| verifier.disk_centres_into(f, out));
         }
+        verifier.placed = placed;
+        let of: Vec<usize> = figures
+            .par_iter()
+            .map(|f| verifier.bucket(f.x, f.y))
+            .collect();
+        // counting sort by bucket, stable: each bucket's figures in figure order
+        let mut start = vec![0usize; buckets[0] * buckets[1] + 1];
+        for &b in &of {
+            start[b + 1] += 1;
+        }
+        for b in 1..start.len() {
+            start[b] += start[b - 1];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![0u32; figures.len()];
+        for (index, &b) in of.iter().enumerate() {
+            entries[fill[b]] = index as u32;
+            fill[b] += 1;
+        }
+        verifier.bucket_start = start;
+        verifier.bucket_entries = entries;
         verifier
+    }
+
+    /// How many figures it holds.
+    fn figure_count(&self) -> usize {
+        self.centres.len()
+    }
+
+    /// Figure j's absolute disk centres.
+    fn placed(&self, j: usize) -> &[[f64; 2]] {
+        let k = self.disks.len();
+        &self.placed[j * k..(j + 1) * k]
     }
 
     /// A trial fits only when every disk of it is this much (a length) beyond touching: an f32
@@ -112,17 +151,22 @@ impl Verifier {
         if self.boundary != Boundary::Wall {
             return Vec::new();
         }
-        (0..self.placed.len())
-            .filter(|&i| self.wall_margin(&self.placed[i], 0.0) < -tolerance)
+        (0..self.figure_count())
+            .filter(|&i| self.wall_margin(self.placed(i), 0.0) < -tolerance)
             .collect()
     }
 
     fn disk_centres(&self, f: &Figure) -> Vec<[f64; 2]> {
+        let mut out = vec![[0.0; 2]; self.disks.len()];
+        self.disk_centres_into(f, &mut out);
+        out
+    }
+
+    fn disk_centres_into(&self, f: &Figure, out: &mut [[f64; 2]]) {
         let (s, c) = f.angle.sin_cos();
-        self.disks
-            .iter()
-            .map(|d| [f.x + d.x * c - d.y * s, f.y + d.x * s + d.y * c])
-            .collect()
+        for (o, d) in out.iter_mut().zip(&self.disks) {
+            *o = [f.x + d.x * c - d.y * s, f.y + d.x * s + d.y * c];
+        }
     }
 
     fn bucket_coords(&self, x: f64, y: f64) -> [usize; 2] {
@@ -139,26 +183,33 @@ impl Verifier {
     }
 
     /// Indices of placed figures whose centre may lie within `reach` of (x, y).
-    fn near(&self, x: f64, y: f64) -> Vec<usize> {
+    /// The figures of the 3x3 buckets around (x, y) (all of them along a side of fewer than 3:
+    /// each bucket once either way), bucket by bucket.
+    fn near(&self, x: f64, y: f64) -> impl Iterator<Item = usize> + '_ {
         let [bx, by] = self.bucket_coords(x, y);
-        let mut out = Vec::new();
-        let span = |n: usize| {
-            if n >= 3 {
-                vec![n - 1, 0, 1]
-            } else {
-                (0..n).collect()
-            }
-        };
-        for dy in span(self.buckets[1]) {
-            for dx in span(self.buckets[0]) {
-                let b =
-                    ((by + dy) % self.buckets[1]) * self.buckets[0] + (bx + dx) % self.buckets[0];
-                out.extend_from_slice(&self.bucket_of[b]);
-            }
-        }
+        let span = |n: usize| if n >= 3 { [n - 1, 0, 1] } else { [0, 1, 2] };
+        let [nx, ny] = self.buckets;
+        let (sx, sy) = (span(nx), span(ny));
+        let (kx, ky) = (nx.min(3), ny.min(3));
+        sy.into_iter()
+            .take(ky)
+            .flat_map(move |dy| {
+                sx.into_iter()
+                    .take(kx)
+                    .map(move |dx| ((by + dy) % ny) * nx + (bx + dx) % nx)
+            })
+            .flat_map(move |b| {
+                self.bucket_entries[self.bucket_start[b]..self.bucket_start[b + 1]]
+                    .iter()
+                    .map(|&j| j as usize)
+            })
+    }
+
+    /// [`Verifier::near`] in figure order, into `out`.
+    fn near_sorted(&self, x: f64, y: f64, out: &mut Vec<usize>) {
+        out.clear();
+        out.extend(self.near(x, y));
         out.sort_unstable();
-        out.dedup();
-        out
     }
 
     /// The displacement along an axis: the minimum image in a periodic box; as it is in a free or
@@ -188,7 +239,7 @@ impl Verifier {
         ];
         let mut depth = f64::NEG_INFINITY;
         for (i, p) in a.iter().enumerate() {
-            for (k, q) in self.placed[j].iter().enumerate() {
+            for (k, q) in self.placed(j).iter().enumerate() {
                 let ex = q[0] + shift[0] - p[0];
                 let ey = q[1] + shift[1] - p[1];
                 let contact = self.disks[i].r + self.disks[k].r + extra;
@@ -203,19 +254,38 @@ impl Verifier {
     /// the first `keep` of them. Only those are kept: a damaged file of n rows in one place has
     /// n^2 / 2 pairs (30,000 rows held 7 GB of them).
     pub fn overlapping_pairs(&self, tolerance: f64, keep: usize) -> (usize, Vec<(usize, usize)>) {
-        let (mut count, mut first) = (0, Vec::new());
-        for i in 0..self.placed.len() {
-            let [x, y] = self.centres[i];
-            for j in self.near(x, y) {
-                if j > i && self.overlap_depth(&self.placed[i], self.centres[i], j, 0.0) > tolerance
-                {
-                    count += 1;
-                    if first.len() < keep {
-                        first.push((i, j));
+        // blocks of figures on all cores, each with its count and its first `keep` pairs; the
+        // blocks' firsts in order hold the first `keep` of all
+        const BLOCK: usize = 4096;
+        let n = self.figure_count();
+        let blocks: Vec<(usize, Vec<(usize, usize)>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|block| {
+                let (mut count, mut first, mut near) = (0, Vec::new(), Vec::new());
+                for i in block * BLOCK..((block + 1) * BLOCK).min(n) {
+                    let [x, y] = self.centres[i];
+                    self.near_sorted(x, y, &mut near);
+                    for &j in &near {
+                        if j > i
+                            && self.overlap_depth(self.placed(i), self.centres[i], j, 0.0)
+                                > tolerance
+                        {
+                            count += 1;
+                            if first.len() < keep {
+                                first.push((i, j));
+                            }
+                        }
                     }
                 }
-            }
-        }
+                (count, first)
+            })
+            .collect();
+        let count = blocks.iter().map(|(count, _)| count).sum();
+        let first = blocks
+            .into_iter()
+            .flat_map(|(_, first)| first)
+            .take(keep)
+            .collect();
         (count, first)
     }
 
@@ -227,7 +297,6 @@ impl Verifier {
             return false;
         }
         self.near(trial.x, trial.y)
-            .into_iter()
             .all(|j| self.overlap_depth(&disks, [trial.x, trial.y], j, self.clearance) <= 0.0)
     }
 }
@@ -825,4 +894,57 @@ pub fn check_dir_with(dir: &Path, options: &CheckOptions) -> Result<Vec<RunCheck
         }
     }
     Ok(checks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pair scan on all cores (blocks of figures, their bucket grid flat) finds what every
+    /// pair, one after another, finds: the count, and the first pairs in (i, j) order, across
+    /// blocks too.
+    #[test]
+    fn overlapping_pairs_are_those_of_every_pair_in_order() {
+        let disks = [
+            Disk {
+                x: -0.25,
+                y: 0.0,
+                r: 0.25,
+            },
+            Disk {
+                x: 0.25,
+                y: 0.0,
+                r: 0.25,
+            },
+        ];
+        let world = [60.0, 50.0];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        // sparse enough that most do not overlap, dense enough that a few hundred pairs do
+        let figures: Vec<Figure> = (0..6000)
+            .map(|_| Figure {
+                x: rng.random::<f64>() * world[0],
+                y: rng.random::<f64>() * world[1],
+                angle: rng.random::<f64>() * std::f64::consts::TAU,
+            })
+            .collect();
+        let verifier = Verifier::new(&disks, world, &figures);
+        let mut every = Vec::new();
+        for i in 0..figures.len() {
+            for j in i + 1..figures.len() {
+                if verifier.overlap_depth(verifier.placed(i), verifier.centres[i], j, 0.0) > 1e-9 {
+                    every.push((i, j));
+                }
+            }
+        }
+        assert!(every.len() > 100, "{} pairs", every.len());
+        assert!(
+            every.iter().any(|&(i, _)| i >= 4096),
+            "pairs in the second block"
+        );
+        for keep in [0, 3, every.len() + 5] {
+            let (count, first) = verifier.overlapping_pairs(1e-9, keep);
+            assert_eq!(count, every.len());
+            assert_eq!(first, every[..keep.min(every.len())], "keep {keep}");
+        }
+    }
 }
