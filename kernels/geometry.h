@@ -185,11 +185,17 @@ RSA_HOSTDEVICE real rsa_window_slack(const Params *p)
     return p->enclosing_radius * RSA_R(1.0 / 1024.0);
 }
 
-/* Shapes of more disks than this look at pairs in windows in the overlap test. */
+/* Shapes of more disks than this look at pairs in windows in the overlap test. The windows skip
+ * only pairs that cannot touch, so either threshold changes no answer, only the time: a build
+ * may set them (POLYRSA_NVRTC_DEFINES, src/backend/nvrtc.rs) to time another on a GPU. */
+#ifndef RSA_WINDOW_DISKS
 #define RSA_WINDOW_DISKS 8u
+#endif
 
 /* ... and in the voxel test (rsa_disk_blocked_at). */
-#define RSA_VOXEL_WINDOW_DISKS 2u
+#ifndef RSA_VOXEL_WINDOW_DISKS
+#define RSA_VOXEL_WINDOW_DISKS 8u
+#endif
 
 /* The first place in x order with x_j > start: the bucket table's guess, then steps. */
 RSA_HOSTDEVICE uint32_t rsa_x_order_after(const Params *p, real start)
@@ -645,9 +651,11 @@ RSA_HOSTDEVICE int rsa_disk_pair_blocks(const Params *p, const DiskRange *range,
 RSA_HOSTDEVICE int rsa_disk_blocked_at(const Params *p, const DiskRange *range, uint32_t i,
                                        real reach, real fx, real fy, real sf, real cf)
 {
-    /* one or two disks' pairs cost less than their window (callgrind, CPU emulation: the
-     * dimers and the disk 6-8% less; from three disks on the window's band culls more than it
-     * costs: config3 +12%, config6 +30% without it) */
+    /* up to RSA_VOXEL_WINDOW_DISKS disks, every pair costs less time than the window, though
+     * more instructions (CPU emulation, 2 cores, bench shapes: config7's 3 disks 17% and
+     * config3's 4 12% less time, config6's 6 4%, with 2-34% more instructions under callgrind:
+     * likely the branches of the window's search; results/shapes/
+     * 2026-12-24-cpu-voxel-window-8) */
     if (p->disk_count <= RSA_VOXEL_WINDOW_DISKS) {
         for (uint32_t j = 0; j < p->disk_count; ++j)
             if (rsa_disk_pair_blocks(p, range, i, j, fx, fy, sf, cf)) return 1;

@@ -1,6 +1,6 @@
 #!/bin/bash
-# call N (about 500 s): where the device pipeline's 1000^2 slowdown against 03ece70 came from, and
-# whether a launch bound wins it back. Part 1: bench scale (device pipeline, 100,1000 x3) of
+# call N (about 550 s; parts 1, 3, 2 run in that order): where the device pipeline's 1000^2
+# slowdown against 03ece70 came from, and whether a launch bound wins it back. Part 1: bench scale (device pipeline, 100,1000 x3) of
 # 03ece70, 4e5f3a5 (issue 22 landed, before issue 27's stage E), 70d9998 and caea4fc (just before
 # and after the boundary merge, issue 25 item 7) and the suite's binary, one round each in turn.
 # Part 2: one block per SM (the default since issue 27's stage E: 128 registers) against two
@@ -13,6 +13,14 @@ for c in 03ece70 4e5f3a5 70d9998 caea4fc new; do bin=$D/polyrsa-$c; [ $c = new ]
   timeout 60 $bin bench scale --backend cuda --pipeline device --worlds 100,1000 --trials 3 --probes 200 --out $W/scale-$c > $OUT/scale-$c.log 2>&1
   log "scale $c rc=$?"; tail -6 $OUT/scale-$c.log | tee -a $OUT/call.log
 done
+# Part 3 (issue 27): bench shapes, every builtin at 30,000 shapes, fd6c564 and the new binary, and
+# the new binary with stage E's windows from 3 disks on again (RSA_VOXEL_WINDOW_DISKS=2u, the old
+# bound; the default is now 8), logs kept
+s0=$(date +%s%N); timeout 90 $OLD27 run --backend cuda --world 10 --quiet --out $W/warm-fd > /dev/null 2>&1; log "warm fd6c564 rc=$? $(ms $s0) ms"
+for v in new old w2; do bin=$NEW; env=""; [ $v = old ] && bin=$OLD27; [ $v = w2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_VOXEL_WINDOW_DISKS=2u"
+  env $env timeout 110 $bin bench shapes --backend cuda --target 30000 --trials 3 --probes 2000 --out $W/shapes-$v > $OUT/shapes-$v.log 2>&1
+  log "shapes $v rc=$?"; cp $W/shapes-$v/results_shapes.csv $OUT/shapes-$v.csv 2>/dev/null; done
+tar czf $OUT/shapes.tgz -C $OUT $(cd $OUT && ls shapes-*) && rm -f $OUT/shapes-*
 for v in default min2; do env=""; [ $v = min2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2"
   for s in dimer_x05 fibrinogen; do s0=$(date +%s%N); env $env timeout 90 $NEW run --backend cuda --shape $s --world 10 --quiet --out $W/warm-$v-$s > /dev/null 2>&1; log "warm $v $s rc=$? $(ms $s0) ms"; done
 done
