@@ -13,6 +13,13 @@ for c in 03ece70 4e5f3a5 70d9998 caea4fc new; do bin=$D/polyrsa-$c; [ $c = new ]
   timeout 60 $bin bench scale --backend cuda --pipeline device --worlds 100,1000 --trials 3 --probes 200 --out $W/scale-$c > $OUT/scale-$c.log 2>&1
   log "scale $c rc=$?"; tail -6 $OUT/scale-$c.log | tee -a $OUT/call.log
 done
+# Part 1b (issue 22 asks for 3162^2 x3 too; bench scale's in-process check of 10^7 shapes took
+# about 25 s a trial before 68a54e6): run --world 3162, seeds 0-2, packing time from results.json
+for c in 03ece70 4e5f3a5 new; do bin=$D/polyrsa-$c; [ $c = new ] && bin=$NEW
+  for seed in 0 1 2; do rm -rf $W/big-$c; timeout 45 $bin run --backend cuda --world 3162 --seed $seed --quiet --out $W/big-$c > /dev/null 2>&1
+    log "3162 $c seed $seed rc=$?: $(python3 -c "import json;s=json.load(open('$W/big-$c/results.json'))['runs'][0]['summary'];print('total_time',s['total_time'],'figures',s['fig_num'])")"; done
+done
+rm -rf $W/big-*
 # Part 3 (issue 27): bench shapes, every builtin at 30,000 shapes, fd6c564 and the new binary, and
 # the new binary with stage E's windows from 3 disks on again (RSA_VOXEL_WINDOW_DISKS=2u, the old
 # bound; the default is now 8), logs kept
