@@ -38,9 +38,9 @@ for round in 1 2; do for v in default min2; do env=""; [ $v = min2 ] && env="POL
     log "$s $v rc=$rc: $(python3 -c "import json;r=json.load(open('$W/$s-$v-$round/results.json'))['runs'][0];s=r['summary'];print('total_time',s['total_time'],'figures',s['fig_num'],'E',round(sum(x['timers']['reject_voxels'] for x in r['iterations']),4))")"
   done
 done; done
-for s in dimer_x05 fibrinogen; do cmp $W/$s-default-1/packing_0.csv $W/$s-min2-1/packing_0.csv && log "$s: default and min2 packings identical"; done
+for s in dimer_x05 fibrinogen; do cmp $W/$s-default-1/packing.csv $W/$s-min2-1/packing.csv && log "$s: default and min2 packings identical"; done
 for v in default min2; do env=""; [ $v = min2 ] && env="POLYRSA_NVRTC_DEFINES=RSA_MIN_BLOCKS=2"
   env $env timeout 40 $NEW run --backend cuda --world 3162 --quiet --out $W/big-$v > /dev/null 2>&1
   log "3162 $v rc=$?: $(python3 -c "import json;r=json.load(open('$W/big-$v/results.json'))['runs'][0];s=r['summary'];print('total_time',s['total_time'],'E',round(sum(x['timers']['reject_voxels'] for x in r['iterations']),4))")"; done
-cmp $W/big-default/packing_0.csv $W/big-min2/packing_0.csv && log "3162: identical"
+cmp $W/big-default/packing.csv $W/big-min2/packing.csv && log "3162: identical"
 tar czf $OUT/logs.tgz -C $OUT $(cd $OUT && ls *.log) 2>/dev/null; rm -f $OUT/scale-*.log; rm -rf $OUT/runs $OUT/suite; log done
