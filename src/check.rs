@@ -33,7 +33,7 @@ pub struct Verifier {
     buckets: [usize; 2],
     /// the figures of bucket b, in figure order: bucket_entries[bucket_start[b]..bucket_start[b + 1]]
     bucket_start: Vec<usize>,
-    bucket_entries: Vec<u32>,
+    bucket_entries: Vec<usize>,
     /// absolute disk centres, figure j's at placed[j * disks.len()..(j + 1) * disks.len()]
     /// (flat: a check of 10^7 figures made 10^7 small vectors)
     placed: Vec<[f64; 2]>,
@@ -93,9 +93,9 @@ impl Verifier {
             start[b] += start[b - 1];
         }
         let mut fill = start.clone();
-        let mut entries = vec![0u32; figures.len()];
+        let mut entries = vec![0usize; figures.len()];
         for (index, &b) in of.iter().enumerate() {
-            entries[fill[b]] = index as u32;
+            entries[fill[b]] = index;
             fill[b] += 1;
         }
         verifier.bucket_start = start;
@@ -201,7 +201,7 @@ impl Verifier {
             .flat_map(move |b| {
                 self.bucket_entries[self.bucket_start[b]..self.bucket_start[b + 1]]
                     .iter()
-                    .map(|&j| j as usize)
+                    .copied()
             })
     }
 
