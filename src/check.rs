@@ -24,6 +24,51 @@ use crate::shape::Disk;
 
 pub use exact::{ExactCheck, Verdict};
 
+/// The figures of each bucket of a grid over the world, in figure order (one array, not a vector
+/// a bucket: a check of 10^7 figures made 10^7 of them): [`Verifier`]'s, and the exact test's.
+#[derive(Default)]
+pub(crate) struct BucketGrid {
+    /// bucket b's figures are entries[start[b]..start[b + 1]]
+    start: Vec<usize>,
+    entries: Vec<usize>,
+}
+
+impl BucketGrid {
+    /// Buckets a side for a grid whose buckets are at least `reach` wide and no more than about
+    /// four a figure: a huge world with few figures needs no fine grid, and must not allocate one.
+    pub(crate) fn sides(world: [f64; 2], reach: f64, figures: usize) -> [usize; 2] {
+        let most = (4 * figures).max(16) as f64;
+        let fit = world.map(|w| (w / reach).floor().clamp(1.0, most));
+        // keep the product bounded too
+        let shrink = ((fit[0] * fit[1]) / most).sqrt().max(1.0);
+        fit.map(|n| ((n / shrink).floor() as usize).max(1))
+    }
+
+    /// The grid of `buckets` buckets where figure i lies in bucket of[i] (a counting sort,
+    /// stable: each bucket's figures in figure order).
+    pub(crate) fn new(of: &[usize], buckets: usize) -> BucketGrid {
+        let mut start = vec![0usize; buckets + 1];
+        for &b in of {
+            start[b + 1] += 1;
+        }
+        for b in 1..start.len() {
+            start[b] += start[b - 1];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![0usize; of.len()];
+        for (index, &b) in of.iter().enumerate() {
+            entries[fill[b]] = index;
+            fill[b] += 1;
+        }
+        BucketGrid { start, entries }
+    }
+
+    /// Bucket b's figures.
+    pub(crate) fn figures(&self, b: usize) -> &[usize] {
+        &self.entries[self.start[b]..self.start[b + 1]]
+    }
+}
+
 /// A world (periodic, free or walled) holding placed polydisks, with a bucket grid for neighbour
 /// queries.
 pub struct Verifier {
@@ -31,9 +76,7 @@ pub struct Verifier {
     reach: f64,
     world: [f64; 2],
     buckets: [usize; 2],
-    /// the figures of bucket b, in figure order: bucket_entries[bucket_start[b]..bucket_start[b + 1]]
-    bucket_start: Vec<usize>,
-    bucket_entries: Vec<usize>,
+    grid: BucketGrid,
     /// absolute disk centres, figure j's at placed[j * disks.len()..(j + 1) * disks.len()]
     /// (flat: a check of 10^7 figures made 10^7 small vectors)
     placed: Vec<[f64; 2]>,
@@ -51,20 +94,15 @@ impl Verifier {
             .map(|d| d.x.hypot(d.y) + d.r)
             .fold(0.0, f64::max);
         let reach = 2.0 * radius;
-        // buckets at least `reach` wide (the 3x3 scan is then complete; with fewer than 3 per
-        // side it scans them all), and no more than about four per figure: a huge world with
-        // few figures needs no fine grid, and must not allocate one
-        let most = (4 * figures.len()).max(16) as f64;
-        let fit = world.map(|w| (w / reach).floor().clamp(1.0, most));
-        let shrink = ((fit[0] * fit[1]) / most).sqrt().max(1.0);
-        let buckets = fit.map(|n| ((n / shrink).floor() as usize).max(1));
+        // (the 3x3 scan is complete with buckets `reach` wide; with fewer than 3 a side it
+        // scans them all)
+        let buckets = BucketGrid::sides(world, reach, figures.len());
         let mut verifier = Verifier {
             disks: disks.to_vec(),
             reach,
             world,
             buckets,
-            bucket_start: Vec::new(),
-            bucket_entries: Vec::new(),
+            grid: BucketGrid::default(),
             placed: Vec::new(),
             centres: figures.iter().map(|f| [f.x, f.y]).collect(),
             clearance: 0.0,
@@ -84,22 +122,7 @@ impl Verifier {
             .par_iter()
             .map(|f| verifier.bucket(f.x, f.y))
             .collect();
-        // counting sort by bucket, stable: each bucket's figures in figure order
-        let mut start = vec![0usize; buckets[0] * buckets[1] + 1];
-        for &b in &of {
-            start[b + 1] += 1;
-        }
-        for b in 1..start.len() {
-            start[b] += start[b - 1];
-        }
-        let mut fill = start.clone();
-        let mut entries = vec![0usize; figures.len()];
-        for (index, &b) in of.iter().enumerate() {
-            entries[fill[b]] = index;
-            fill[b] += 1;
-        }
-        verifier.bucket_start = start;
-        verifier.bucket_entries = entries;
+        verifier.grid = BucketGrid::new(&of, buckets[0] * buckets[1]);
         verifier
     }
 
@@ -198,11 +221,7 @@ impl Verifier {
                     .take(kx)
                     .map(move |dx| ((by + dy) % ny) * nx + (bx + dx) % nx)
             })
-            .flat_map(move |b| {
-                self.bucket_entries[self.bucket_start[b]..self.bucket_start[b + 1]]
-                    .iter()
-                    .copied()
-            })
+            .flat_map(move |b| self.grid.figures(b).iter().copied())
     }
 
     /// [`Verifier::near`] in figure order, into `out`.

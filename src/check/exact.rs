@@ -35,6 +35,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::BucketGrid;
 use crate::backend::Figure;
 use crate::config::Boundary;
 use crate::shape::Disk;
@@ -350,19 +351,16 @@ pub fn exact_saturation(input: &ExactInput) -> ExactCheck {
     // the bucket grid, buckets at least `reach` wide and no more buckets than about four per
     // figure (a huge world with few figures needs no fine grid); each bucket is a starting
     // voxel in x and y
-    let most = (4 * input.figures.len()).max(16) as f64;
-    let buckets: [usize; 2] = {
-        let fit = world.map(|w| (w / reach).floor().clamp(1.0, most));
-        // keep the product bounded too
-        let shrink = ((fit[0] * fit[1]) / most).sqrt().max(1.0);
-        fit.map(|n| ((n / shrink).floor() as usize).max(1))
-    };
+    let buckets = BucketGrid::sides(world, reach, input.figures.len());
     let width = [world[0] / buckets[0] as f64, world[1] / buckets[1] as f64];
-    let mut bucket_of: Vec<Vec<u32>> = vec![Vec::new(); buckets[0] * buckets[1]];
-    for (index, centre) in centres.iter().enumerate() {
-        let b = |a: usize| ((centre[a] / width[a]) as usize).min(buckets[a] - 1);
-        bucket_of[b(1) * buckets[0] + b(0)].push(index as u32);
-    }
+    let of: Vec<usize> = centres
+        .iter()
+        .map(|centre| {
+            let b = |a: usize| ((centre[a] / width[a]) as usize).min(buckets[a] - 1);
+            b(1) * buckets[0] + b(0)
+        })
+        .collect();
+    let grid = BucketGrid::new(&of, buckets[0] * buckets[1]);
     // the bucket side's half-diagonal, and starting angle slices of a similar size
     let spread0 = (0.5 * width[0]).hypot(0.5 * width[1]);
     let slices = match largest_offset > 0.0 {
@@ -444,8 +442,7 @@ pub fn exact_saturation(input: &ExactInput) -> ExactCheck {
                         continue;
                     }
                     let shift = [wraps_x as f64 * wx, wraps_y as f64 * wy];
-                    for &figure in &bucket_of[cy * buckets[0] + cx] {
-                        let j = figure as usize;
+                    for &j in grid.figures(cy * buckets[0] + cx) {
                         let (dx, dy) = (
                             centres[j][0] + shift[0] - centre[0],
                             centres[j][1] + shift[1] - centre[1],
